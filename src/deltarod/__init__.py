@@ -1,0 +1,18 @@
+"""deltarod: how right is a simplified dynamics model of a Delta robot with a telescopic rod?
+
+The exact reference (URDF tree + loop closures, Pinocchio) against the model of Zhang et al. (2022).
+"""
+
+from importlib.metadata import PackageNotFoundError, version
+
+from .errors import DeltarodError, UnreachableError
+from .params import Params, load as load_params, preset
+from .trajectories import Trajectory, standard as standard_trajectory
+
+try:
+    __version__ = version("deltarod")
+except PackageNotFoundError:  # pragma: no cover - running from a source tree
+    __version__ = "0+unknown"
+
+__all__ = ["DeltarodError", "UnreachableError", "Params", "Trajectory", "load_params", "preset",
+           "standard_trajectory", "__version__"]

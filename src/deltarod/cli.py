@@ -1,0 +1,104 @@
+"""The ``deltarod`` command: argument handling only; the work is in the library."""
+
+from __future__ import annotations
+
+import functools
+import sys
+from pathlib import Path
+
+import click
+
+from .errors import DeltarodError
+
+
+def _fail(message: str) -> None:
+    click.echo(f"deltarod: error: {message}", err=True)
+    sys.exit(2)
+
+
+def _friendly(func):
+    """Turn library errors (and unexpected ones) into one line on stderr, unless --debug."""
+
+    @functools.wraps(func)
+    def wrapper(*args, **kwargs):
+        ctx = click.get_current_context()
+        debug = ctx.find_root().params.get("debug", False)
+        try:
+            return func(*args, **kwargs)
+        except DeltarodError as exc:
+            if debug:
+                raise
+            _fail(str(exc))
+        except (OSError, MemoryError) as exc:
+            if debug:
+                raise
+            _fail(f"{type(exc).__name__}: {exc}")
+
+    return wrapper
+
+
+def load_trajectory(spec: str):
+    """A standard trajectory name, ``static:X,Y,Z``, or a trajectory CSV file."""
+    from . import files, trajectories
+
+    if spec in trajectories.STANDARD_NAMES or spec.startswith("static:"):
+        return trajectories.standard(spec)
+    path = Path(spec)
+    if not path.exists():
+        raise DeltarodError(f"trajectory {spec!r}: not a standard trajectory ({', '.join(trajectories.STANDARD_NAMES)}, static:X,Y,Z) nor an existing file")
+    return files.read_trajectory(path)
+
+
+TRAJ_HELP = "gate, line, line-axis, static:X,Y,Z, or a trajectory CSV file"
+PARAMS_HELP = "preset (paper, paper-identified) or a YAML parameter file"
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.option("--debug", is_flag=True, help="Show full tracebacks on errors.")
+@click.version_option(package_name="deltarod")
+def main(debug: bool) -> None:
+    """deltarod: the paper's Delta-with-rod model against an exact Pinocchio reference."""
+
+
+@main.command()
+@click.argument("name")
+@click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Output CSV.")
+@_friendly
+def trajectory(name: str, out: str) -> None:
+    """Write a standard trajectory NAME (gate, line, line-axis, static:X,Y,Z) as CSV."""
+    from . import files, trajectories
+
+    files.write_trajectory(out, trajectories.standard(name))
+    click.echo(f"wrote {out}")
+
+
+@main.command()
+@click.argument("name")
+@click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Output YAML.")
+@_friendly
+def params(name: str, out: str) -> None:
+    """Write the parameter preset NAME (paper, paper-identified) as YAML, for editing."""
+    from . import params as P
+
+    P.save(P.preset(name), out)
+    click.echo(f"wrote {out}")
+
+
+@main.command()
+@click.option("--trajectory", "traj", required=True, help=TRAJ_HELP)
+@click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP)
+@click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Output joint CSV.")
+@_friendly
+def joints(traj: str, params_spec: str, out: str) -> None:
+    """Write the joint trajectory (angles, rates, accelerations) of a platform trajectory."""
+    from . import files, kinematics, params as P
+
+    prm = P.resolve(params_spec)
+    tr = load_trajectory(traj)
+    jm = kinematics.trajectory_joints(prm, tr)
+    files.write_joints(out, tr.t, jm.theta, jm.dtheta, jm.ddtheta)
+    click.echo(f"wrote {out} ({len(tr)} samples)")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

@@ -1,0 +1,21 @@
+"""The one exception type users see: a message that says what was wrong and where."""
+
+from __future__ import annotations
+
+
+class DeltarodError(ValueError):
+    """Bad input or an impossible request; the message names the file, line, sample or value."""
+
+
+class UnreachableError(DeltarodError):
+    """A platform pose (or joint angles) the mechanism cannot reach.
+
+    Attributes give the first offending sample: ``index``, ``time`` (s, or None) and ``leg``
+    (1-based, or None when the rod is at fault).
+    """
+
+    def __init__(self, message: str, index: int, time: float | None = None, leg: int | None = None):
+        super().__init__(message)
+        self.index = index
+        self.time = time
+        self.leg = leg

@@ -1,0 +1,152 @@
+"""The SPEC's file formats (CSV at 17 significant digits), read with checks and written atomically."""
+
+from __future__ import annotations
+
+import io
+import os
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Iterator, Sequence
+
+import numpy as np
+
+from .errors import DeltarodError
+
+TRAJECTORY_COLUMNS = ("t", "x", "y", "z", "vx", "vy", "vz", "ax", "ay", "az")
+JOINT_COLUMNS = ("t", "theta1", "theta2", "theta3", "dtheta1", "dtheta2", "dtheta3", "ddtheta1", "ddtheta2", "ddtheta3")
+TORQUE_COLUMNS = ("t", "tau1", "tau2", "tau3")
+
+
+@contextmanager
+def atomic_path(path: str | Path) -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; it replaces ``path`` only if the block succeeds."""
+    path = Path(path)
+    if path.parent and not path.parent.exists():
+        path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_text_atomic(path: str | Path, text: str) -> None:
+    """Write ``text`` to ``path`` atomically (nothing half-written is ever left behind)."""
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
+
+
+def write_bytes_atomic(path: str | Path, data: bytes) -> None:
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
+
+
+def format_csv(header: Sequence[str], data: np.ndarray) -> str:
+    """CSV text of ``data`` (N, K) under ``header`` (K,), numbers at 17 significant digits."""
+    data = np.asarray(data, dtype=float)
+    if data.ndim != 2 or data.shape[1] != len(header):
+        raise DeltarodError(f"internal: {len(header)} columns expected, data has shape {data.shape}")
+    buf = io.StringIO()
+    buf.write(",".join(header) + "\n")
+    np.savetxt(buf, data, fmt="%.17g", delimiter=",")
+    return buf.getvalue()
+
+
+def write_csv(path: str | Path, header: Sequence[str], data: np.ndarray) -> None:
+    """Write a CSV file atomically."""
+    write_text_atomic(path, format_csv(header, data))
+
+
+def read_csv(path: str | Path, required: Sequence[str], *, time_column: str | None = "t") -> dict[str, np.ndarray]:
+    """Read a CSV with a header; return the ``required`` columns (found by name) as float arrays (N,).
+
+    Every value must be a finite number and, if ``time_column`` is given, time must strictly increase.
+    Errors name the file, the line (1-based, the header is line 1) and the column.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise DeltarodError(f"cannot read {path}: {exc.strerror}") from None
+    lines = text.splitlines()
+    if not lines or not lines[0].strip():
+        raise DeltarodError(f"{path}: empty file; expected a header line {','.join(required)}")
+    header = [h.strip() for h in lines[0].split(",")]
+    missing = [c for c in required if c not in header]
+    if missing:
+        raise DeltarodError(f"{path} line 1: missing column(s) {', '.join(missing)}; expected a header with {','.join(required)}")
+    dup = sorted({h for h in header if header.count(h) > 1})
+    if dup:
+        raise DeltarodError(f"{path} line 1: duplicate column(s) {', '.join(dup)}")
+    body = [(i + 1, ln) for i, ln in enumerate(lines) if i > 0 and ln.strip()]
+    if not body:
+        raise DeltarodError(f"{path}: no data rows under the header")
+    try:
+        data = np.loadtxt(io.StringIO("\n".join(ln for _, ln in body)), delimiter=",", ndmin=2, dtype=float)
+        ok = data.shape[1] == len(header) and bool(np.all(np.isfinite(data)))
+    except ValueError:
+        ok = False
+    if not ok:
+        _raise_first_bad(path, header, body)
+    cols = {name: data[:, header.index(name)].copy() for name in required}
+    if time_column is not None and time_column in cols:
+        t = cols[time_column]
+        bad = np.flatnonzero(np.diff(t) <= 0)
+        if bad.size:
+            j = int(bad[0]) + 1
+            raise DeltarodError(
+                f"{path} line {body[j][0]}, column {time_column}: time {t[j]!r} s is not after the previous {t[j - 1]!r} s "
+                "(time must strictly increase)")
+    return cols
+
+
+def _raise_first_bad(path: Path, header: list[str], body: list[tuple[int, str]]) -> None:
+    for lineno, line in body:
+        cells = line.split(",")
+        if len(cells) != len(header):
+            raise DeltarodError(f"{path} line {lineno}: {len(cells)} values, expected {len(header)} (header: {','.join(header)})")
+        for name, cell in zip(header, cells):
+            try:
+                value = float(cell)
+            except ValueError:
+                raise DeltarodError(f"{path} line {lineno}, column {name}: {cell.strip()!r} is not a number") from None
+            if not np.isfinite(value):
+                raise DeltarodError(f"{path} line {lineno}, column {name}: {cell.strip()!r} is not a finite number")
+    raise DeltarodError(f"{path}: could not be read as CSV numbers")
+
+
+def read_trajectory(path: str | Path):
+    """A platform trajectory from the SPEC's trajectory CSV."""
+    from .trajectories import Trajectory
+
+    c = read_csv(path, TRAJECTORY_COLUMNS)
+    stack = lambda *k: np.column_stack([c[x] for x in k])  # noqa: E731
+    return Trajectory(c["t"], stack("x", "y", "z"), stack("vx", "vy", "vz"), stack("ax", "ay", "az"), name=Path(path).stem)
+
+
+def write_trajectory(path: str | Path, traj) -> None:
+    write_csv(path, TRAJECTORY_COLUMNS, np.column_stack([traj.t, traj.p, traj.v, traj.a]))
+
+
+def write_joints(path: str | Path, t: np.ndarray, theta: np.ndarray, dtheta: np.ndarray, ddtheta: np.ndarray) -> None:
+    """The SPEC's joint trajectory: t (N,), and (N, 3) angles rad, rates rad/s, accelerations rad/s²."""
+    write_csv(path, JOINT_COLUMNS, np.column_stack([t, theta, dtheta, ddtheta]))
+
+
+def read_joints(path: str | Path) -> dict[str, np.ndarray]:
+    c = read_csv(path, JOINT_COLUMNS)
+    return {"t": c["t"], **{k: np.column_stack([c[f"{k}{i}"] for i in (1, 2, 3)]) for k in ("theta", "dtheta", "ddtheta")}}
+
+
+def write_torques(path: str | Path, t: np.ndarray, tau: np.ndarray) -> None:
+    """The SPEC's torque file: t (N,), tau (N, 3) N·m."""
+    write_csv(path, TORQUE_COLUMNS, np.column_stack([t, tau]))
+
+
+def read_torques(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    c = read_csv(path, TORQUE_COLUMNS)
+    return c["t"], np.column_stack([c["tau1"], c["tau2"], c["tau3"]])

@@ -1,0 +1,191 @@
+"""Delta kinematics, vectorized over N samples: inverse (eqs. 6-14), forward (eq. 1), the Jacobian J_r
+(eq. 18) and joint rates and accelerations.
+
+Conventions (SPEC): ``A_i = R u_i``; ``B_i = A_i + a (cos theta_i u_i - sin theta_i e_z)``;
+``C_i = P + r u_i``; ``|B_i - C_i| = b``. Arrays of legs put the leg on axis -2: (N, 3 legs, 3 xyz).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import DeltarodError, UnreachableError
+from .params import Params
+
+EZ = np.array([0.0, 0.0, 1.0])
+
+
+def leg_axes(params: Params) -> tuple[np.ndarray, np.ndarray]:
+    """Radial ``u`` (3 legs, 3) and motor-axis ``v`` (3 legs, 3) unit vectors."""
+    al = np.asarray(params.alpha)
+    c, s, z = np.cos(al), np.sin(al), np.zeros(3)
+    return np.column_stack([c, s, z]), np.column_stack([-s, c, z])
+
+
+def _where(t: np.ndarray | None, i: int) -> str:
+    return f" (t = {t[i]:.6g} s)" if t is not None else ""
+
+
+def _as_points(p: np.ndarray) -> np.ndarray:
+    p = np.asarray(p, dtype=float)
+    if p.ndim == 1:
+        p = p[None, :]
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise DeltarodError(f"platform positions must have shape (N, 3), got {p.shape}")
+    if not np.all(np.isfinite(p)):
+        raise DeltarodError(f"platform position is not finite at sample {int(np.argwhere(~np.isfinite(p))[0, 0])}")
+    return p
+
+
+def inverse_kinematics(params: Params, p: np.ndarray, t: np.ndarray | None = None) -> np.ndarray:
+    """Actuated angles theta (N, 3) rad for platform positions ``p`` (N, 3) m, elbow-out branch.
+
+    Raises :class:`UnreachableError` naming the first sample (and its time, when ``t`` is given) and leg
+    where no real solution exists.
+    """
+    p = _as_points(p)
+    u, v = leg_axes(params)
+    a, b = params.a, params.b
+    d = p[:, None, :] + (params.r - params.R) * u  # C_i - A_i, eq. (6): P in leg i's frame U_i V_i W_i
+    pu = np.einsum("nij,ij->ni", d, u)
+    pw = d[..., 2]
+    # |B_i - C_i|^2 = b^2 as E cos(theta) + F sin(theta) = G (eqs. 7-11, closed again: see SPEC)
+    E = 2.0 * a * pu
+    F = -2.0 * a * pw
+    G = a * a + np.einsum("nij,nij->ni", d, d) - b * b
+    disc = E * E + F * F - G * G
+    bad = ~(disc >= 0.0)
+    if bad.any():
+        n, leg = (int(x) for x in np.argwhere(bad)[0])
+        raise UnreachableError(
+            f"platform position {tuple(np.round(p[n], 6))} m at sample {n}{_where(t, n)} is out of reach of leg {leg + 1}",
+            n, None if t is None else float(t[n]), leg + 1)
+    # eq. (12) with h = tan(theta/2) (eq. 13): (G + E) h^2 - 2 F h + (G - E) = 0 ; its elbow-out root,
+    # h = (F - sqrt(disc)) / (G + E), written in the rationalized form that never divides by 0 (eq. 14).
+    return 2.0 * np.arctan2(G - E, F + np.sqrt(disc))
+
+
+def elbows(params: Params, theta: np.ndarray) -> np.ndarray:
+    """Elbow points B_i (N, 3, 3) m for angles theta (N, 3) rad."""
+    u, _ = leg_axes(params)
+    theta = np.asarray(theta, dtype=float).reshape(-1, 3)
+    c, s = np.cos(theta)[..., None], np.sin(theta)[..., None]
+    return params.R * u + params.a * (c * u - s * EZ)
+
+
+def forward_kinematics(params: Params, theta: np.ndarray) -> np.ndarray:
+    """Platform positions P (N, 3) m for angles theta (N, 3) rad: eq. (1), the three spheres of radius b
+    centred at B_i - r u_i, on the branch below the base (the lower intersection)."""
+    theta = np.asarray(theta, dtype=float).reshape(-1, 3)
+    if not np.all(np.isfinite(theta)):
+        raise DeltarodError(f"joint angles are not finite at sample {int(np.argwhere(~np.isfinite(theta))[0, 0])}")
+    u, _ = leg_axes(params)
+    c = elbows(params, theta) - params.r * u
+    c1, c2, c3 = c[:, 0], c[:, 1], c[:, 2]
+    d12 = c2 - c1
+    d = np.linalg.norm(d12, axis=1)
+    ex = d12 / d[:, None]
+    d13 = c3 - c1
+    i = np.einsum("nk,nk->n", ex, d13)
+    ey = d13 - i[:, None] * ex
+    j = np.linalg.norm(ey, axis=1)
+    ey /= j[:, None]
+    ez = np.cross(ex, ey)
+    x = d / 2.0  # equal radii
+    y = (i * i + j * j) / (2.0 * j) - i * x / j
+    z2 = params.b**2 - x * x - y * y
+    bad = ~(z2 >= 0)
+    if bad.any():
+        n = int(np.argmax(bad))
+        raise UnreachableError(f"joint angles {tuple(np.round(theta[n], 6))} rad at sample {n}: the three legs do not meet", n)
+    z = np.sqrt(z2)
+    base = c1 + x[:, None] * ex + y[:, None] * ey
+    pa, pb = base + z[:, None] * ez, base - z[:, None] * ez
+    p = np.where((pa[:, 2] < pb[:, 2])[:, None], pa, pb)
+    # one Newton step on |P - c_i|^2 = b^2 polishes the closed form to round-off
+    r = p[:, None, :] - c
+    f = np.einsum("nik,nik->ni", r, r) - params.b**2
+    return p - np.linalg.solve(2.0 * r, f[..., None])[..., 0]
+
+
+@dataclass(frozen=True)
+class LegGeometry:
+    """Per-sample leg vectors, each (N, 3 legs, 3): bar vector ``s = C_i - B_i``, ``dB = dB_i/dtheta_i``,
+    ``ddB = d²B_i/dtheta_i²``; and ``st = s·dB`` (N, 3)."""
+
+    s: np.ndarray
+    dB: np.ndarray
+    ddB: np.ndarray
+    st: np.ndarray
+
+
+def leg_geometry(params: Params, p: np.ndarray, theta: np.ndarray, t: np.ndarray | None = None) -> LegGeometry:
+    """The vectors that the Jacobian and the rate equations use; raises at a singular (stretched or
+    folded) leg, naming the sample."""
+    u, _ = leg_axes(params)
+    c, s_ = np.cos(theta)[..., None], np.sin(theta)[..., None]
+    B = params.R * u + params.a * (c * u - s_ * EZ)
+    s = p[:, None, :] + params.r * u - B
+    dB = params.a * (-s_ * u - c * EZ)
+    ddB = -params.a * (c * u - s_ * EZ)
+    st = np.einsum("nik,nik->ni", s, dB)
+    small = np.abs(st) < 1e-9 * params.a * params.b
+    if small.any():
+        n, leg = (int(x) for x in np.argwhere(small)[0])
+        raise UnreachableError(f"leg {leg + 1} is singular (upper arm in line with its bars) at sample {n}{_where(t, n)}",
+                               n, None if t is None else float(t[n]), leg + 1)
+    return LegGeometry(s, dB, ddB, st)
+
+
+def jacobian(params: Params, p: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """J_r (N, 3, 3) with dtheta = J_r v (eq. 18: J_r = J_b^-1 J_a M, row i = s_i^T / (s_i · dB_i/dtheta_i))."""
+    g = leg_geometry(params, _as_points(p), np.asarray(theta, dtype=float).reshape(-1, 3))
+    return g.s / g.st[..., None]
+
+
+@dataclass(frozen=True)
+class JointMotion:
+    """Actuated joints along a trajectory: ``theta`` (N, 3) rad, ``dtheta`` (N, 3) rad/s, ``ddtheta`` (N, 3) rad/s²,
+    with the Jacobian ``J`` (N, 3, 3) (dtheta = J v) and the leg vectors ``legs``."""
+
+    theta: np.ndarray
+    dtheta: np.ndarray
+    ddtheta: np.ndarray
+    J: np.ndarray
+    legs: LegGeometry
+
+
+def joint_motion(params: Params, p: np.ndarray, v: np.ndarray, a: np.ndarray, t: np.ndarray | None = None) -> JointMotion:
+    """Joint angles, rates and accelerations from the platform's position (N, 3) m, velocity (N, 3) m/s and
+    acceleration (N, 3) m/s²."""
+    p = _as_points(p)
+    v = np.asarray(v, dtype=float).reshape(p.shape)
+    a = np.asarray(a, dtype=float).reshape(p.shape)
+    theta = inverse_kinematics(params, p, t)
+    g = leg_geometry(params, p, theta, t)
+    J = g.s / g.st[..., None]
+    dtheta = np.einsum("nij,nj->ni", J, v)  # eq. (18)
+    # d/dt of s·(v - dB dtheta) = 0:  |w|^2 + s·a - (s·ddB) dtheta^2 - (s·dB) ddtheta = 0, w = v - dB dtheta
+    w = v[:, None, :] - g.dB * dtheta[..., None]
+    ddtheta = (np.einsum("nik,nik->ni", w, w) + np.einsum("nik,nk->ni", g.s, a)
+               - np.einsum("nik,nik->ni", g.s, g.ddB) * dtheta**2) / g.st
+    return JointMotion(theta, dtheta, ddtheta, J, g)
+
+
+def trajectory_joints(params: Params, traj) -> JointMotion:
+    """:func:`joint_motion` along a :class:`~deltarod.trajectories.Trajectory` (errors name sample and time)."""
+    check_rod_reach(params, traj.p, traj.t)
+    return joint_motion(params, traj.p, traj.v, traj.a, traj.t)
+
+
+def check_rod_reach(params: Params, p: np.ndarray, t: np.ndarray | None = None) -> None:
+    """Raise when the telescopic rod cannot reach P (|P| > l1 + l2, or P at O)."""
+    l = np.linalg.norm(_as_points(p), axis=1)
+    bad = (l > params.l1 + params.l2) | (l <= 0)
+    if bad.any():
+        n = int(np.argmax(bad))
+        raise UnreachableError(
+            f"the telescopic rod cannot reach the platform at sample {n}{_where(t, n)}: |P| = {l[n]:.6g} m, "
+            f"rod range (0, {params.l1 + params.l2:.6g}] m", n, None if t is None else float(t[n]))

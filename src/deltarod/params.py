@@ -1,0 +1,248 @@
+"""Robot parameters: the SPEC's keys and units, the presets, YAML load and save.
+
+A :class:`Params` is frozen and validated on construction, so every model downstream can trust it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+from .errors import DeltarodError
+
+#: Parameter keys in SPEC order, with their units (for tables and error messages).
+UNITS: dict[str, str] = {
+    "R": "m", "r": "m", "a": "m", "b": "m", "h": "m", "alpha_deg": "deg",
+    "m_a": "kg", "I_m": "kg·m²", "m_b": "kg", "m_p": "kg",
+    "l1": "m", "m_l1": "kg", "l2": "m", "m_l2": "kg",
+    "c_d": "N·s/m", "f_v": "N·m·s/rad", "f_c": "N·m", "g": "m/s²",
+}
+#: What each key is, in words.
+DESCRIPTIONS: dict[str, str] = {
+    "R": "fixed-platform radius (O to motor joint A_i)",
+    "r": "moving-platform radius (P to C_i)",
+    "a": "upper-arm length (paper's l_a)",
+    "b": "parallelogram bar length (paper's l_b)",
+    "h": "half-width of the parallelogram (bar offset along v_i)",
+    "alpha_deg": "leg angles alpha_i",
+    "m_a": "upper-arm mass",
+    "I_m": "motor rotor inertia about v_i",
+    "m_b": "mass of one parallelogram bar (a leg has two)",
+    "m_p": "platform mass (point at P)",
+    "l1": "upper (outer) rod length", "m_l1": "upper rod mass",
+    "l2": "lower (inner) rod length", "m_l2": "lower rod mass",
+    "c_d": "rod slide viscous damping",
+    "f_v": "actuator viscous friction", "f_c": "actuator Coulomb friction",
+    "g": "gravity",
+}
+LENGTHS = ("R", "r", "a", "b", "h", "l1", "l2")
+#: Masses a Delta cannot lack.
+MASSES_POSITIVE = ("m_a", "m_b")
+#: Masses that may be zero: a zero platform or rod mass means the body is absent.
+MASSES_NONNEGATIVE = ("m_p", "m_l1", "m_l2")
+NONNEGATIVE = ("I_m", "c_d", "f_v", "f_c", "g")
+
+
+@dataclass(frozen=True)
+class Params:
+    """The robot of the SPEC, SI units (see :data:`UNITS`)."""
+
+    R: float
+    r: float
+    a: float
+    b: float
+    h: float
+    alpha_deg: tuple[float, float, float]
+    m_a: float
+    I_m: float
+    m_b: float
+    m_p: float
+    l1: float
+    m_l1: float
+    l2: float
+    m_l2: float
+    c_d: float
+    f_v: float
+    f_c: float
+    g: float
+    #: Keys whose value the SPEC marks "assumed" (shown in reports); not a physical parameter.
+    assumed: tuple[str, ...] = field(default=(), compare=False)
+
+    def __post_init__(self) -> None:
+        alpha = self.alpha_deg
+        if isinstance(alpha, (str, bytes)) or not hasattr(alpha, "__len__") or len(alpha) != 3:
+            raise DeltarodError(f"alpha_deg must be a list of three angles in degrees, got {alpha!r}")
+        object.__setattr__(self, "alpha_deg", tuple(_number("alpha_deg", x) for x in alpha))
+        for key in UNITS:
+            if key != "alpha_deg":
+                object.__setattr__(self, key, _number(key, getattr(self, key)))
+        for key in LENGTHS + MASSES_POSITIVE:
+            if not getattr(self, key) > 0:
+                raise DeltarodError(f"{key} must be positive ({DESCRIPTIONS[key]}, {UNITS[key]}), got {getattr(self, key)!r}")
+        for key in MASSES_NONNEGATIVE + NONNEGATIVE:
+            if getattr(self, key) < 0:
+                what = "inertia" if key == "I_m" else "value"
+                raise DeltarodError(f"{key} must not be negative ({DESCRIPTIONS[key]}, {UNITS[key]}): {what} {getattr(self, key)!r}")
+        reach = standard_reach()
+        if self.l1 + self.l2 < reach:
+            raise DeltarodError(
+                f"the telescopic rod cannot reach the workspace: l1 + l2 = {self.l1 + self.l2:.6g} m "
+                f"is shorter than the farthest platform point of the standard trajectories, {reach:.6g} m")
+
+    # ------------------------------------------------------------------ derived
+    @property
+    def alpha(self) -> tuple[float, float, float]:
+        """Leg angles alpha_i, rad."""
+        return tuple(math.radians(x) for x in self.alpha_deg)  # type: ignore[return-value]
+
+    @property
+    def I_u(self) -> float:
+        """Upper-arm inertia about the motor axis of the paper's eq. (36), kg·m²: I_m + m_a a²/3 + m_b a²."""
+        return self.I_m + self.m_a * self.a**2 / 3 + self.m_b * self.a**2  # eq. (36)
+
+    def replace(self, **changes: Any) -> "Params":
+        """A copy with some values changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The SPEC's key names and values, ready for YAML."""
+        out: dict[str, Any] = {}
+        for key in UNITS:
+            value = getattr(self, key)
+            out[key] = list(value) if key == "alpha_deg" else value
+        return out
+
+
+def _number(key: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise DeltarodError(f"{key} must be a number ({UNITS.get(key, '')}), got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise DeltarodError(f"{key} must be finite, got {value!r}")
+    return value
+
+
+def standard_reach() -> float:
+    """Farthest distance from O of any point of the standard trajectories, m."""
+    from .trajectories import STANDARD_WAYPOINTS  # local: trajectories does not depend on params
+
+    return max(math.dist((0.0, 0.0, 0.0), p) for pts in STANDARD_WAYPOINTS.values() for p in pts)
+
+
+_PAPER: dict[str, Any] = {
+    "R": 0.200, "r": 0.060, "a": 0.385, "b": 0.900, "h": 0.040, "alpha_deg": [0.0, 120.0, 240.0],
+    "m_a": 0.34, "I_m": 0.0075, "m_b": 0.22, "m_p": 0.20,
+    "l1": 0.600, "m_l1": 0.134, "l2": 0.523, "m_l2": 0.416,
+    "c_d": 0.0, "f_v": 0.0, "f_c": 0.0, "g": 9.81,
+}
+# Table 2 of the paper; I_m = 0 because Table 2's I_u = 0.0886 leaves I_m < 0 by eq. (36) (SPEC).
+_PAPER_IDENTIFIED: dict[str, Any] = {
+    **_PAPER, "m_a": 0.524, "m_b": 0.433, "f_v": 0.451, "f_c": 0.832,
+    "m_l1": 0.134, "m_l2": 0.416, "c_d": 0.233, "I_m": 0.0,
+}
+_ASSUMED = ("h", "m_p")
+PRESETS: dict[str, Mapping[str, Any]] = {"paper": _PAPER, "paper-identified": _PAPER_IDENTIFIED}
+
+
+def preset(name: str) -> Params:
+    """One of the named parameter sets of the SPEC: ``paper`` or ``paper-identified``."""
+    try:
+        values = PRESETS[name]
+    except KeyError:
+        raise DeltarodError(f"unknown parameter preset {name!r}; expected one of {', '.join(PRESETS)}") from None
+    return Params(**values, assumed=_ASSUMED)
+
+
+def from_mapping(data: Mapping[str, Any], source: str = "parameters") -> Params:
+    """Build parameters from a mapping with the SPEC's keys.
+
+    ``base: NAME`` takes the missing keys from preset NAME; without it every key is required.
+    ``I_u`` may stand instead of ``I_m``: then ``I_m = I_u - m_a a²/3 - m_b a²`` (eq. 36).
+    """
+    if not isinstance(data, Mapping):
+        raise DeltarodError(f"{source}: expected a mapping of parameter names to values, got {type(data).__name__}")
+    data = dict(data)
+    base_name = data.pop("base", None)
+    allowed = set(UNITS) | {"I_u"}
+    unknown = sorted(set(data) - allowed)
+    if unknown:
+        raise DeltarodError(f"{source}: unknown key(s) {', '.join(unknown)}; expected keys: {', '.join(UNITS)} (or I_u instead of I_m), and optionally base")
+    if "I_u" in data and "I_m" in data:
+        raise DeltarodError(f"{source}: give I_m or I_u, not both")
+    values: dict[str, Any] = {}
+    assumed: tuple[str, ...] = ()
+    if base_name is not None:
+        base = preset(str(base_name))
+        values = base.to_dict()
+        assumed = tuple(k for k in base.assumed if k not in data)
+    I_u = data.pop("I_u", None)
+    values.update(data)
+    if I_u is not None:
+        values.pop("I_m", None)
+    needed = [k for k in UNITS if k not in values and not (k == "I_m" and I_u is not None)]
+    if needed:
+        raise DeltarodError(f"{source}: missing key(s) {', '.join(needed)} (add them, or add 'base: paper' to take missing values from a preset)")
+    if I_u is not None:
+        I_u = _number("I_u", I_u)
+        for k in ("m_a", "m_b", "a"):
+            values[k] = _number(k, values[k])
+        I_m = I_u - values["m_a"] * values["a"] ** 2 / 3 - values["m_b"] * values["a"] ** 2  # eq. (36)
+        if I_m < 0:
+            raise DeltarodError(
+                f"{source}: I_u = {I_u:.6g} kg·m² is smaller than the arm and bars' own m_a a²/3 + m_b a² = "
+                f"{I_u - I_m:.6g} kg·m²: it leaves a negative rotor inertia I_m = {I_m:.6g} kg·m²")
+        values["I_m"] = I_m
+    try:
+        return Params(**values, assumed=assumed)
+    except DeltarodError as exc:
+        raise DeltarodError(f"{source}: {exc}") from None
+
+
+def load(path: str | Path) -> Params:
+    """Read a YAML parameter file (the SPEC's key names)."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise DeltarodError(f"cannot read parameter file {path}: {exc.strerror}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" line {mark.line + 1}" if mark is not None else ""
+        raise DeltarodError(f"{path}{where}: not valid YAML ({getattr(exc, 'problem', exc)})") from None
+    return from_mapping(data if data is not None else {}, source=str(path))
+
+
+def resolve(spec: "str | Path | Params") -> Params:
+    """A preset name, a YAML file path, or Params as they are."""
+    if isinstance(spec, Params):
+        return spec
+    if str(spec) in PRESETS:
+        return preset(str(spec))
+    path = Path(spec)
+    if not path.exists():
+        raise DeltarodError(f"parameters {str(spec)!r}: neither a preset ({', '.join(PRESETS)}) nor an existing file")
+    return load(path)
+
+
+def dumps(params: Params) -> str:
+    """YAML text of a parameter set, with units as comments."""
+    lines = ["# deltarod parameters (SI units; see SPEC.md)"]
+    for key, value in params.to_dict().items():
+        text = "[" + ", ".join(repr(float(v)) for v in value) + "]" if key == "alpha_deg" else repr(float(value))
+        note = " (assumed)" if key in params.assumed else ""
+        lines.append(f"{key}: {text}  # {UNITS[key]}, {DESCRIPTIONS[key]}{note}")
+    return "\n".join(lines) + "\n"
+
+
+def save(params: Params, path: str | Path) -> None:
+    """Write a YAML parameter file atomically."""
+    from .files import write_text_atomic
+
+    write_text_atomic(path, dumps(params))
