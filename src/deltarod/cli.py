@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import click
+import numpy as np
 
 from .errors import DeltarodError
 
@@ -98,6 +99,64 @@ def joints(traj: str, params_spec: str, out: str) -> None:
     jm = kinematics.trajectory_joints(prm, tr)
     files.write_joints(out, tr.t, jm.theta, jm.dtheta, jm.ddtheta)
     click.echo(f"wrote {out} ({len(tr)} samples)")
+
+
+@main.command()
+@click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP)
+@click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="Output directory.")
+@_friendly
+def urdf(params_spec: str, out: str) -> None:
+    """Write the robot's URDF tree and its loop closures (YAML sidecar) for a parameter set."""
+    from . import description, params as P
+
+    paths = description.write(P.resolve(params_spec), out)
+    click.echo("wrote " + ", ".join(str(p) for p in paths))
+
+
+MODELS = ("reference", "paper")
+
+
+def model_terms(model: str, prm, tr, fix: str | None):
+    """Torque terms of ``model`` along ``tr`` (library dispatch shared by the commands)."""
+    if model == "reference":
+        if fix:
+            raise DeltarodError("--fix applies to --model paper only")
+        from . import reference
+
+        return reference.build(prm).terms(tr)
+    from . import paper_model
+
+    return paper_model.terms(prm, tr, paper_model.parse_fix(fix or ""))
+
+
+@main.command()
+@click.option("--trajectory", "traj", required=True, help=TRAJ_HELP)
+@click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP)
+@click.option("--model", type=click.Choice(MODELS), default="reference", show_default=True,
+              help="reference: exact Pinocchio closed-loop model; paper: Zhang et al.'s model.")
+@click.option("--fix", default=None, help="paper model only: switches to exact physics, comma-separated "
+              "(rod-inertia, rod-metric, platform-mass, exact-bars) or 'all'.")
+@click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Output torque CSV (t,tau1,tau2,tau3).")
+@click.option("--terms", "terms_out", default=None, type=click.Path(dir_okay=False), help="Also write the torque terms CSV.")
+@_friendly
+def torques(traj: str, params_spec: str, model: str, fix: str | None, out: str, terms_out: str | None) -> None:
+    """Actuator torques along a trajectory, from the reference or the paper's model."""
+    from . import files, params as P
+
+    prm = P.resolve(params_spec)
+    tr = load_trajectory(traj)
+    if model == "reference" and terms_out is None and not fix:
+        from . import reference
+
+        tau = reference.build(prm).torques(tr)
+        files.write_torques(out, tr.t, tau)
+    else:
+        terms = model_terms(model, prm, tr, fix)
+        text_tau = files.format_csv(files.TORQUE_COLUMNS, np.column_stack([tr.t, terms.total]))
+        if terms_out is not None:
+            terms.write(terms_out)
+        files.write_text_atomic(out, text_tau)
+    click.echo(f"wrote {out}" + (f" and {terms_out}" if terms_out else "") + f" ({len(tr)} samples, model {model})")
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -55,6 +55,8 @@ class Description:
     closures: tuple[Closure, ...]
     actuated: tuple[str, ...]
     groups: dict[str, tuple[str, ...]]
+    #: Where the URDF came from (a path, or "generated"), for error messages.
+    source: str = "generated"
 
     def sidecar(self) -> str:
         """The closures file (YAML) that goes beside the URDF."""
@@ -236,4 +238,4 @@ def load(urdf_path: str | Path, sidecar_path: str | Path | None = None) -> Descr
     except OSError as exc:
         raise DeltarodError(f"cannot read URDF {urdf_path}: {exc.strerror}") from None
     closures, actuated, groups = read_sidecar(sidecar_path)
-    return Description(text, closures, actuated, groups)
+    return Description(text, closures, actuated, groups, str(urdf_path))

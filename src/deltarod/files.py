@@ -99,7 +99,7 @@ def read_csv(path: str | Path, required: Sequence[str], *, time_column: str | No
         if bad.size:
             j = int(bad[0]) + 1
             raise DeltarodError(
-                f"{path} line {body[j][0]}, column {time_column}: time {t[j]!r} s is not after the previous {t[j - 1]!r} s "
+                f"{path} line {body[j][0]}, column {time_column}: time {float(t[j])!r} s is not after the previous {float(t[j - 1])!r} s "
                 "(time must strictly increase)")
     return cols
 

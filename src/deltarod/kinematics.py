@@ -60,7 +60,7 @@ def inverse_kinematics(params: Params, p: np.ndarray, t: np.ndarray | None = Non
     if bad.any():
         n, leg = (int(x) for x in np.argwhere(bad)[0])
         raise UnreachableError(
-            f"platform position {tuple(np.round(p[n], 6))} m at sample {n}{_where(t, n)} is out of reach of leg {leg + 1}",
+            f"platform position {tuple(np.round(p[n], 6).tolist())} m at sample {n}{_where(t, n)} is out of reach of leg {leg + 1}",
             n, None if t is None else float(t[n]), leg + 1)
     # eq. (12) with h = tan(theta/2) (eq. 13): (G + E) h^2 - 2 F h + (G - E) = 0 ; its elbow-out root,
     # h = (F - sqrt(disc)) / (G + E), written in the rationalized form that never divides by 0 (eq. 14).
@@ -99,7 +99,7 @@ def forward_kinematics(params: Params, theta: np.ndarray) -> np.ndarray:
     bad = ~(z2 >= 0)
     if bad.any():
         n = int(np.argmax(bad))
-        raise UnreachableError(f"joint angles {tuple(np.round(theta[n], 6))} rad at sample {n}: the three legs do not meet", n)
+        raise UnreachableError(f"joint angles {tuple(np.round(theta[n], 6).tolist())} rad at sample {n}: the three legs do not meet", n)
     z = np.sqrt(z2)
     base = c1 + x[:, None] * ex + y[:, None] * ey
     pa, pb = base + z[:, None] * ez, base - z[:, None] * ez

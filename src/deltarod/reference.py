@@ -16,6 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import closed_loop, description, kinematics
+from .errors import DeltarodError
 from .params import Params
 from .terms import GROUPS, TorqueTerms
 from .trajectories import Trajectory
@@ -198,7 +199,10 @@ def build(params: Params) -> Reference:
 
 
 def from_description(params: Params, desc: description.Description) -> Reference:
-    model = pin.buildModelFromXML(desc.urdf)
+    try:
+        model = pin.buildModelFromXML(desc.urdf)
+    except (ValueError, RuntimeError) as exc:
+        raise DeltarodError(f"URDF ({desc.source}) could not be loaded by Pinocchio: {exc}") from None
     loop = closed_loop.from_model(model, [(c.name, c.link1, c.xyz1, c.link2, c.xyz2) for c in desc.closures],
                                   desc.actuated)
     m = loop.model

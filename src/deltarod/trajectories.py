@@ -84,7 +84,7 @@ class Trajectory:
             raise DeltarodError(f"trajectory {self.name!r}: needs at least one sample with a 1-D time vector")
         if n > 1 and np.any(np.diff(t) <= 0):
             i = int(np.argmax(np.diff(t) <= 0)) + 1
-            raise DeltarodError(f"trajectory {self.name!r}: time is not strictly increasing at sample {i} (t = {t[i]!r} s)")
+            raise DeltarodError(f"trajectory {self.name!r}: time is not strictly increasing at sample {i} (t = {float(t[i])!r} s)")
         object.__setattr__(self, "t", t)
 
     def __len__(self) -> int:

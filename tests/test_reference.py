@@ -1,0 +1,245 @@
+"""The reference checks its own work: closures, power balance, statics by hand, forward consistency,
+terms, and the generic closed-loop machinery on models that are not this robot."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from deltarod import closed_loop as CL
+from deltarod import kinematics, preset, reference, trajectories
+from deltarod.errors import UnreachableError
+from deltarod.trajectories import Trajectory
+
+SETS = ("paper", "paper-identified")
+NAMES = trajectories.STANDARD_NAMES
+
+
+@pytest.fixture(scope="module")
+def refs():
+    return {name: reference.build(preset(name)) for name in SETS}
+
+
+@pytest.mark.parametrize("pset", SETS)
+@pytest.mark.parametrize("name", NAMES)
+def test_closure_residuals(refs, pset, name):
+    """Every sample's q, v, a satisfy the seven point closures (Pinocchio's own kinematics)."""
+    ref = refs[pset]
+    st = ref.states(trajectories.standard(name))
+    data = ref.model.createData()
+    worst = np.zeros(3)
+    for q, v, a in zip(st.q, st.v, st.a):
+        worst = np.maximum(worst, [np.abs(CL.residual(ref.loop, data, q)).max(),
+                                   np.abs(CL.velocity_residual(ref.loop, data, q, v)).max(),
+                                   np.abs(CL.acceleration_residual(ref.loop, data, q, v, a)).max()])
+    assert worst[0] < 1e-12 and worst[1] < 1e-12 and worst[2] < 1e-10, worst
+
+
+# 8th-order central difference for d/dt: truncation ~ h^8 E^(9) / 630, far below 1e-8 of the peak power
+# for h = 1 ms against segments of 100 ms; round-off ~ eps E / h ~ 1e-12 W.
+_FD8 = np.array([1 / 280, -4 / 105, 1 / 5, -4 / 5, 0.0, 4 / 5, -1 / 5, 4 / 105, -1 / 280])
+
+
+def _energy_rate(ref, traj, h=1e-3):
+    """dE/dt (N,) W of Pinocchio's kinetic + potential energy, differentiated on the analytic trajectory:
+    each sample's own quintic segment is evaluated at t +- k h (its smooth continuation across ends)."""
+    seg = traj.segment_of()
+    energies = []
+    for k in range(-4, 5):
+        tk = traj.t + k * h
+        p, v, a = (np.empty_like(traj.p) for _ in range(3))
+        for j, s in enumerate(traj.segments):
+            sel = seg == j
+            p[sel], v[sel], a[sel], _ = s.evaluate(tk[sel])
+        st = ref.states(Trajectory(tk, p, v, a, name="shifted"))
+        data = ref.model.createData()
+        energies.append([pin.computeKineticEnergy(ref.model, data, q, vv) + pin.computePotentialEnergy(ref.model, data, q)
+                         for q, vv in zip(st.q, st.v)])
+    return _FD8 @ np.array(energies) / h
+
+
+@pytest.mark.parametrize("pset", SETS)
+@pytest.mark.parametrize("name", NAMES)
+def test_power_balance(refs, pset, name):
+    """sum tau_i dtheta_i = dE/dt + rod damping power + friction power, to 1e-8 of the peak power."""
+    ref, prm = refs[pset], preset(pset)
+    traj = trajectories.standard(name)
+    st = ref.states(traj)
+    tau = ref.torques(traj, st)
+    dth = st.joints.dtheta
+    power = np.sum(tau * dth, axis=1)
+    ldot = st.v[:, ref.iv["rod_slide"]]
+    dissipated = prm.c_d * ldot**2 + np.sum(prm.f_v * dth**2 + prm.f_c * np.abs(dth), axis=1)
+    err = power - (_energy_rate(ref, traj) + dissipated)
+    assert np.abs(power).max() > 1.0  # the check is not vacuous
+    assert np.abs(err).max() < 1e-8 * np.abs(power).max(), np.abs(err).max() / np.abs(power).max()
+
+
+def _static_by_hand(prm, P):
+    """Holding torques (3,) N·m at P from the potential energy U(theta), written out by hand:
+    tau = dU/dtheta = explicit part + J_r^-T dU/dP (virtual work, J_r tested against finite differences)."""
+    g, a = prm.g, prm.a
+    theta = kinematics.inverse_kinematics(prm, P[None])[0]
+    # U = -g (m_a a/2 + m_b a) sum sin(theta_i)                     (arm centres; bar centres' elbow half)
+    #   + g (3 m_b + m_p) z + g m_l1 (l1/2) z/l + g m_l2 (l - l2/2) z/l   (bars' platform half, platform, rods)
+    explicit = -g * (prm.m_a * a / 2 + prm.m_b * a) * np.cos(theta)
+    x, y, z = P
+    l = np.linalg.norm(P)
+    ez = np.array([0.0, 0.0, 1.0])
+    d_zl = ez / l - z * P / l**3  # d(z/l)/dP
+    grad = g * ((3 * prm.m_b + prm.m_p) * ez + prm.m_l1 * prm.l1 / 2 * d_zl + prm.m_l2 * (ez - prm.l2 / 2 * d_zl))
+    J = kinematics.jacobian(prm, P[None], theta[None])[0]
+    return explicit + np.linalg.solve(J.T, grad)
+
+
+@pytest.mark.parametrize("pset", SETS)
+@pytest.mark.parametrize("P", [(0.0, 0.0, -0.8), (0.1, -0.05, -0.75), (-0.15, 0.12, -0.9), (0.02, 0.2, -0.7)])
+def test_statics_by_hand(refs, pset, P):
+    P = np.array(P)
+    tau = refs[pset].torques(trajectories.static(P))[0]
+    assert np.abs(tau - _static_by_hand(preset(pset), P)).max() < 1e-10
+
+
+def test_symmetric_pose_equal_torques(refs):
+    tau = refs["paper"].torques(trajectories.static((0.0, 0.0, -0.8)))[0]
+    assert tau[0] < 0  # holding the arms up
+    assert np.ptp(tau) < 1e-12
+
+
+@pytest.mark.parametrize("pset", SETS)
+def test_vertical_rod_weight_on_platform(refs, pset):
+    """Rod vertical, at rest: the prismatic slide passes no axial force, so the platform carries exactly the
+    lower rod's weight m_l2 g (and nothing sideways)."""
+    ref, prm = refs[pset], preset(pset)
+    traj = trajectories.static((0.0, 0.0, -0.8))
+    st = ref.states(traj)
+    tau = ref.torques(traj, st)[0]
+    data = ref.model.createData()
+    lam = CL.constraint_forces(ref.loop, data, st.q[0], st.v[0], st.a[0], tau)
+    k = ref.loop.names.index("rod_end")
+    force_on_rod = lam[3 * k:3 * k + 3]  # acts on the lower rod's end (point1), -lambda on the platform
+    assert np.abs(force_on_rod - [0.0, 0.0, prm.m_l2 * prm.g]).max() < 1e-10
+
+
+@pytest.mark.parametrize("pset", SETS)
+def test_forward_consistency(refs, pset):
+    """constraintDynamics, given the computed torques, returns the planned accelerations on every sample of gate."""
+    ref = refs[pset]
+    traj = trajectories.standard("gate")
+    st = ref.states(traj)
+    tau = ref.torques(traj, st)
+    model = ref.model
+    data = model.createData()
+    cms, cds = ref.loop.constraint_models()
+    pin.initConstraintDynamics(model, data, cms, cds)
+    settings = pin.ProximalSettings(1e-14, 0.0, 10)
+    worst = 0.0
+    for k in range(len(traj)):
+        u = np.zeros(model.nv)
+        u[list(ref.loop.actuated_v)] = tau[k]
+        u -= CL.generalized_loads(model, st.v[k])
+        a = pin.constraintDynamics(model, data, st.q[k], st.v[k], u, cms, cds, settings)
+        worst = max(worst, np.abs(a - st.a[k]).max())
+    assert worst < 1e-8, worst
+
+
+@pytest.mark.parametrize("pset", SETS)
+@pytest.mark.parametrize("name", NAMES)
+def test_terms_add_up(refs, pset, name):
+    traj = trajectories.standard(name)
+    ref = refs[pset]
+    terms = ref.terms(traj)
+    tau = ref.torques(traj)
+    assert np.abs(terms.total - tau).max() < 1e-12
+    assert np.abs(terms["rod_inertia"]).max() > 1e-3 and np.abs(terms["bars_gravity"]).max() > 0.1
+
+
+def test_fast_path_matches_generic(refs):
+    """The batched closed form equals the per-sample generic machinery (G, Newton positions, accelerations, torques)."""
+    ref = refs["paper-identified"]
+    traj = trajectories.standard("gate")
+    st = ref.states(traj)
+    tau = ref.torques(traj, st)
+    data = ref.model.createData()
+    for k in (0, 57, 300, 543):
+        q, v, a = st.q[k], st.v[k], st.a[k]
+        G = CL.velocity_map(ref.loop, data, q)
+        assert np.abs(G - st.G[k]).max() < 1e-10
+        act = list(ref.loop.actuated_v)
+        q_guess = q.copy()
+        for name, iq in ref.iq.items():  # perturb the passive angles and the slide
+            if name.startswith(("bar_", "rod_")):
+                q_guess[iq] += 0.01
+        qs = CL.solve_positions(ref.loop, q_guess)
+        assert np.abs(CL.residual(ref.loop, data, qs)).max() < 1e-12
+        assert np.abs(CL.complete_velocity(ref.loop, data, q, v[act]) - v).max() < 1e-10
+        assert np.abs(CL.complete_acceleration(ref.loop, data, q, v, a[act]) - a).max() < 1e-8
+        assert np.abs(CL.inverse_dynamics(ref.loop, data, q, v, a) - tau[k]).max() < 1e-10
+
+
+def test_no_closure_reduces_to_rnea():
+    """A serial robot with no closures: the closed-loop inverse dynamics is Pinocchio's rnea."""
+    from importlib.metadata import distribution
+
+    dist = distribution("example-robot-data")
+    urdf = next(f for f in dist.files if str(f).endswith("ur_description/urdf/ur5_robot.urdf"))
+    model = pin.buildModelFromUrdf(str(dist.locate_file(urdf)))
+    names = [model.names[j] for j in range(1, model.njoints)]
+    loop = CL.from_model(model, [], names)
+    data = loop.model.createData()
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        q = pin.randomConfiguration(model)
+        v, a = rng.normal(size=model.nv), rng.normal(size=model.nv)
+        assert np.abs(CL.inverse_dynamics(loop, data, q, v, a) - pin.rnea(model, model.createData(), q, v, a)).max() < 1e-12
+
+
+FOURBAR = """<robot name="fourbar">
+ <link name="ground"/>
+ <link name="crank"><inertial><origin xyz="{h} 0 0"/><mass value="{m1}"/><inertia ixx="0" ixy="0" ixz="0" iyy="{i1}" iyz="0" izz="{i1}"/></inertial></link>
+ <link name="coupler"><inertial><origin xyz="{hd} 0 0"/><mass value="{mc}"/><inertia ixx="0" ixy="0" ixz="0" iyy="{ic}" iyz="0" izz="{ic}"/></inertial></link>
+ <link name="rocker"><inertial><origin xyz="{h} 0 0"/><mass value="{m3}"/><inertia ixx="0" ixy="0" ixz="0" iyy="{i3}" iyz="0" izz="{i3}"/></inertial></link>
+ <joint name="crank_joint" type="revolute"><parent link="ground"/><child link="crank"/><axis xyz="0 1 0"/><limit lower="-4" upper="4" effort="1" velocity="1"/></joint>
+ <joint name="coupler_joint" type="revolute"><parent link="crank"/><child link="coupler"/><origin xyz="{L} 0 0"/><axis xyz="0 1 0"/><limit lower="-4" upper="4" effort="1" velocity="1"/></joint>
+ <joint name="rocker_joint" type="revolute"><parent link="ground"/><child link="rocker"/><origin xyz="{d} 0 0"/><axis xyz="0 1 0"/><limit lower="-4" upper="4" effort="1" velocity="1"/></joint>
+</robot>"""
+
+
+def test_planar_four_bar_by_hand():
+    """A parallelogram four-bar (crank = rocker = L, coupler = ground = d) in a vertical plane: the coupler
+    translates, so tau = (m1 L²/3 + m3 L²/3 + mc L²) q'' - g L (m1/2 + m3/2 + mc) cos q  (q about +y: z = -L sin q)."""
+    L, d, m1, mc, m3, g = 0.3, 0.5, 1.2, 0.7, 0.9, 9.81
+    urdf = FOURBAR.format(L=L, h=L / 2, d=d, hd=d / 2, m1=m1, mc=mc, m3=m3, i1=m1 * L**2 / 12, ic=mc * d**2 / 12, i3=m3 * L**2 / 12)
+    model = pin.buildModelFromXML(urdf)
+    loop = CL.from_model(model, [("tip", "coupler", (d, 0, 0), "rocker", (L, 0, 0))], ["crank_joint"])
+    data = loop.model.createData()
+    m = loop.model
+    iq = {m.names[j]: m.joints[j].idx_q for j in range(1, m.njoints)}
+    for q0, dq, ddq in ((0.9, 1.3, -2.0), (-1.2, -0.4, 3.0), (2.0, 0.0, 0.0)):
+        guess = np.zeros(m.nq)
+        guess[iq["crank_joint"]], guess[iq["coupler_joint"]], guess[iq["rocker_joint"]] = q0, -q0 + 0.05, q0 - 0.05
+        q = CL.solve_positions(loop, guess)
+        assert abs(q[iq["rocker_joint"]] - q0) < 1e-10 and abs(q[iq["coupler_joint"]] + q0) < 1e-10
+        v = CL.complete_velocity(loop, data, q, [dq])
+        a = CL.complete_acceleration(loop, data, q, v, [ddq])
+        tau = CL.inverse_dynamics(loop, data, q, v, a)[0]
+        hand = (m1 * L**2 / 3 + m3 * L**2 / 3 + mc * L**2) * ddq - g * L * (m1 / 2 + m3 / 2 + mc) * np.cos(q0)
+        assert abs(tau - hand) < 1e-10
+
+
+def test_unreachable_names_sample(refs):
+    p = np.array([[0.0, 0.0, -0.8], [0.0, 0.0, -0.8], [0.0, 0.0, -0.1]])  # rod reaches, legs cannot fold that far
+    traj = Trajectory(np.array([0.0, 0.001, 0.002]), p, np.zeros_like(p), np.zeros_like(p), name="bad")
+    with pytest.raises(UnreachableError, match="sample 2") as info:
+        refs["paper"].torques(traj)
+    assert info.value.index == 2 and info.value.leg is not None and info.value.time == 0.002
+
+
+def test_gate_peaks_plausible(refs):
+    """Orientation figures (NOTES): ~9.8 N·m on leg 1 near t = 0.579 s, ~8.7 N·m on legs 2, 3 near 0.021 s."""
+    traj = trajectories.standard("gate")
+    tau = np.abs(refs["paper"].torques(traj))
+    k = tau.argmax(axis=0)
+    assert abs(tau[k[0], 0] - 9.8) < 0.05 and abs(traj.t[k[0]] - 0.579) < 0.003
+    assert abs(tau[k[1], 1] - 8.7) < 0.05 and abs(traj.t[k[1]] - 0.021) < 0.003
