@@ -7,8 +7,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from deltarod import checks, kinematics, preset, reference, trajectories
 from deltarod import closed_loop as CL
-from deltarod import kinematics, preset, reference, trajectories
 from deltarod.errors import UnreachableError
 from deltarod.trajectories import Trajectory
 
@@ -26,54 +26,38 @@ def refs():
 def test_closure_residuals(refs, pset, name):
     """Every sample's q, v, a satisfy the seven point closures (Pinocchio's own kinematics)."""
     ref = refs[pset]
-    st = ref.states(trajectories.standard(name))
-    data = ref.model.createData()
-    worst = np.zeros(3)
-    for q, v, a in zip(st.q, st.v, st.a):
-        worst = np.maximum(worst, [np.abs(CL.residual(ref.loop, data, q)).max(),
-                                   np.abs(CL.velocity_residual(ref.loop, data, q, v)).max(),
-                                   np.abs(CL.acceleration_residual(ref.loop, data, q, v, a)).max()])
-    assert worst[0] < 1e-12 and worst[1] < 1e-12 and worst[2] < 1e-10, worst
-
-
-# 8th-order central difference for d/dt: truncation ~ h^8 E^(9) / 630, far below 1e-8 of the peak power
-# for h = 1 ms against segments of 100 ms; round-off ~ eps E / h ~ 1e-12 W.
-_FD8 = np.array([1 / 280, -4 / 105, 1 / 5, -4 / 5, 0.0, 4 / 5, -1 / 5, 4 / 105, -1 / 280])
-
-
-def _energy_rate(ref, traj, h=1e-3):
-    """dE/dt (N,) W of Pinocchio's kinetic + potential energy, differentiated on the analytic trajectory:
-    each sample's own quintic segment is evaluated at t +- k h (its smooth continuation across ends)."""
-    seg = traj.segment_of()
-    energies = []
-    for k in range(-4, 5):
-        tk = traj.t + k * h
-        p, v, a = (np.empty_like(traj.p) for _ in range(3))
-        for j, s in enumerate(traj.segments):
-            sel = seg == j
-            p[sel], v[sel], a[sel], _ = s.evaluate(tk[sel])
-        st = ref.states(Trajectory(tk, p, v, a, name="shifted"))
-        data = ref.model.createData()
-        energies.append([pin.computeKineticEnergy(ref.model, data, q, vv) + pin.computePotentialEnergy(ref.model, data, q)
-                         for q, vv in zip(st.q, st.v)])
-    return _FD8 @ np.array(energies) / h
+    pos, vel, acc = checks.closure_residuals(ref, ref.states(trajectories.standard(name)))
+    assert pos < 1e-12 and vel < 1e-12 and acc < 1e-10, (pos, vel, acc)
 
 
 @pytest.mark.parametrize("pset", SETS)
 @pytest.mark.parametrize("name", NAMES)
 def test_power_balance(refs, pset, name):
     """sum tau_i dtheta_i = dE/dt + rod damping power + friction power, to 1e-8 of the peak power."""
-    ref, prm = refs[pset], preset(pset)
+    ref = refs[pset]
     traj = trajectories.standard(name)
     st = ref.states(traj)
-    tau = ref.torques(traj, st)
-    dth = st.joints.dtheta
-    power = np.sum(tau * dth, axis=1)
-    ldot = st.v[:, ref.iv["rod_slide"]]
-    dissipated = prm.c_d * ldot**2 + np.sum(prm.f_v * dth**2 + prm.f_c * np.abs(dth), axis=1)
-    err = power - (_energy_rate(ref, traj) + dissipated)
-    assert np.abs(power).max() > 1.0  # the check is not vacuous
-    assert np.abs(err).max() < 1e-8 * np.abs(power).max(), np.abs(err).max() / np.abs(power).max()
+    rel, peak = checks.power_balance(ref, traj, st, ref.torques(traj, st))
+    assert peak > 1.0  # the check is not vacuous
+    assert rel < 1e-8, rel
+
+
+def test_power_balance_detects_a_wrong_torque(refs):
+    """The check can fail: 1 % more torque on one leg breaks the balance far beyond its tolerance."""
+    ref = refs["paper"]
+    traj = trajectories.standard("gate")
+    st = ref.states(traj)
+    tau = ref.torques(traj, st) * np.array([1.01, 1.0, 1.0])
+    assert checks.power_balance(ref, traj, st, tau)[0] > 1e-4
+
+
+def test_power_balance_sampled_trajectory(refs):
+    """A trajectory read from a file has no analytic form: the sampled 4th-order check still holds to 1e-3."""
+    ref = refs["paper"]
+    g = trajectories.standard("gate")
+    traj = Trajectory(g.t, g.p, g.v, g.a, name="from file")
+    st = ref.states(traj)
+    assert checks.power_balance(ref, traj, st, ref.torques(traj, st))[0] < checks.TOLERANCES["power_balance_sampled"]
 
 
 def _static_by_hand(prm, P):
@@ -128,20 +112,7 @@ def test_forward_consistency(refs, pset):
     ref = refs[pset]
     traj = trajectories.standard("gate")
     st = ref.states(traj)
-    tau = ref.torques(traj, st)
-    model = ref.model
-    data = model.createData()
-    cms, cds = ref.loop.constraint_models()
-    pin.initConstraintDynamics(model, data, cms, cds)
-    settings = pin.ProximalSettings(1e-14, 0.0, 10)
-    worst = 0.0
-    for k in range(len(traj)):
-        u = np.zeros(model.nv)
-        u[list(ref.loop.actuated_v)] = tau[k]
-        u -= CL.generalized_loads(model, st.v[k])
-        a = pin.constraintDynamics(model, data, st.q[k], st.v[k], u, cms, cds, settings)
-        worst = max(worst, np.abs(a - st.a[k]).max())
-    assert worst < 1e-8, worst
+    assert checks.forward_consistency(ref, st, ref.torques(traj, st)) < 1e-8
 
 
 @pytest.mark.parametrize("pset", SETS)
