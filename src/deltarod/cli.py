@@ -159,5 +159,41 @@ def torques(traj: str, params_spec: str, model: str, fix: str | None, out: str, 
     click.echo(f"wrote {out}" + (f" and {terms_out}" if terms_out else "") + f" ({len(tr)} samples, model {model})")
 
 
+@main.command()
+@click.option("--trajectory", "trajs", multiple=True, help=TRAJ_HELP + " (repeatable; default gate)")
+@click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP)
+@click.option("--campaign", "campaign_file", default=None, type=click.Path(dir_okay=False),
+              help="A campaign YAML (e.g. validation/campaign.yaml): a list of runs.")
+@click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="Output directory.")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+@_friendly
+def validate(trajs: tuple[str, ...], params_spec: str, campaign_file: str | None, out: str, quiet: bool) -> None:
+    """Validation report(s): the paper's model against the reference, term by term, with the reference's checks."""
+    from . import campaign, report
+
+    command = "deltarod " + " ".join(sys.argv[1:]) if sys.argv and "deltarod" in sys.argv[0] else "deltarod validate"
+    if campaign_file is not None:
+        if trajs:
+            raise DeltarodError("give --campaign or --trajectory, not both")
+        specs, text = campaign.load(campaign_file)
+        results = campaign.run_many(specs, out, command=command, extra_hash=text, progress=not quiet)
+        where = f"{out}/index.html"
+    elif len(trajs) > 1:
+        specs = [campaign.RunSpec(t, params_spec) for t in trajs]
+        results = campaign.run_many(specs, out, command=command, progress=not quiet)
+        where = f"{out}/index.html"
+    else:
+        from . import params as P
+
+        r = report.run(P.resolve(params_spec), params_spec, load_trajectory(trajs[0] if trajs else "gate"), command=command)
+        report.write(r, out)
+        results, where = [r.metrics], f"{out}/report.html"
+    click.echo(report.summary_table(results))
+    click.echo(f"report: {where}")
+    failed = [m["run"]["trajectory"] + "/" + m["run"]["params"] for m in results if not m["checks_passed"]]
+    if failed:
+        _fail("the reference failed its self-checks in: " + ", ".join(failed) + " (see section 2 of the report)")
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

@@ -1,0 +1,58 @@
+"""Numbers that say how far a model is from the reference: per term and leg, and along the ladder."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .terms import TERM_NAMES, TorqueTerms
+
+
+def rms(x: np.ndarray, axis: int = 0) -> np.ndarray:
+    return np.sqrt(np.mean(np.square(x), axis=axis))
+
+
+def peak(x: np.ndarray, axis: int = 0) -> np.ndarray:
+    return np.max(np.abs(x), axis=axis)
+
+
+def error_stats(ref_total: np.ndarray, tau: np.ndarray) -> dict[str, list[float]]:
+    """Error of ``tau`` (N, 3) against ``ref_total`` (N, 3) per leg: max |e|, RMS e (N·m), max |e| relative to
+    the leg's peak reference torque."""
+    e = tau - ref_total
+    scale = peak(ref_total)
+    return {"max": peak(e).tolist(), "rms": rms(e).tolist(),
+            "relative": (peak(e) / np.where(scale > 0, scale, 1.0)).tolist()}
+
+
+def term_table(ref: TorqueTerms, model: TorqueTerms) -> list[dict]:
+    """One row per SPEC term and leg: the reference's and the model's peak and RMS, their difference
+    (max, RMS) and the difference's max relative to the leg's peak total reference torque."""
+    scale = peak(ref.total)
+    rows = []
+    for name in TERM_NAMES:
+        r, m = ref[name], model[name]
+        d = m - r
+        for i in range(3):
+            rows.append({
+                "term": name, "leg": i + 1,
+                "reference_peak": float(peak(r[:, i])), "reference_rms": float(rms(r[:, i])),
+                "model_peak": float(peak(m[:, i])), "model_rms": float(rms(m[:, i])),
+                "diff_max": float(peak(d[:, i])), "diff_rms": float(rms(d[:, i])),
+                "diff_relative": float(peak(d[:, i]) / scale[i]) if scale[i] > 0 else 0.0,
+            })
+    return rows
+
+
+def without_rod(terms: TorqueTerms) -> np.ndarray:
+    """Actuator torques (N, 3) with the rod's terms taken away (the paper's Figure 9)."""
+    return terms.total - terms["rod_gravity"] - terms["rod_inertia"] - terms["rod_damping"]
+
+
+def rod_effect(terms: TorqueTerms) -> dict[str, list[float]]:
+    """How much the rod changes the torques per leg (the paper's Figures 9-10): peak and RMS with and without it."""
+    with_rod, without = terms.total, without_rod(terms)
+    return {"peak_with": peak(with_rod).tolist(), "peak_without": peak(without).tolist(),
+            "rms_with": rms(with_rod).tolist(), "rms_without": rms(without).tolist(),
+            "peak_increase_percent": (100 * (peak(with_rod) / peak(without) - 1)).tolist(),
+            "rms_increase_percent": (100 * (rms(with_rod) / rms(without) - 1)).tolist(),
+            "rod_torque_peak": peak(with_rod - without).tolist()}

@@ -1,0 +1,337 @@
+"""Validation reports: the paper's model against the reference along a trajectory, term by term, with the
+reference's own checks, the ladder of switches, the paper's claims measured, and figures.
+
+A run writes into its output directory, atomically (a failed run leaves nothing behind):
+``report.html`` (self-contained), ``report.md`` + ``figures/*.png``, ``metrics.json`` (schema in
+``docs/metrics-schema.md``) and the torque CSVs behind every number.
+"""
+
+from __future__ import annotations
+
+import base64
+import datetime as _dt
+import hashlib
+import html
+import json
+import os
+import platform
+import shutil
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import checks as checks_mod
+from . import compare, files, paper_model, plots, reference
+from .params import DESCRIPTIONS, UNITS, Params
+from .terms import TERM_NAMES, TorqueTerms
+from .trajectories import Trajectory
+
+SCHEMA = "deltarod-validation/1"
+PACKAGE_DIR = Path(__file__).resolve().parent
+ERRATA = PACKAGE_DIR.parents[1] / "docs" / "paper-errata.md"
+
+
+def inputs_hash(extra: str = "") -> str:
+    """SHA-256 of the code that makes a report (every module of the package) and ``extra`` (e.g. a campaign file)."""
+    h = hashlib.sha256()
+    for path in sorted(PACKAGE_DIR.glob("*.py")):
+        h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    h.update(extra.encode())
+    return h.hexdigest()
+
+
+def ladder_rungs() -> list[tuple[str, frozenset[str]]]:
+    """(label, switches) of the ladder: the paper's model, each switch alone, all four."""
+    return ([("paper", frozenset())] + [(f"+{s}", frozenset({s})) for s in paper_model.SWITCHES]
+            + [("all four", frozenset(paper_model.SWITCHES))])
+
+
+@dataclass(frozen=True)
+class Run:
+    """Everything one validation run computed (arrays for the figures and CSVs, and the metrics)."""
+
+    params: Params
+    params_name: str
+    traj: Trajectory
+    ref_terms: TorqueTerms
+    ref_tau: np.ndarray
+    ladder: dict[str, TorqueTerms]
+    rod: object
+    ref_rod_force: np.ndarray
+    checks: list[checks_mod.Check]
+    metrics: dict = field(default_factory=dict)
+
+    @property
+    def paper_terms(self) -> TorqueTerms:
+        return self.ladder["paper"]
+
+    @property
+    def passed(self) -> bool:
+        return all(c.passed for c in self.checks)
+
+
+def _rod_force_reference(ref: reference.Reference, st: reference.States, tau: np.ndarray) -> np.ndarray:
+    """Force (N, 3) N the platform exerts on the rod at P in the reference (minus the closure force on the platform)."""
+    from . import closed_loop as CL
+
+    data = ref.model.createData()
+    k = ref.loop.names.index("rod_end")
+    return np.array([CL.constraint_forces(ref.loop, data, q, v, a, t)[3 * k:3 * k + 3]
+                     for q, v, a, t in zip(st.q, st.v, st.a, tau)])
+
+
+def run(params: Params, params_name: str, traj: Trajectory, command: str = "", extra_hash: str = "") -> Run:
+    """Compute a validation run (nothing is written). Raises on an unreachable trajectory, naming the sample."""
+    ref = reference.build(params)
+    st = ref.states(traj)
+    ref_tau = ref.torques(traj, st)
+    ref_terms = ref.terms(traj, st)
+    ladder = {label: paper_model.terms(params, traj, fix) for label, fix in ladder_rungs()}
+    rod_state = paper_model.rod_state(params, traj)
+    rod_force = _rod_force_reference(ref, st, ref_tau)
+    checks = checks_mod.run_all(ref, traj, st, ref_tau)
+    r = Run(params, params_name, traj, ref_terms, ref_tau, ladder, rod_state, rod_force, checks)
+    r.metrics.update(metrics(r, command, extra_hash))
+    return r
+
+
+def _versions() -> dict[str, str]:
+    import pinocchio
+
+    from . import __version__
+
+    return {"deltarod": __version__, "pinocchio": pinocchio.__version__, "numpy": np.__version__,
+            "python": platform.python_version()}
+
+
+def metrics(r: Run, command: str, extra_hash: str) -> dict:
+    """Every number of the report, machine-readable (see docs/metrics-schema.md)."""
+    prm, traj = r.params, r.traj
+    ref_total = r.ref_terms.total
+    ladder = {}
+    for label, fix in ladder_rungs():
+        ladder[label] = {"fix": sorted(fix), **compare.error_stats(ref_total, r.ladder[label].total)}
+    base = np.array(ladder["paper"]["max"])
+    reductions = {s: (base - np.array(ladder[f"+{s}"]["max"])).tolist() for s in paper_model.SWITCHES}
+    worst_leg = int(np.argmax(base))
+    cause = max(paper_model.SWITCHES, key=lambda s: reductions[s][worst_leg])
+    rs = r.rod
+    phi1, phi2 = np.asarray(rs.phi1), np.asarray(rs.phi2)
+    jump1 = float(np.abs(np.diff(phi1[:, 2])).max()) if len(traj) > 1 else 0.0
+    jump2 = float(np.abs(np.diff(phi2[:, 2])).max()) if len(traj) > 1 else 0.0
+    F = np.asarray(rs.F)
+    return {
+        "schema": SCHEMA,
+        "run": {"trajectory": traj.name, "params": r.params_name, "samples": len(traj), "duration_s": traj.duration,
+                "command": command, "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+                "versions": _versions(), "inputs_hash": inputs_hash(extra_hash)},
+        "parameters": {k: {"value": (list(v) if isinstance(v, tuple) else v), "unit": UNITS[k],
+                           "assumed": k in prm.assumed} for k, v in prm.to_dict().items()},
+        "checks_passed": r.passed,
+        "checks": [{"name": c.name, "value": c.value, "tolerance": c.tolerance, "unit": c.unit, "passed": c.passed,
+                    "how": c.how} for c in r.checks],
+        "peak_torque_reference": compare.peak(ref_total).tolist(),
+        "terms": compare.term_table(r.ref_terms, r.paper_terms),
+        "ladder": ladder,
+        "headline": {"paper_max_error": float(base.max()), "worst_leg": worst_leg + 1,
+                     "paper_max_error_relative": ladder["paper"]["relative"][worst_leg],
+                     "main_cause": cause, "reduction_by_switch": reductions,
+                     "all_switches_max_error": float(max(ladder["all four"]["max"]))},
+        "rod_effect": {"reference": compare.rod_effect(r.ref_terms), "paper": compare.rod_effect(r.paper_terms)},
+        "rod": {"paper_force_peak": compare.peak(F).tolist(),
+                "reference_force_peak": compare.peak(r.ref_rod_force).tolist(),
+                "paper_force_error_max": compare.peak(F - r.ref_rod_force).tolist(),
+                "moment_on_platform": 0.0,
+                "system1_phi_largest_step": jump1, "system2_phi_largest_step": jump2,
+                "system1_theta_min": float(np.abs(phi1[:, 1]).min()),
+                "system1_det_min": float(np.abs(np.asarray(rs.det_t1)).min()),
+                "system2_det_min": float(np.abs(np.asarray(rs.det_t2)).min())},
+    }
+
+
+# ---------------------------------------------------------------------------------------------- writing
+def _figures(r: Run) -> list[tuple[str, str, object]]:
+    t, title = r.traj.t, f"{r.traj.name}, {r.params_name}"
+    rs = r.rod
+    ladder_labels = [label for label, _ in ladder_rungs()]
+    errs = [r.metrics["ladder"][lab]["max"] for lab in ladder_labels]
+    return [
+        ("platform_motion", "Platform position, velocity and acceleration (the paper's Figure 7)",
+         lambda: plots.platform_motion(t, r.traj.p, r.traj.v, r.traj.a, title)),
+        ("rod_axes", "Rod axis variables in both systems, rates, accelerations, force on the platform (Figures 6 and 8)",
+         lambda: plots.rod_axes(t, np.asarray(rs.phi1), np.asarray(rs.phi2), np.asarray(rs.dphi2),
+                                np.asarray(rs.ddphi2), np.asarray(rs.F), title)),
+        ("torques_with_without_rod", "Actuator torques without and with the rod, reference (Figures 9-10)",
+         lambda: plots.with_without_rod(t, r.ref_terms.total, compare.without_rod(r.ref_terms), title)),
+        ("reference_vs_paper", "Reference against the paper's model, per leg, with the error",
+         lambda: plots.reference_vs_model(t, r.ref_terms.total, r.paper_terms.total, title)),
+        ("terms_reference", "The reference's torque split into the SPEC's terms",
+         lambda: plots.stacked_terms(t, {k: r.ref_terms[k] for k in TERM_NAMES}, title)),
+        ("ladder", "Largest error of each rung of the ladder, per leg",
+         lambda: plots.ladder(ladder_labels, errs, title)),
+    ]
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.3g}" if (x == 0 or 1e-3 <= abs(x) < 1e4) else f"{x:.2e}"
+
+
+def _tables(r: Run) -> dict[str, tuple[list[str], list[list[str]]]]:
+    m = r.metrics
+    out = {}
+    out["params"] = (["key", "value", "unit", "meaning"],
+                     [[k, (", ".join(_fmt(x) for x in v["value"]) if isinstance(v["value"], list) else _fmt(v["value"]))
+                       + (" (assumed)" if v["assumed"] else ""), v["unit"], DESCRIPTIONS[k]] for k, v in m["parameters"].items()])
+    out["checks"] = (["check", "value", "tolerance", "unit", "result", "how"],
+                     [[c["name"], _fmt(c["value"]), _fmt(c["tolerance"]), c["unit"], "PASS" if c["passed"] else "FAIL", c["how"]]
+                      for c in m["checks"]])
+    out["terms"] = (["term", "leg", "ref peak", "ref RMS", "paper peak", "paper RMS", "diff max", "diff RMS", "diff / peak τ"],
+                    [[row["term"], str(row["leg"])] + [_fmt(row[k]) for k in ("reference_peak", "reference_rms", "model_peak",
+                                                                                 "model_rms", "diff_max", "diff_rms")]
+                     + [f"{100 * row['diff_relative']:.2f} %"] for row in m["terms"]])
+    out["ladder"] = (["model", "max err leg 1", "leg 2", "leg 3", "RMS err leg 1", "leg 2", "leg 3", "max / peak τ (worst leg)"],
+                     [[lab] + [_fmt(x) for x in v["max"]] + [_fmt(x) for x in v["rms"]] + [f"{100 * max(v['relative']):.2f} %"]
+                      for lab, v in m["ladder"].items()])
+    rows = []
+    for model in ("reference", "paper"):
+        e = m["rod_effect"][model]
+        for i in range(3):
+            rows.append([model, str(i + 1), _fmt(e["peak_without"][i]), _fmt(e["peak_with"][i]), f"{e['peak_increase_percent'][i]:+.1f} %",
+                         _fmt(e["rms_without"][i]), _fmt(e["rms_with"][i]), f"{e['rms_increase_percent'][i]:+.1f} %"])
+    out["rod_effect"] = (["model", "leg", "peak without rod", "peak with", "change", "RMS without", "RMS with", "change"], rows)
+    rod = m["rod"]
+    out["rod"] = (["quantity", "value"], [
+        ["peak rod force on the platform, paper model (x, y, z)", ", ".join(_fmt(x) for x in rod["paper_force_peak"]) + " N"],
+        ["peak rod force on the platform, reference (x, y, z)", ", ".join(_fmt(x) for x in rod["reference_force_peak"]) + " N"],
+        ["largest difference paper − reference (x, y, z)", ", ".join(_fmt(x) for x in rod["paper_force_error_max"]) + " N"],
+        ["moment of the rod on the platform", "0 (a point joint at P; the rod's spin is held by the fourth motor)"],
+        ["system 1: largest step of φ between samples", f"{_fmt(rod['system1_phi_largest_step'])} rad"],
+        ["system 2: largest step of φ between samples", f"{_fmt(rod['system2_phi_largest_step'])} rad"],
+        ["system 1: smallest |θ| (0 = on the singular axis)", f"{_fmt(rod['system1_theta_min'])} rad"],
+        ["smallest |det J_t1| / |det J_t2|", f"{_fmt(rod['system1_det_min'])} / {_fmt(rod['system2_det_min'])}"],
+    ])
+    return out
+
+
+def _headline(r: Run) -> str:
+    h = r.metrics["headline"]
+    red = h["reduction_by_switch"][h["main_cause"]][h["worst_leg"] - 1]
+    return (f"The paper's model is off by up to {h['paper_max_error']:.3g} N·m ({100 * h['paper_max_error_relative']:.1f} % of the "
+            f"peak torque) on leg {h['worst_leg']}; its main cause is `{h['main_cause']}` (that switch alone removes "
+            f"{red:.3g} N·m of it). With all four switches the model meets the reference to {h['all_switches_max_error']:.1e} N·m.")
+
+
+def _md_table(header, rows) -> str:
+    return "\n".join(["| " + " | ".join(header) + " |", "|" + "---|" * len(header)] + ["| " + " | ".join(r) + " |" for r in rows])
+
+
+def _html_table(header, rows) -> str:
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
+    body = "".join("<tr>" + "".join(f"<td class='{'fail' if c == 'FAIL' else ('pass' if c == 'PASS' else '')}'>{html.escape(c)}</td>"
+                                    for c in row) + "</tr>" for row in rows)
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+SECTIONS = [("1. What was run", "params"), ("2. The reference checks its own work", "checks"),
+            ("3. Term by term: reference against the paper's model", "terms"),
+            ("4. The ladder: the paper's error attributed to its causes", "ladder"),
+            ("5a. The paper's claim: the rod makes the torques larger (Figures 9-10)", "rod_effect"),
+            ("5b. The rod's force on the platform and its coordinate systems (Figures 6, 8d)", "rod")]
+
+
+def write(r: Run, out_dir: str | Path, links: dict[str, str] | None = None) -> Path:
+    """Write the run's report into ``out_dir`` atomically (replacing a previous report there)."""
+    out_dir = Path(out_dir)
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
+    try:
+        _write_into(r, tmp, links or {})
+        if out_dir.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old.", dir=out_dir.parent))
+            os.replace(out_dir, old / "x")
+            os.replace(tmp, out_dir)
+            shutil.rmtree(old)
+        else:
+            os.replace(tmp, out_dir)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out_dir
+
+
+def _write_into(r: Run, d: Path, links: dict[str, str]) -> None:
+    (d / "figures").mkdir()
+    t = r.traj.t
+    files.write_torques(d / "torques_reference.csv", t, r.ref_tau)
+    r.ref_terms.write(d / "terms_reference.csv")
+    r.paper_terms.write(d / "terms_paper.csv")
+    for label, _ in ladder_rungs():
+        files.write_torques(d / f"torques_{_slug(label)}.csv", t, r.ladder[label].total)
+    files.write_text_atomic(d / "metrics.json", json.dumps(r.metrics, indent=1) + "\n")
+    figs = []
+    for name, caption, make in _figures(r):
+        plots.save(make(), d / "figures" / f"{name}.png")
+        figs.append((name, caption))
+    tables = _tables(r)
+    m = r.metrics
+    status = ("All reference checks PASS." if r.passed else
+              "**FAIL: the reference failed a self-check (section 2); its numbers below are not to be trusted.**")
+    errata = ERRATA.read_text() if ERRATA.exists() else "(docs/paper-errata.md not found)"
+    md = [f"# Validation: `{m['run']['trajectory']}` with `{m['run']['params']}`", "", status, "", "**" + _headline(r) + "**", "",
+          f"deltarod {m['run']['versions']['deltarod']}, Pinocchio {m['run']['versions']['pinocchio']}, numpy "
+          f"{m['run']['versions']['numpy']}, Python {m['run']['versions']['python']}; {m['run']['date']}; "
+          f"{m['run']['samples']} samples over {m['run']['duration_s']:.3g} s; command: `{m['run']['command']}`", ""]
+    for k, v in links.items():
+        md.append(f"[{k}]({v})  ")
+    fig_of = {"params": ["platform_motion"], "checks": [], "terms": ["reference_vs_paper", "terms_reference"],
+              "ladder": ["ladder"], "rod_effect": ["torques_with_without_rod"], "rod": ["rod_axes"]}
+    captions = dict(figs)
+    for title, key in SECTIONS:
+        md += ["", f"## {title}", "", _md_table(*tables[key]), ""]
+        md += [f"![{captions[f]}](figures/{f}.png)\n\n*{captions[f]}*\n" for f in fig_of[key]]
+    md += ["", "## 6. Files", "", "Torques behind every number: `torques_reference.csv`, `terms_reference.csv`, `terms_paper.csv`, "
+           "`torques_<rung>.csv` for each rung of the ladder; all numbers in `metrics.json` (schema: docs/metrics-schema.md).",
+           "", "## 7. Errata of the paper", "", errata]
+    files.write_text_atomic(d / "report.md", "\n".join(md) + "\n")
+    body = [f"<h1>Validation: <code>{html.escape(m['run']['trajectory'])}</code> with <code>{html.escape(m['run']['params'])}</code></h1>",
+            f"<p class='{'pass' if r.passed else 'fail'}'><b>{html.escape(status.strip('*'))}</b></p>",
+            f"<p class='headline'>{html.escape(_headline(r))}</p>",
+            f"<p class='meta'>{html.escape(md[6])}</p>"]
+    body += [f"<p><a href='{html.escape(v)}'>{html.escape(k)}</a></p>" for k, v in links.items()]
+    for title, key in SECTIONS:
+        body += [f"<h2>{html.escape(title)}</h2>", _html_table(*tables[key])]
+        for f in fig_of[key]:
+            data = base64.b64encode((d / "figures" / f"{f}.png").read_bytes()).decode()
+            body.append(f"<figure><img alt='{html.escape(captions[f])}' src='data:image/png;base64,{data}'/>"
+                        f"<figcaption>{html.escape(captions[f])}</figcaption></figure>")
+    body += ["<h2>7. Errata of the paper</h2>", f"<pre class='errata'>{html.escape(errata)}</pre>"]
+    files.write_text_atomic(d / "report.html", _page(f"deltarod validation — {m['run']['trajectory']}, {m['run']['params']}", body))
+
+
+def _page(title: str, body: list[str]) -> str:
+    css = ("body{font-family:system-ui,sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;color:#222}"
+           "table{border-collapse:collapse;margin:1em 0;font-size:0.85em}td,th{border:1px solid #ccc;padding:3px 7px;text-align:right}"
+           "th{background:#f0f0f0}td:first-child{text-align:left}.pass{color:#161}.fail{color:#b00;font-weight:bold}"
+           "img{max-width:100%}figure{margin:1em 0}figcaption{font-style:italic;color:#555}.headline{font-size:1.1em;"
+           "background:#f6f6ff;padding:0.6em;border-left:4px solid #447}.errata{white-space:pre-wrap;font-size:0.8em}")
+    return (f"<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
+            f"<style>{css}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
+
+
+def _slug(label: str) -> str:
+    return {"paper": "paper", "all four": "paper_fix-all"}.get(label, "paper_fix-" + label.lstrip("+"))
+
+
+def summary_table(runs: list[dict]) -> str:
+    """Terminal summary: one line per run (metrics dicts)."""
+    head = f"{'trajectory':<12} {'params':<17} {'checks':<7} {'paper max err':>14} {'rel':>7}  {'main cause':<14} {'all four':>9}"
+    lines = [head, "-" * len(head)]
+    for m in runs:
+        h = m["headline"]
+        lines.append(f"{m['run']['trajectory']:<12} {m['run']['params']:<17} {'PASS' if m['checks_passed'] else 'FAIL':<7} "
+                     f"{h['paper_max_error']:>10.4f} N·m {100 * h['paper_max_error_relative']:>6.1f}%  {h['main_cause']:<14} "
+                     f"{h['all_switches_max_error']:>9.1e}")
+    return "\n".join(lines)
+
