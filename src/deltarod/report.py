@@ -316,8 +316,12 @@ def _page(title: str, body: list[str]) -> str:
            "th{background:#f0f0f0}td:first-child{text-align:left}.pass{color:#161}.fail{color:#b00;font-weight:bold}"
            "img{max-width:100%}figure{margin:1em 0}figcaption{font-style:italic;color:#555}.headline{font-size:1.1em;"
            "background:#f6f6ff;padding:0.6em;border-left:4px solid #447}.errata{white-space:pre-wrap;font-size:0.8em}")
+    # a self-check a headless browser can read back: how many images decoded, and any script error
+    probe = ("<script>addEventListener('error',e=>{document.documentElement.dataset.errors=(document.documentElement.dataset.errors||'')"
+             "+e.message+';'});addEventListener('load',()=>{const i=[...document.images];document.documentElement.dataset.images="
+             "i.filter(x=>x.complete&&x.naturalWidth>0).length+'/'+i.length;});</script>")
     return (f"<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
-            f"<style>{css}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
+            f"<style>{css}</style>{probe}</head><body>\n" + "\n".join(body) + "\n</body></html>\n")
 
 
 def _slug(label: str) -> str:

@@ -1,0 +1,223 @@
+"""Torque feedforward control in closed-loop simulation (the paper's Section 5.3).
+
+The plant is the reference's constrained forward dynamics (Pinocchio ``constraintDynamics`` on the closed-loop
+model) integrated with RK4, with actuator friction and slide damping as its parameters say, optional torque
+saturation, and the controller's torque held over each servo period (zero-order hold). The controller sees
+only the measured motor angles and rates (plus optional noise): joint-space PD on the desired joint
+trajectory plus a feedforward from a chosen model.
+
+Feedforward timing: a held torque acts over [t_k, t_k + T]; the feedforward is the model's torque at the
+middle of that interval, t_k + T/2, which makes the hold's error second order in T.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from . import closed_loop as CL
+from . import kinematics, reference
+from .errors import DeltarodError
+from .params import Params
+from .trajectories import Trajectory
+
+FEEDFORWARDS = ("none", "traditional", "paper", "exact")
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Joint-space PD gains: ``kp`` (3,) N·m/rad, ``kd`` (3,) N·m·s/rad."""
+
+    kp: tuple[float, float, float] = (600.0, 600.0, 600.0)
+    kd: tuple[float, float, float] = (30.0, 30.0, 30.0)
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """Servo-rate log: ``t`` (K,), measured ``theta``/``dtheta`` (K, 3), desired ``theta_d``/``dtheta_d`` (K, 3),
+    commanded ``tau`` (K, 3) N·m (after saturation), feedforward ``tau_ff`` (K, 3), closure residual (K,) m."""
+
+    t: np.ndarray
+    theta: np.ndarray
+    dtheta: np.ndarray
+    theta_d: np.ndarray
+    dtheta_d: np.ndarray
+    tau: np.ndarray
+    tau_ff: np.ndarray
+    residual: np.ndarray
+
+    @property
+    def error(self) -> np.ndarray:
+        """Tracking error theta_d - theta (K, 3) rad."""
+        return self.theta_d - self.theta
+
+
+class Plant:
+    """The reference robot as a simulated plant: state (q, v) of the whole tree."""
+
+    def __init__(self, params: Params, baumgarte: tuple[float, float] = (0.0, 0.0)):
+        self.ref = reference.build(params)
+        self.model = self.ref.model
+        self.data = self.model.createData()
+        self.cms, self.cds = self.ref.loop.constraint_models()
+        for cm in self.cms:
+            cm.m_baumgarte_parameters.Kp = baumgarte[0]  # scalar gains in pin 4.1 (NOTES-pinocchio)
+            cm.m_baumgarte_parameters.Kd = baumgarte[1]
+        pin.initConstraintDynamics(self.model, self.data, self.cms, self.cds)
+        self.settings = pin.ProximalSettings(1e-12, 0.0, 10)
+        self.act = list(self.ref.loop.actuated_v)
+        self.params = params
+
+    def acceleration(self, q: np.ndarray, v: np.ndarray, tau_act: np.ndarray) -> np.ndarray:
+        """Joint accelerations (nv,) for motor torques ``tau_act`` (3,) N·m, with friction and damping."""
+        u = -CL.generalized_loads(self.model, v)
+        u[self.act] += tau_act
+        return pin.constraintDynamics(self.model, self.data, q, v, u, self.cms, self.cds, self.settings)
+
+    def step(self, q: np.ndarray, v: np.ndarray, tau_act: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """One RK4 step of length ``dt`` s with the torque held (on the configuration manifold via pin.integrate)."""
+        m = self.model
+        a1 = self.acceleration(q, v, tau_act)
+        q2, v2 = pin.integrate(m, q, v * dt / 2), v + a1 * dt / 2
+        a2 = self.acceleration(q2, v2, tau_act)
+        q3, v3 = pin.integrate(m, q, v2 * dt / 2), v + a2 * dt / 2
+        a3 = self.acceleration(q3, v3, tau_act)
+        q4, v4 = pin.integrate(m, q, v3 * dt), v + a3 * dt
+        a4 = self.acceleration(q4, v4, tau_act)
+        qn = pin.integrate(m, q, (v + 2 * v2 + 2 * v3 + v4) * dt / 6)
+        vn = v + (a1 + 2 * a2 + 2 * a3 + a4) * dt / 6
+        return qn, vn
+
+    def residual(self, q: np.ndarray) -> float:
+        return float(np.abs(CL.residual(self.ref.loop, self.data, q)).max())
+
+    def energy(self, q: np.ndarray, v: np.ndarray) -> float:
+        return pin.computeKineticEnergy(self.model, self.data, q, v) + pin.computePotentialEnergy(self.model, self.data, q)
+
+    def initial_state(self, traj: Trajectory) -> tuple[np.ndarray, np.ndarray]:
+        """A state consistent with the closures at the trajectory's first sample."""
+        st = self.ref.states(_first(traj))
+        return st.q[0].copy(), st.v[0].copy()
+
+    def motors(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        iq = [self.ref.iq[f"motor_{i}"] for i in (1, 2, 3)]
+        return q[iq].copy(), v[self.act].copy()
+
+
+def _first(traj: Trajectory) -> Trajectory:
+    return Trajectory(traj.t[:1], traj.p[:1], traj.v[:1], traj.a[:1], name=traj.name)
+
+
+def at_times(traj: Trajectory, t: np.ndarray) -> Trajectory:
+    """The trajectory evaluated at times ``t`` (analytically when it has segments, else interpolated linearly)."""
+    t = np.asarray(t, dtype=float)
+    if traj.segments:
+        ends = np.array([s.t0 + s.duration for s in traj.segments])
+        seg = np.minimum(np.searchsorted(ends, t - 1e-12), len(traj.segments) - 1)
+        p, v, a = (np.empty((len(t), 3)) for _ in range(3))
+        for j, s in enumerate(traj.segments):
+            sel = seg == j
+            tt = np.clip(t[sel], s.t0, s.t0 + s.duration)  # hold the end pose after the last segment
+            p[sel], v[sel], a[sel], _ = s.evaluate(tt)
+            rest = t[sel] > s.t0 + s.duration
+            v[np.flatnonzero(sel)[rest]] = 0.0
+            a[np.flatnonzero(sel)[rest]] = 0.0
+        return Trajectory(t, p, v, a, name=traj.name, segments=traj.segments)
+    cols = [np.column_stack([np.interp(t, traj.t, x[:, k]) for k in range(3)]) for x in (traj.p, traj.v, traj.a)]
+    return Trajectory(t, *cols, name=traj.name)
+
+
+def feedforward(kind: str, params: Params, traj: Trajectory, fix: frozenset[str] = frozenset()) -> np.ndarray:
+    """Feedforward torques (N, 3) N·m along ``traj`` from a model: none, traditional (eq. 39, no rod),
+    paper (eq. 40, with ``fix`` switches) or exact (the reference)."""
+    if kind == "none":
+        return np.zeros((len(traj), 3))
+    if kind == "exact":
+        return reference.build(params).torques(traj)
+    if kind in ("traditional", "paper"):
+        from . import compare, paper_model
+
+        terms = paper_model.terms(params, traj, fix)
+        return compare.without_rod(terms) if kind == "traditional" else terms.total
+    raise DeltarodError(f"unknown feedforward {kind!r}; expected one of {', '.join(FEEDFORWARDS)}")
+
+
+def simulate(plant: Plant, traj: Trajectory, ff_kind: str = "exact", ff_params: Params | None = None,
+             fix: frozenset[str] = frozenset(), gains: Gains = Gains(), servo_rate: float = 1000.0,
+             plant_dt: float = 1e-3, saturation: float | None = None, noise: tuple[float, float] = (0.0, 0.0),
+             seed: int = 0, progress: bool = False) -> SimResult:
+    """Closed-loop simulation along ``traj``: PD + feedforward at ``servo_rate`` Hz, RK4 plant steps of at most
+    ``plant_dt`` s inside each servo period; ``noise`` = (angle std rad, rate std rad/s) on the measurements."""
+    T = 1.0 / servo_rate
+    sub = max(1, int(round(T / plant_dt)))
+    h = T / sub
+    t = traj.t[0] + np.arange(int(round(traj.duration * servo_rate)) + 1) * T
+    desired = kinematics.trajectory_joints(plant.params, at_times(traj, t))
+    ff = feedforward(ff_kind, ff_params or plant.params, at_times(traj, t + T / 2), fix)
+    kp, kd = np.asarray(gains.kp, dtype=float), np.asarray(gains.kd, dtype=float)
+    rng = np.random.default_rng(seed)
+    q, v = plant.initial_state(traj)
+    K = len(t)
+    log = {k: np.zeros((K, 3)) for k in ("theta", "dtheta", "tau")}
+    res = np.zeros(K)
+    it = range(K)
+    if progress:
+        from tqdm import tqdm
+
+        it = tqdm(it, desc="simulating", unit="servo", leave=False)
+    for k in it:
+        th, dth = plant.motors(q, v)
+        log["theta"][k], log["dtheta"][k] = th, dth
+        res[k] = plant.residual(q)
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+            raise DeltarodError(f"simulation diverged at t = {t[k]:.4g} s")
+        meas_th = th + noise[0] * rng.standard_normal(3) if noise[0] else th
+        meas_dth = dth + noise[1] * rng.standard_normal(3) if noise[1] else dth
+        u = ff[k] + kp * (desired.theta[k] - meas_th) + kd * (desired.dtheta[k] - meas_dth)
+        if saturation is not None:
+            u = np.clip(u, -saturation, saturation)
+        log["tau"][k] = u
+        if k == K - 1:
+            break
+        for _ in range(sub):
+            q, v = plant.step(q, v, u, h)
+    return SimResult(t, log["theta"], log["dtheta"], desired.theta, desired.dtheta, log["tau"], ff, res)
+
+
+def metrics(r: SimResult) -> dict:
+    """RMS and peak tracking error per joint (rad), and the closures' largest residual (m)."""
+    e = r.error
+    return {"rms_error": np.sqrt((e**2).mean(axis=0)).tolist(), "peak_error": np.abs(e).max(axis=0).tolist(),
+            "peak_torque": np.abs(r.tau).max(axis=0).tolist(), "closure_residual_max": float(r.residual.max()),
+            "samples": int(len(r.t)), "duration_s": float(r.t[-1] - r.t[0])}
+
+
+def write_log(r: SimResult, path) -> None:
+    """The tracking log CSV: t, measured and desired angles and rates, commanded and feedforward torques."""
+    from .files import write_csv
+
+    cols = ["t"] + [f"{k}{i}" for k in ("theta", "theta_d", "dtheta", "dtheta_d", "tau", "tau_ff") for i in (1, 2, 3)] + ["closure_residual"]
+    write_csv(path, cols, np.column_stack([r.t, r.theta, r.theta_d, r.dtheta, r.dtheta_d, r.tau, r.tau_ff, r.residual]))
+
+
+def figure(results: dict[str, SimResult], title: str):
+    """The paper's Figure 15: planned and actual joint angles, and the tracking errors per joint, per feedforward."""
+    from .plots import LEG_COLORS, plt
+
+    fig, axs = plt.subplots(2, len(results), figsize=(6 * len(results), 6), squeeze=False, constrained_layout=True)
+    for c, (label, r) in enumerate(results.items()):
+        for i in range(3):
+            axs[0, c].plot(r.t, r.theta_d[:, i], color=LEG_COLORS[i], label=f"planned {i + 1}")
+            axs[0, c].plot(r.t, r.theta[:, i], "--", color="k", lw=0.8, label=f"actual {i + 1}" if i == 0 else None)
+            axs[1, c].plot(r.t, r.error[:, i] * 1e3, color=LEG_COLORS[i], label=f"e{i + 1}")
+        axs[0, c].set_title(f"feedforward: {label}")
+        axs[0, c].set_ylabel("joint angle (rad)")
+        axs[1, c].set_ylabel("tracking error (mrad)")
+        for ax in axs[:, c]:
+            ax.set_xlabel("t (s)")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8)
+    fig.suptitle(title)
+    return fig
