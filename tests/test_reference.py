@@ -214,3 +214,11 @@ def test_gate_peaks_plausible(refs):
     k = tau.argmax(axis=0)
     assert abs(tau[k[0], 0] - 9.8) < 0.05 and abs(traj.t[k[0]] - 0.579) < 0.003
     assert abs(tau[k[1], 1] - 8.7) < 0.05 and abs(traj.t[k[1]] - 0.021) < 0.003
+
+
+def test_single_sample_terms(refs):
+    """A one-sample trajectory (a controller's call) gives terms of shape (1, 3) that add up."""
+    traj = trajectories.static((0.05, -0.02, -0.85))
+    terms = refs["paper"].terms(traj)
+    assert terms["bars_gravity"].shape == (1, 3)
+    assert np.abs(terms.total - refs["paper"].torques(traj)).max() < 1e-12

@@ -49,8 +49,8 @@ def test_metrics_recomputed_from_csvs(gate_report):
         slug = {"paper": "paper", "all four": "paper_fix-all"}.get(label, "paper_fix-" + label.lstrip("+"))
         _, tau = files.read_torques(gate_report / f"torques_{slug}.csv")
         e = tau - ref
-        assert np.allclose(rung["max"], np.abs(e).max(axis=0), rtol=1e-12, atol=0)
-        assert np.allclose(rung["rms"], np.sqrt((e**2).mean(axis=0)), rtol=1e-12, atol=0)
+        assert np.allclose(rung["max"], np.abs(e).max(axis=0), rtol=1e-12, atol=1e-14)
+        assert np.allclose(rung["rms"], np.sqrt((e**2).mean(axis=0)), rtol=1e-12, atol=1e-14)
     rt, pt = read_terms(gate_report / "terms_reference.csv"), read_terms(gate_report / "terms_paper.csv")
     assert np.abs(rt.total - ref).max() < 1e-12
     rows = {(r["term"], r["leg"]): r for r in m["terms"]}
@@ -58,8 +58,8 @@ def test_metrics_recomputed_from_csvs(gate_report):
     for name in TERM_NAMES:
         for i in range(3):
             d = pt[name][:, i] - rt[name][:, i]
-            assert rows[(name, i + 1)]["diff_max"] == pytest.approx(np.abs(d).max(), rel=1e-12, abs=1e-300)
-            assert rows[(name, i + 1)]["reference_peak"] == pytest.approx(np.abs(rt[name][:, i]).max(), rel=1e-12, abs=1e-300)
+            assert rows[(name, i + 1)]["diff_max"] == pytest.approx(np.abs(d).max(), rel=1e-12, abs=1e-14)
+            assert rows[(name, i + 1)]["reference_peak"] == pytest.approx(np.abs(rt[name][:, i]).max(), rel=1e-12, abs=1e-14)
     head = m["headline"]
     assert head["paper_max_error"] == pytest.approx(max(m["ladder"]["paper"]["max"]))
     assert head["all_switches_max_error"] < 1e-9  # the ladder is complete

@@ -24,6 +24,8 @@ from .params import Params
 from .trajectories import Trajectory
 
 FEEDFORWARDS = ("none", "traditional", "paper", "exact")
+#: The paper's "roughly reduced by half" (Section 5.3), read as an RMS-error ratio paper/traditional in this window.
+ABOUT_HALF = (0.4, 0.6)
 
 
 @dataclass(frozen=True)
@@ -221,3 +223,19 @@ def figure(results: dict[str, SimResult], title: str):
             ax.legend(fontsize=8)
     fig.suptitle(title)
     return fig
+
+
+def cycles(traj: Trajectory, n: int) -> Trajectory:
+    """The trajectory run back and forth ``n`` times (needs analytic segments)."""
+    if not traj.segments:
+        raise DeltarodError(f"trajectory {traj.name!r}: --cycles needs a standard (segment) trajectory")
+    from .trajectories import from_segments
+
+    fwd = [traj.segments[0].start] + [s.end for s in traj.segments]
+    durs = [s.duration for s in traj.segments]
+    pts, dd = list(fwd), list(durs)
+    for c in range(1, n):
+        seq = fwd[::-1] if c % 2 else fwd
+        pts += seq[1:]
+        dd += durs[::-1] if c % 2 else durs
+    return from_segments(f"{traj.name} x{n}", pts, dd)

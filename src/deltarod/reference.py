@@ -162,8 +162,10 @@ class Reference:
         Q = np.asfortranarray(st.q.T)
         if gravity_only:
             Z = np.zeros((model.nv, st.q.shape[0]), order="F")
-            return pin.rneaInParallel(self.threads, pool, Q, Z, Z).T
-        return pin.rneaInParallel(self.threads, pool, Q, np.asfortranarray(st.v.T), np.asfortranarray(st.a.T)).T
+            out = pin.rneaInParallel(self.threads, pool, Q, Z, Z)
+        else:
+            out = pin.rneaInParallel(self.threads, pool, Q, np.asfortranarray(st.v.T), np.asfortranarray(st.a.T))
+        return np.asarray(out).reshape(model.nv, -1).T  # a batch of one comes back 1-D
 
     def _project(self, st: States, tau_tree: np.ndarray) -> np.ndarray:
         return np.einsum("nvk,nv->nk", st.G, tau_tree)

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from . import checks as checks_mod
-from . import compare, files, paper_model, plots, reference
+from . import compare, files, paper_model, plots, reference, rod
 from .params import DESCRIPTIONS, UNITS, Params
 from .terms import TERM_NAMES, TorqueTerms
 from .trajectories import Trajectory
@@ -58,7 +58,7 @@ class Run:
     ref_terms: TorqueTerms
     ref_tau: np.ndarray
     ladder: dict[str, TorqueTerms]
-    rod: object
+    rod_state: paper_model.RodState
     ref_rod_force: np.ndarray
     checks: list[checks_mod.Check]
     metrics: dict = field(default_factory=dict)
@@ -117,7 +117,7 @@ def metrics(r: Run, command: str, extra_hash: str) -> dict:
     reductions = {s: (base - np.array(ladder[f"+{s}"]["max"])).tolist() for s in paper_model.SWITCHES}
     worst_leg = int(np.argmax(base))
     cause = max(paper_model.SWITCHES, key=lambda s: reductions[s][worst_leg])
-    rs = r.rod
+    rs = r.rod_state
     phi1, phi2 = np.asarray(rs.phi1), np.asarray(rs.phi2)
     jump1 = float(np.abs(np.diff(phi1[:, 2])).max()) if len(traj) > 1 else 0.0
     jump2 = float(np.abs(np.diff(phi2[:, 2])).max()) if len(traj) > 1 else 0.0
@@ -146,15 +146,15 @@ def metrics(r: Run, command: str, extra_hash: str) -> dict:
                 "moment_on_platform": 0.0,
                 "system1_phi_largest_step": jump1, "system2_phi_largest_step": jump2,
                 "system1_theta_min": float(np.abs(phi1[:, 1]).min()),
-                "system1_det_min": float(np.abs(np.asarray(rs.det_t1)).min()),
-                "system2_det_min": float(np.abs(np.asarray(rs.det_t2)).min())},
+                "system1_det_min": float(np.abs(rod.det_jacobian_t1(phi1)).min()),
+                "system2_det_min": float(np.abs(rod.det_jacobian_t2(phi2)).min())},
     }
 
 
 # ---------------------------------------------------------------------------------------------- writing
 def _figures(r: Run) -> list[tuple[str, str, object]]:
     t, title = r.traj.t, f"{r.traj.name}, {r.params_name}"
-    rs = r.rod
+    rs = r.rod_state
     ladder_labels = [label for label, _ in ladder_rungs()]
     errs = [r.metrics["ladder"][lab]["max"] for lab in ladder_labels]
     return [

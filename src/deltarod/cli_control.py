@@ -1,0 +1,101 @@
+"""``deltarod control``: argument handling for the closed-loop feedforward simulation."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+from .errors import DeltarodError
+
+PARAMS_HELP = "preset (paper, paper-identified) or a YAML parameter file"
+
+
+def _floats3(text: str | None, name: str, default: tuple[float, float, float]) -> tuple[float, float, float]:
+    if text is None:
+        return default
+    try:
+        vals = [float(x) for x in text.split(",")]
+    except ValueError:
+        vals = []
+    if len(vals) == 1:
+        vals *= 3
+    if len(vals) != 3 or not all(v >= 0 for v in vals):
+        raise DeltarodError(f"--{name} expects one or three non-negative numbers separated by commas, got {text!r}")
+    return tuple(vals)  # type: ignore[return-value]
+
+
+@click.command()
+@click.option("--trajectory", "traj", default="gate", show_default=True, help="gate, line, line-axis, or a trajectory CSV")
+@click.option("--plant", "plant_spec", default="paper-identified", show_default=True, help="the simulated robot: " + PARAMS_HELP)
+@click.option("--feedforward", "ff", type=click.Choice(["none", "traditional", "paper", "exact"]), default="paper", show_default=True)
+@click.option("--fix", default=None, help="ladder switches for --feedforward paper (comma-separated or 'all').")
+@click.option("--ff-params", "ff_spec", default=None, help="parameters of the feedforward model (default: the plant's). " + PARAMS_HELP)
+@click.option("--kp", default=None, help="proportional gains N·m/rad (one or three, default 600).")
+@click.option("--kd", default=None, help="derivative gains N·m·s/rad (one or three, default 30).")
+@click.option("--cycles", default=1, show_default=True, type=click.IntRange(1, 1000), help="run the trajectory back and forth N times.")
+@click.option("--servo-rate", default=1000.0, show_default=True, type=click.FloatRange(min=10), help="control rate, Hz.")
+@click.option("--plant-step", default=1e-3, show_default=True, type=click.FloatRange(min=1e-6), help="largest RK4 step of the plant, s.")
+@click.option("--saturation", default=None, type=click.FloatRange(min=0), help="torque limit, N·m.")
+@click.option("--noise", default=None, help="measurement noise std: angle rad[,rate rad/s].")
+@click.option("--seed", default=0, show_default=True, type=int)
+@click.option("--compare", "compare_mode", is_flag=True, help="run the paper's comparison: traditional against paper, same gains and plant.")
+@click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="output directory")
+@click.option("--quiet", is_flag=True)
+def control(traj, plant_spec, ff, fix, ff_spec, kp, kd, cycles, servo_rate, plant_step, saturation, noise, seed,
+            compare_mode, out, quiet):
+    """Closed-loop simulation: PD + torque feedforward on the reference robot (the paper's Section 5.3)."""
+    from . import control as C
+    from . import files, paper_model, params as P, plots
+    from .cli import load_trajectory
+
+    plant_prm = P.resolve(plant_spec)
+    ff_prm = P.resolve(ff_spec) if ff_spec else plant_prm
+    tr = load_trajectory(traj)
+    if cycles > 1:
+        tr = C.cycles(tr, cycles)
+    gains = C.Gains(_floats3(kp, "kp", C.Gains().kp), _floats3(kd, "kd", C.Gains().kd))
+    nz = (0.0, 0.0)
+    if noise:
+        try:
+            vals = [float(x) for x in noise.split(",")]
+        except ValueError:
+            raise DeltarodError(f"--noise expects 'ANGLE_STD[,RATE_STD]', got {noise!r}") from None
+        nz = (vals[0], vals[1] if len(vals) > 1 else 0.0)
+    fixset = paper_model.parse_fix(fix or "")
+    if fixset and ff != "paper" and not compare_mode:
+        raise DeltarodError("--fix applies to --feedforward paper only")
+    plant = C.Plant(plant_prm)
+    kinds = ("traditional", "paper") if compare_mode else (ff,)
+    results, metrics = {}, {}
+    for kind in kinds:
+        r = C.simulate(plant, tr, kind, ff_prm, fixset if kind == "paper" else frozenset(), gains, servo_rate, plant_step,
+                       saturation, nz, seed, progress=not quiet)
+        label = kind + (f" (fix {','.join(sorted(fixset))})" if kind == "paper" and fixset else "")
+        results[label] = r
+        metrics[label] = C.metrics(r)
+    out_dir = Path(out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for label, r in results.items():
+        C.write_log(r, out_dir / f"tracking_{label.split(' ')[0]}.csv")
+    doc = {"trajectory": tr.name, "plant": plant_spec, "feedforward_params": ff_spec or plant_spec, "gains": {"kp": gains.kp, "kd": gains.kd},
+           "servo_rate_hz": servo_rate, "plant_step_s": plant_step, "saturation": saturation, "noise": nz, "results": metrics}
+    if compare_mode:
+        lab_t, lab_p = list(metrics)
+        ratio = [p / t if t > 0 else float("nan") for p, t in zip(metrics[lab_p]["rms_error"], metrics[lab_t]["rms_error"])]
+        doc["ratio_rms_paper_over_traditional"] = ratio
+        doc["about_half_window"] = list(C.ABOUT_HALF)
+        doc["claim_holds_per_joint"] = [bool(C.ABOUT_HALF[0] <= x <= C.ABOUT_HALF[1]) for x in ratio]
+        doc["claim_about_half_holds"] = all(doc["claim_holds_per_joint"])
+    files.write_text_atomic(out_dir / "metrics.json", json.dumps(doc, indent=1) + "\n")
+    plots.save(C.figure(results, f"Tracking on {tr.name}, plant {plant_spec}"), out_dir / "tracking.png")
+    for label, m in metrics.items():
+        click.echo(f"{label:<24} RMS error (mrad) " + ", ".join(f"{1e3 * x:.4f}" for x in m["rms_error"])
+                   + " | peak " + ", ".join(f"{1e3 * x:.4f}" for x in m["peak_error"]) + f" | closure residual {m['closure_residual_max']:.1e} m")
+    if compare_mode:
+        holds = doc["claim_holds_per_joint"]
+        verdict = "holds" if all(holds) else ("holds on joints " + ", ".join(str(i + 1) for i, h in enumerate(holds) if h) if any(holds) else "does not hold")
+        click.echo("RMS ratio paper/traditional per joint: " + ", ".join(f"{x:.3f}" for x in doc["ratio_rms_paper_over_traditional"])
+                   + f" — the paper's 'about half' claim {verdict} ('about half' read as a ratio in [{C.ABOUT_HALF[0]}, {C.ABOUT_HALF[1]}])")
+    click.echo(f"wrote {out_dir}/metrics.json, tracking.png and the tracking logs")
