@@ -113,14 +113,18 @@ def urdf(params_spec: str, out: str) -> None:
     click.echo("wrote " + ", ".join(str(p) for p in paths))
 
 
-MODELS = ("reference", "paper")
+MODELS = ("reference", "paper", "mujoco")
 
 
 def model_terms(model: str, prm, tr, fix: str | None):
     """Torque terms of ``model`` along ``tr`` (library dispatch shared by the commands)."""
-    if model == "reference":
+    if model in ("reference", "mujoco"):
         if fix:
             raise DeltarodError("--fix applies to --model paper only")
+        if model == "mujoco":
+            from . import mujoco_reference
+
+            return mujoco_reference.terms(prm, tr)
         from . import reference
 
         return reference.build(prm).terms(tr)
@@ -133,7 +137,8 @@ def model_terms(model: str, prm, tr, fix: str | None):
 @click.option("--trajectory", "traj", required=True, help=TRAJ_HELP)
 @click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP)
 @click.option("--model", type=click.Choice(MODELS), default="reference", show_default=True,
-              help="reference: exact Pinocchio closed-loop model; paper: Zhang et al.'s model.")
+              help="reference: exact Pinocchio closed-loop model; paper: Zhang et al.'s model; "
+              "mujoco: the exact model computed with MuJoCo (needs deltarod[mujoco]).")
 @click.option("--fix", default=None, help="paper model only: switches to exact physics, comma-separated "
               "(rod-inertia, rod-metric, platform-mass, exact-bars) or 'all'.")
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Output torque CSV (t,tau1,tau2,tau3).")
@@ -145,10 +150,15 @@ def torques(traj: str, params_spec: str, model: str, fix: str | None, out: str, 
 
     prm = P.resolve(params_spec)
     tr = load_trajectory(traj)
-    if model == "reference" and terms_out is None and not fix:
-        from . import reference
+    if model in ("reference", "mujoco") and terms_out is None and not fix:
+        if model == "mujoco":
+            from . import mujoco_reference
 
-        tau = reference.build(prm).torques(tr)
+            tau = mujoco_reference.torques(prm, tr)
+        else:
+            from . import reference
+
+            tau = reference.build(prm).torques(tr)
         files.write_torques(out, tr.t, tau)
     else:
         terms = model_terms(model, prm, tr, fix)
@@ -193,6 +203,94 @@ def validate(trajs: tuple[str, ...], params_spec: str, campaign_file: str | None
     failed = [m["run"]["trajectory"] + "/" + m["run"]["params"] for m in results if not m["checks_passed"]]
     if failed:
         _fail("the reference failed its self-checks in: " + ", ".join(failed) + " (see section 2 of the report)")
+
+
+@main.command()
+@click.option("--trajectory", "traj", required=True, help=TRAJ_HELP)
+@click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP)
+@click.option("--speed", type=float, default=1.0, show_default=True, help="Playback speed, times real time.")
+@click.option("--loop", is_flag=True, help="Live viewer: play again and again until Ctrl-C.")
+@click.option("--color-by", "color_by", type=click.Choice(("none", "reference", "paper", "difference")),
+              default="none", show_default=True,
+              help="Colour each upper arm by its torque (difference: paper minus reference).")
+@click.option("--rod-force", "show_force", is_flag=True, help="Show the rod's force on the platform (paper model).")
+@click.option("--fps", type=float, default=60.0, show_default=True, help="Frames per second shown.")
+@click.option("--html", "html", default=None, type=click.Path(dir_okay=False),
+              help="Write a self-contained HTML page instead of serving a live viewer.")
+@_friendly
+def viz(traj: str, params_spec: str, speed: float, loop: bool, color_by: str, show_force: bool, fps: float,
+        html: str | None) -> None:
+    """3D view of the robot along a trajectory: a live meshcat viewer on 127.0.0.1, or an HTML page."""
+    from . import params as P, reference, viz as V
+
+    prm = P.resolve(params_spec)
+    tr = load_trajectory(traj)
+    ref = reference.build(prm)
+    q = ref.states(tr).q
+    torque = V.arm_torques(color_by, prm, tr, ref)
+    force = V.rod_force(prm, tr) if show_force else None
+    if html is not None:
+        if loop:
+            raise DeltarodError("--loop applies to the live viewer only, not with --html")
+        res = V.static_html(html, ref, q, tr.t, fps=fps, speed=speed, torque=torque, rod_force=force,
+                            title=f"{tr.name} ({params_spec})")
+        click.echo(f"wrote {html} ({res.frames} frames at {fps:g} fps, speed x{speed:g}, {res.size / 1e6:.2f} MB)")
+        if res.tau_max is not None:
+            click.echo(V.range_text(res.tau_max))
+        return
+    V.live(ref, q, tr.t, speed=speed, loop=loop, fps=fps, torque=torque, rod_force=force, out=click.echo)
+
+
+@main.command()
+@click.option("--trajectory", "traj", required=True, help=TRAJ_HELP)
+@click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP)
+@click.option("--fix", default=None, help="ladder switches (rod-inertia, rod-metric change xi) or 'all'.")
+@click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Output CSV.")
+@_friendly
+def rod(traj: str, params_spec: str, fix: str | None, out: str) -> None:
+    """The rod's axis variables in coordinate systems 1 and 2, their rates and accelerations, xi and F (eqs. 3-33).
+
+    System 1's rates are NaN where it is singular (the rod vertical, on the z axis)."""
+    from . import files, paper_model, params as P
+
+    prm = P.resolve(params_spec)
+    tr = load_trajectory(traj)
+    rs = paper_model.rod_state(prm, tr, paper_model.parse_fix(fix or ""))
+    header, cols = ["t"], [tr.t]
+    for sysname, arrs in (("s1", (rs.phi1, rs.dphi1, rs.ddphi1)), ("s2", (rs.phi2, rs.dphi2, rs.ddphi2))):
+        for prefix, arr in zip(("", "d", "dd"), arrs):
+            header += [f"{sysname}_{prefix}{v}" for v in ("l", "theta", "phi")]
+            cols.append(arr)
+    header += ["xi_l", "xi_theta", "xi_phi", "Fx", "Fy", "Fz"]
+    cols += [rs.xi, rs.F]
+    files.write_csv(out, header, np.column_stack(cols))
+    click.echo(f"wrote {out} ({len(tr)} samples)")
+
+
+def _register(cmd: click.Command) -> None:
+    """Add a command defined in another module, with the same one-line error handling."""
+    if isinstance(cmd, click.Group):
+        for sub in cmd.commands.values():
+            sub.callback = _friendly(sub.callback)
+    elif cmd.callback is not None:
+        cmd.callback = _friendly(cmd.callback)
+    main.add_command(cmd)
+
+
+from .cli_control import control as _control  # noqa: E402
+
+_register(_control)
+
+
+@main.command()
+@click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP)
+@click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Output MJCF (.xml).")
+@_friendly
+def mjcf(params_spec: str, out: str) -> None:
+    """Write the robot's MJCF for MuJoCo (the URDF's tree, closures as equality constraints) for a parameter set."""
+    from . import mjcf as M, params as P
+
+    click.echo(f"wrote {M.write(P.resolve(params_spec), out)}")
 
 
 if __name__ == "__main__":  # pragma: no cover
