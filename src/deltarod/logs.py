@@ -1,0 +1,218 @@
+"""Measured joint logs of a real robot: the log format and reader, the platform motion recovered from the
+joints (zero-phase smoothing and differentiation), and synthetic logs for tests and the docs.
+
+Log format (CSV, one header line, columns found by name):
+  ``t`` (s), ``theta1..3`` (rad), optionally ``dtheta1..3`` (rad/s), ``tau1..3`` (N·m) or ``current1..3`` (A,
+  with a torque constant per motor). A unit may follow a name in brackets: ``theta1[deg]``, ``dtheta1[deg/s]``,
+  ``t[ms]``; ``--deg`` reads unbracketed angles and rates in degrees. Sampling may be non-uniform (reported).
+
+Smoothing and differentiation (the default, chosen for servo logs): a Savitzky-Golay filter of polynomial order
+``order`` (default 5) over a window of ``window`` s (default 0.025 s, 25 samples at 1 kHz), applied to the angles
+on a uniform grid (the log is resampled by cubic interpolation if it is not uniform) and differentiated
+analytically: it is zero-phase (a symmetric, non-causal filter), exact on polynomials of degree <= order, and
+its error on a smooth motion is ~ window^(order+1) times the motion's (order+1)-th derivative. On a 1 kHz log
+of a standard trajectory the default recovers accelerations to ~1e-4 of their peak with no noise (see
+``tests/test_logs.py`` for the bounds with noise and quantisation).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import kinematics
+from .errors import DeltarodError, UnreachableError
+from .params import Params
+from .trajectories import Trajectory
+
+_UNITS = {"rad": 1.0, "deg": math.pi / 180, "rad/s": 1.0, "deg/s": math.pi / 180, "s": 1.0, "ms": 1e-3,
+          "N·m": 1.0, "Nm": 1.0, "N.m": 1.0, "A": 1.0, "mNm": 1e-3}
+_COL = re.compile(r"^\s*([A-Za-z_]+?)([123])?\s*(?:\[(.+)\])?\s*$")
+
+
+@dataclass(frozen=True)
+class JointLog:
+    """A measured log: ``t`` (N,) s, ``theta`` (N, 3) rad, optional ``dtheta`` (N, 3) rad/s and ``tau`` (N, 3) N·m."""
+
+    t: np.ndarray
+    theta: np.ndarray
+    dtheta: np.ndarray | None
+    tau: np.ndarray | None
+    source: str = "log"
+
+    @property
+    def uniform(self) -> bool:
+        dt = np.diff(self.t)
+        return bool(dt.size == 0 or np.ptp(dt) <= 1e-6 * dt.mean())
+
+    @property
+    def rate_hz(self) -> float:
+        return float(1.0 / np.median(np.diff(self.t)))
+
+
+def read_log(path: str | Path, deg: bool = False, torque_constants: tuple[float, float, float] | None = None,
+             gap_factor: float = 5.0) -> JointLog:
+    """Read a joint log; errors name the file, the line and the column."""
+    path = Path(path)
+    try:
+        lines = path.read_text().splitlines()
+    except OSError as exc:
+        raise DeltarodError(f"cannot read log {path}: {exc.strerror}") from None
+    if not lines:
+        raise DeltarodError(f"{path}: empty log; expected a header with t,theta1,theta2,theta3")
+    names, scales = [], []
+    for raw in lines[0].split(","):
+        m = _COL.match(raw)
+        if not m:
+            raise DeltarodError(f"{path} line 1: cannot read column name {raw.strip()!r}")
+        base, leg, unit = m.group(1), m.group(2) or "", m.group(3)
+        if unit is not None and unit not in _UNITS:
+            raise DeltarodError(f"{path} line 1, column {raw.strip()}: unknown unit {unit!r}; known: {', '.join(_UNITS)}")
+        scale = _UNITS[unit] if unit is not None else (math.pi / 180 if deg and base in ("theta", "dtheta") else 1.0)
+        names.append(base + leg)
+        scales.append(scale)
+    from .files import read_csv
+
+    need = ["t", "theta1", "theta2", "theta3"]
+    missing = [c for c in need if c not in names]
+    if missing:
+        raise DeltarodError(f"{path} line 1: missing column(s) {', '.join(missing)}; a log needs t,theta1,theta2,theta3")
+    tmp = "\n".join([",".join(names)] + lines[1:])
+    cols = _read_renamed(path, tmp, names)
+    cols = {k: v * scales[names.index(k)] for k, v in cols.items()}
+    t = cols["t"]
+    dt = np.diff(t)
+    if dt.size and np.any(dt > gap_factor * np.median(dt)):
+        k = int(np.argmax(dt > gap_factor * np.median(dt))) + 1
+        raise DeltarodError(f"{path} line {k + 2}: a gap in time of {dt[k - 1]:.6g} s after t = {t[k - 1]:.6g} s "
+                            f"(more than {gap_factor:g} x the median step {np.median(dt):.3g} s)")
+    theta = np.column_stack([cols[f"theta{i}"] for i in (1, 2, 3)])
+    dtheta = np.column_stack([cols[f"dtheta{i}"] for i in (1, 2, 3)]) if all(f"dtheta{i}" in cols for i in (1, 2, 3)) else None
+    tau = None
+    if all(f"tau{i}" in cols for i in (1, 2, 3)):
+        tau = np.column_stack([cols[f"tau{i}"] for i in (1, 2, 3)])
+    elif all(f"current{i}" in cols for i in (1, 2, 3)):
+        if torque_constants is None:
+            raise DeltarodError(f"{path}: the log has motor currents: give the torque constants (N·m/A) to turn them into torques")
+        tau = np.column_stack([cols[f"current{i}"] * torque_constants[i - 1] for i in (1, 2, 3)])
+    return JointLog(t, theta, dtheta, tau, str(path))
+
+
+def _read_renamed(path: Path, text: str, names: list[str]) -> dict[str, np.ndarray]:
+    """read_csv on the text with normalised names, errors still naming ``path``."""
+    import tempfile
+
+    from .files import read_csv
+
+    with tempfile.NamedTemporaryFile("w", suffix=".csv", delete=False) as f:
+        f.write(text)
+        tmp = Path(f.name)
+    try:
+        return read_csv(tmp, [n for n in names if n], time_column="t")
+    except DeltarodError as exc:
+        raise DeltarodError(str(exc).replace(str(tmp), str(path))) from None
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def savgol(y: np.ndarray, dt: float, window: float = 0.025, order: int = 5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Zero-phase Savitzky-Golay smoothing of ``y`` (N, k) on a uniform grid of step ``dt``: value, first and second
+    derivatives. Ends use the filter's polynomial fit (``mode='interp'``)."""
+    from scipy.signal import savgol_filter
+
+    n = int(round(window / dt)) | 1
+    n = max(n, order + 2 + (order % 2 == 0))
+    if n > y.shape[0]:
+        raise DeltarodError(f"the log is too short ({y.shape[0]} samples) for a {window:g} s smoothing window")
+    return tuple(savgol_filter(y, n, order, deriv=d, delta=dt, axis=0, mode="interp") for d in (0, 1, 2))  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class Recovered:
+    """Motion recovered from a log: the platform trajectory and the smoothed joint motion (uniform grid)."""
+
+    traj: Trajectory
+    theta: np.ndarray
+    dtheta: np.ndarray
+    ddtheta: np.ndarray
+    tau: np.ndarray | None
+    resampled: bool
+
+
+def platform_motion(params: Params, theta: np.ndarray, dtheta: np.ndarray, ddtheta: np.ndarray,
+                    t: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Platform position (N, 3) m by forward kinematics, velocity v = J^-1 dtheta and acceleration from the
+    differentiated closure s_i·(a - ...) (the inverse of kinematics.joint_motion's rate equations)."""
+    try:
+        p = kinematics.forward_kinematics(params, theta)
+    except UnreachableError as exc:
+        where = f" (t = {t[exc.index]:.6g} s)" if t is not None else ""
+        raise UnreachableError(f"joint angles at sample {exc.index}{where} are outside the reachable set: {exc}", exc.index,
+                               None if t is None else float(t[exc.index])) from None
+    g = kinematics.leg_geometry(params, p, theta, t)
+    J = g.s / g.st[..., None]
+    v = np.linalg.solve(J, dtheta[..., None])[..., 0]
+    w = v[:, None, :] - g.dB * dtheta[..., None]
+    # s_i · a = (s_i·dB_i) ddtheta_i - |w_i|^2 + (s_i·ddB_i) dtheta_i^2
+    rhs = g.st * ddtheta - np.einsum("nik,nik->ni", w, w) + np.einsum("nik,nik->ni", g.s, g.ddB) * dtheta**2
+    a = np.linalg.solve(g.s, rhs[..., None])[..., 0]
+    return p, v, a
+
+
+def recover(params: Params, log: JointLog, window: float = 0.025, order: int = 5) -> Recovered:
+    """Smooth and differentiate the log's angles, then the platform motion (every model can be evaluated on it)."""
+    t, theta, tau = log.t, log.theta, log.tau
+    resampled = not log.uniform
+    if resampled:
+        from scipy.interpolate import CubicSpline
+
+        dt = float(np.median(np.diff(t)))
+        grid = t[0] + dt * np.arange(int(math.floor((t[-1] - t[0]) / dt)) + 1)
+        theta = CubicSpline(t, theta, axis=0)(grid)
+        tau = None if tau is None else np.column_stack([np.interp(grid, t, tau[:, i]) for i in range(3)])
+        t = grid
+    dt = float(np.mean(np.diff(t)))
+    _, dth, ddth = savgol(theta, dt, window, order)
+    # the pose from the measured angles themselves (exact on a noise-free log), the rates from the filter
+    p, v, a = platform_motion(params, theta, dth, ddth, t)
+    return Recovered(Trajectory(t, p, v, a, name=Path(log.source).stem), theta, dth, ddth, tau, resampled)
+
+
+def synthetic(params: Params, traj: Trajectory, rate_hz: float = 1000.0, torque_noise: float = 0.0,
+              angle_noise: float = 0.0, counts_per_rev: int | None = None, time_offset: float = 0.0,
+              seed: int = 0) -> JointLog:
+    """A "measured" log whose truth is known: the reference's motion and torques along ``traj`` sampled at
+    ``rate_hz``, with Gaussian torque and angle noise, encoder quantisation and a time offset."""
+    from . import reference
+    from .control import at_times
+
+    n = int(round(traj.duration * rate_hz)) + 1
+    tt = traj.t[0] + np.arange(n) / rate_hz
+    sampled = at_times(traj, tt)
+    jm = kinematics.trajectory_joints(params, sampled)
+    tau = reference.build(params).torques(sampled)
+    rng = np.random.default_rng(seed)
+    theta = jm.theta + angle_noise * rng.standard_normal(jm.theta.shape)
+    if counts_per_rev:
+        q = 2 * math.pi / counts_per_rev
+        theta = np.round(theta / q) * q
+    tau = tau + torque_noise * rng.standard_normal(tau.shape)
+    return JointLog(tt + time_offset, theta, None, tau, f"synthetic {traj.name}")
+
+
+def write_log(path: str | Path, log: JointLog) -> None:
+    """Write a log in the format above (rad, rad/s, N·m)."""
+    from .files import write_csv
+
+    header, cols = ["t", "theta1", "theta2", "theta3"], [log.t, log.theta]
+    if log.dtheta is not None:
+        header += ["dtheta1", "dtheta2", "dtheta3"]
+        cols.append(log.dtheta)
+    if log.tau is not None:
+        header += ["tau1", "tau2", "tau3"]
+        cols.append(log.tau)
+    write_csv(path, header, np.column_stack(cols))
