@@ -234,7 +234,7 @@ def viz(traj: str, params_spec: str, speed: float, loop: bool, color_by: str, sh
             raise DeltarodError("--loop applies to the live viewer only, not with --html")
         res = V.static_html(html, ref, q, tr.t, fps=fps, speed=speed, torque=torque, rod_force=force,
                             title=f"{tr.name} ({params_spec})")
-        click.echo(f"wrote {html} ({res.frames} frames at {fps:g} fps, speed x{speed:g}, {res.size / 1e6:.2f} MB)")
+        click.echo(f"wrote {html} ({res.frames} frame{'s' if res.frames != 1 else ''} at {fps:g} fps, speed x{speed:g}, {res.size / 1e6:.2f} MB)")
         if res.tau_max is not None:
             click.echo(V.range_text(res.tau_max))
         return

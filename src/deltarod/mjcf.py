@@ -1,0 +1,221 @@
+"""The robot's description for MuJoCo: an MJCF generated from the parameters, the same tree as the URDF of
+:mod:`deltarod.description`, with the loop closures as MuJoCo equality constraints.
+
+What is the same as the URDF: the tree, the body and joint names, the joint axes and placements, the masses,
+centres of mass and inertias (written here again from the SPEC's formulas, not copied from the URDF, so that
+the cross-check of :mod:`deltarod.mujoco_reference` also checks the URDF), the rod slide's damping ``c_d``
+and the motors' friction (``damping = f_v``, ``frictionloss = f_c``), and the seven 3D point closures, as
+``<equality><connect site1 site2/></equality>`` between sites at the closure points (sites, not
+``body1/anchor``: MuJoCo takes a body-anchored connect to hold at ``qpos0``, which is not a closed pose).
+
+What MuJoCo forces to differ, and how little it weighs:
+
+* **Positive inertia.** MuJoCo refuses a moving body whose mass or any principal moment is below
+  ``mjMINVAL = 1e-15``, and requires ``A + B >= C``. The slender bodies (bars, rods; the upper arm too
+  when ``I_m = 0``) have no inertia about their own axis in the SPEC: they get :data:`AXIAL` = 1e-12 kg·m².
+  The massless cross of each universal joint (the body between its two hinges) gets :data:`CROSS_MASS`
+  = 1e-14 kg at the joint centre and :data:`CROSS_INERTIA` = 1e-14 kg·m² about each axis (ten times
+  MuJoCo's floor; a zero platform or rod mass, allowed by the parameters, would become the same). Measured
+  on every standard trajectory and both parameter sets, the axial inertia alone moves the actuator torques
+  by at most 1.5e-13 N·m and both floors together by at most 4.8e-13 N·m (the crosses' share scales with
+  their mass: 3.9e-11 N·m at 1e-12 kg), far below the 1e-9 N·m at which the two engines are compared (see
+  docs/mujoco.md). For an exact comparison the Pinocchio side is given the very same values by
+  :func:`floored_inertia` (see :func:`deltarod.mujoco_reference.matched_reference`).
+* **The platform's free joint is a top-level body.** MuJoCo allows a free joint only in a child of
+  ``worldbody``, so the MJCF has two top-level bodies: ``base`` (no joint, welded to the world, as the
+  URDF's base link) with the arms, bars and rod under it, and ``platform`` with its free joint
+  ``platform_free``. Its qpos is (x, y, z, qw, qx, qy, qz) and its qvel (linear velocity in the world,
+  angular velocity in the platform's frame), where Pinocchio has (x, y, z, qx, qy, qz, qw) and both
+  velocities in the platform's frame.
+* **Pinocchio's MJCF parser** (``pin.buildModelFromMJCF``, Pinocchio 4.1) reads only the first body under
+  ``worldbody``: it loads the ``base`` tree (every joint but ``platform_free``) and skips the platform.
+  That is a limit of that parser, not of the file; the tests check that what it loads matches the URDF.
+  (``pin.buildModelAndConstraintsFromMJCF`` then returns the seven closures with their platform point on the
+  world at the origin: unusable. Pinocchio's description of the robot stays the URDF and its sidecar.)
+
+Geometry is visual only (``contype = conaffinity = 0``), and ``inertiafromgeom="false"``: the geoms carry no
+mass. Angles are in radians (``<compiler angle="radian">``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+from . import kinematics
+from .description import PLATFORM_ROT_INERTIA, SIDES
+from .params import Params
+
+MJCF_NAME = "deltarod.xml"
+#: Inertia (kg·m²) given to a slender body about its own axis, where the SPEC has none (MuJoCo refuses 0).
+AXIAL = 1e-12
+#: Mass (kg) of the cross of a universal joint, massless in the SPEC, at the joint centre (MuJoCo refuses 0,
+#: and anything up to mjMINVAL = 1e-15; this is ten times that).
+CROSS_MASS = 1e-14
+#: Principal moments (kg·m²) of the cross of a universal joint.
+CROSS_INERTIA = 1e-14
+
+
+@dataclass(frozen=True)
+class Inertial:
+    """Mass (kg), centre of mass (m, body frame) and principal moments about it (kg·m², body axes)."""
+
+    mass: float
+    com: tuple[float, float, float]
+    diag: tuple[float, float, float]
+
+
+def floored_inertia(mass: float, diag) -> tuple[float, tuple[float, float, float]]:
+    """The mass and principal moments MuJoCo is given for a body with ``mass`` and moments ``diag``: a zero
+    mass becomes :data:`CROSS_MASS` (and its moments :data:`CROSS_INERTIA`), a zero moment :data:`AXIAL`.
+
+    The one rule used on both sides of the engine comparison (this MJCF and the matched Pinocchio model)."""
+    diag = tuple(float(x) for x in diag)
+    if mass <= 0.0:
+        return CROSS_MASS, tuple(max(x, CROSS_INERTIA) for x in diag)
+    return float(mass), tuple(max(x, AXIAL) for x in diag)
+
+
+def inertials(params: Params) -> dict[str, Inertial]:
+    """Every moving body's inertia from the SPEC (before :func:`floored_inertia`), by body name."""
+    p = params
+    out: dict[str, Inertial] = {}
+    ia = p.m_a * p.a**2 / 12.0
+    ib = p.m_b * p.b**2 / 12.0
+    for i in (1, 2, 3):
+        # slender arm along its x; the rotor I_m about y (v_i), and I_m/2 about x and z as a disc (as the URDF)
+        out[f"upper_arm_{i}"] = Inertial(p.m_a, (p.a / 2, 0.0, 0.0), (p.I_m / 2, ia + p.I_m, ia + p.I_m / 2))
+        for side, _ in SIDES:
+            out[f"bar_{i}_{side}_cross"] = Inertial(0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+            out[f"bar_{i}_{side}"] = Inertial(p.m_b, (0.0, 0.0, -p.b / 2), (ib, ib, 0.0))
+    j = PLATFORM_ROT_INERTIA
+    out["platform"] = Inertial(p.m_p, (0.0, 0.0, 0.0), (j, j, j))
+    out["rod_cross"] = Inertial(0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    i1, i2 = p.m_l1 * p.l1**2 / 12.0, p.m_l2 * p.l2**2 / 12.0
+    out["upper_rod"] = Inertial(p.m_l1, (0.0, 0.0, -p.l1 / 2), (i1, i1, 0.0))
+    out["lower_rod"] = Inertial(p.m_l2, (0.0, 0.0, p.l2 / 2), (i2, i2, 0.0))
+    return out
+
+
+def closure_sites(params: Params) -> list[tuple[str, str, str]]:
+    """(closure name, site on the first body, site on the platform) of the seven point closures, with the
+    closure names of :mod:`deltarod.description`."""
+    out = [(f"bar_{i}_{side}_end", f"closure_bar_{i}_{side}_end_a", f"closure_bar_{i}_{side}_end_b")
+           for i in (1, 2, 3) for side, _ in SIDES]
+    return out + [("rod_end", "closure_rod_end_a", "closure_rod_end_b")]
+
+
+def _f(x: float) -> str:
+    return repr(float(x))
+
+
+def _vec(v) -> str:
+    return " ".join(_f(x) for x in v)
+
+
+def _inertial(pad: str, inertial: Inertial) -> str:
+    mass, diag = floored_inertia(inertial.mass, inertial.diag)
+    return f'{pad}<inertial pos="{_vec(inertial.com)}" mass="{_f(mass)}" diaginertia="{_vec(diag)}"/>\n'
+
+
+def _joint(pad: str, name: str, kind: str, axis, lo: float, hi: float, damping: float = 0.0,
+           frictionloss: float = 0.0) -> str:
+    extra = (f' damping="{_f(damping)}"' if damping else "") + (f' frictionloss="{_f(frictionloss)}"' if frictionloss else "")
+    return f'{pad}<joint name={quoteattr(name)} type="{kind}" axis="{_vec(axis)}" range="{_f(lo)} {_f(hi)}"{extra}/>\n'
+
+
+def _capsule(pad: str, a, b, radius: float, rgba: str) -> str:
+    return (f'{pad}<geom type="capsule" fromto="{_vec(tuple(a) + tuple(b))}" size="{_f(radius)}" rgba="{rgba}" '
+            f'contype="0" conaffinity="0"/>\n')
+
+
+def _cylinder(pad: str, pos, radius: float, half: float, rgba: str, quat=(1, 0, 0, 0)) -> str:
+    return (f'{pad}<geom type="cylinder" pos="{_vec(pos)}" quat="{_vec(quat)}" size="{_f(radius)} {_f(half)}" '
+            f'rgba="{rgba}" contype="0" conaffinity="0"/>\n')
+
+
+BLUE, GREY, GREEN, DARK, ORANGE = "0.2 0.4 0.8 1", "0.6 0.6 0.65 1", "0.2 0.7 0.3 1", "0.25 0.25 0.25 1", "0.9 0.5 0.1 1"
+
+
+def build(params: Params) -> str:
+    """The MJCF text of the SPEC's robot for ``params`` (loads in MuJoCo; see the module docstring)."""
+    p = params
+    inert = inertials(p)
+    half_pi = math.pi / 2
+    u, v = kinematics.leg_axes(p)
+    out = ['<?xml version="1.0"?>\n',
+           "<!-- Delta robot with telescopic rod (Zhang et al. 2022), generated by deltarod from its parameters: the\n"
+           "     URDF's tree, names and inertias, closures as equality constraints. Do not edit by hand. -->\n",
+           '<mujoco model="deltarod">\n',
+           '  <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>\n',
+           f'  <option gravity="0 0 {_f(-p.g)}"/>\n',
+           "  <worldbody>\n",
+           '    <body name="base">\n',
+           '      <inertial pos="0 0 0" mass="0" diaginertia="0 0 0"/>\n',
+           _cylinder("      ", (0, 0, 0.005), p.R + 0.04, 0.005, DARK)]
+    for i, alpha in enumerate(p.alpha, start=1):
+        arm = f"upper_arm_{i}"
+        A = p.R * u[i - 1]
+        quat = (math.cos(alpha / 2), 0.0, 0.0, math.sin(alpha / 2))  # the arm frame: x radial, y = v_i
+        out.append(f'      <body name="{arm}" pos="{_vec(A)}" quat="{_vec(quat)}">\n')
+        pad = "        "
+        out.append(_joint(pad, f"motor_{i}", "hinge", (0, 1, 0), -math.pi, math.pi, p.f_v, p.f_c))
+        out.append(_inertial(pad, inert[arm]))
+        out.append(_capsule(pad, (0, 0, 0), (p.a, 0, 0), 0.012, BLUE))
+        out.append(_cylinder(pad, (0, 0, 0), 0.03, 0.025, DARK, (math.cos(half_pi / 2), math.sin(half_pi / 2), 0, 0)))
+        for side, s in SIDES:
+            bar = f"bar_{i}_{side}"
+            out.append(f'{pad}<body name="{bar}_cross" pos="{_vec((p.a, s * p.h, 0.0))}">\n')
+            out.append(_joint(pad + "  ", f"{bar}_swing", "hinge", (0, 1, 0), -math.pi, math.pi))
+            out.append(_inertial(pad + "  ", inert[f"{bar}_cross"]))
+            out.append(f'{pad}  <body name="{bar}">\n')
+            q = pad + "    "
+            out.append(_joint(q, f"{bar}_tilt", "hinge", (1, 0, 0), -half_pi, half_pi))
+            out.append(_inertial(q, inert[bar]))
+            out.append(_capsule(q, (0, 0, 0), (0, 0, -p.b), 0.006, GREY))
+            out.append(f'{q}<site name="closure_{bar}_end_a" pos="{_vec((0.0, 0.0, -p.b))}" size="0.012" rgba="{ORANGE}"/>\n')
+            out.append(f"{pad}  </body>\n{pad}</body>\n")
+        out.append("      </body>\n")
+    # telescopic rod: universal joint at O, upper rod along -z from O, lower rod sliding out of it (q = l)
+    out.append('      <body name="rod_cross">\n')
+    out.append(_joint("        ", "rod_swing", "hinge", (0, 1, 0), -half_pi, half_pi))
+    out.append(_inertial("        ", inert["rod_cross"]))
+    out.append('        <body name="upper_rod">\n')
+    out.append(_joint("          ", "rod_tilt", "hinge", (1, 0, 0), -half_pi, half_pi))
+    out.append(_inertial("          ", inert["upper_rod"]))
+    out.append(_capsule("          ", (0, 0, 0), (0, 0, -p.l1), 0.015, DARK))
+    out.append('          <body name="lower_rod">\n')
+    out.append(_joint("            ", "rod_slide", "slide", (0, 0, -1), 0.0, p.l1 + p.l2, p.c_d))
+    out.append(_inertial("            ", inert["lower_rod"]))
+    out.append(_capsule("            ", (0, 0, 0), (0, 0, p.l2), 0.009, GREY))
+    out.append('            <site name="closure_rod_end_a" pos="0 0 0" size="0.012"/>\n')
+    out.append("          </body>\n        </body>\n      </body>\n    </body>\n")
+    # platform: a point mass at P, free (a free joint must be a top-level body in MuJoCo), held by the closures
+    home = kinematics.forward_kinematics(p, np.zeros(3))[0]  # where the arms are horizontal
+    out.append(f'    <body name="platform" pos="{_vec(home)}">\n')
+    out.append('      <freejoint name="platform_free"/>\n')
+    out.append(_inertial("      ", inert["platform"]))
+    out.append(_cylinder("      ", (0, 0, 0), p.r + 0.015, 0.006, GREEN))
+    for i in (1, 2, 3):
+        for side, s in SIDES:
+            pt = p.r * u[i - 1] + s * p.h * v[i - 1]
+            out.append(f'      <site name="closure_bar_{i}_{side}_end_b" pos="{_vec(pt)}" size="0.012" rgba="{ORANGE}"/>\n')
+    out.append('      <site name="closure_rod_end_b" pos="0 0 0" size="0.012"/>\n')
+    out.append("    </body>\n  </worldbody>\n  <equality>\n")
+    for name, s1, s2 in closure_sites(p):
+        out.append(f'    <connect name="{name}" site1="{s1}" site2="{s2}"/>\n')
+    out.append("  </equality>\n</mujoco>\n")
+    return "".join(out)
+
+
+def write(params: Params, path: str | Path) -> Path:
+    """Write the MJCF of ``params`` to ``path`` (atomically) and return the path."""
+    from .files import write_text_atomic
+
+    path = Path(path)
+    write_text_atomic(path, build(params))
+    return path
