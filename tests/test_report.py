@@ -37,7 +37,7 @@ def test_outputs_exist(gate_report):
     md = (gate_report / "report.md").read_text()
     for png in pngs:
         assert f"figures/{png}" in md
-    assert "Errata" in md and "## 2. The reference checks its own work" in md
+    assert "Errata" in md and "## 2. The reference checks its own work" in md and "engine cross-check (MuJoCo)" in md
 
 
 def test_metrics_recomputed_from_csvs(gate_report):

@@ -92,9 +92,32 @@ def run(params: Params, params_name: str, traj: Trajectory, command: str = "", e
     rod_state = paper_model.rod_state(params, traj)
     rod_force = _rod_force_reference(ref, st, ref_tau)
     checks = checks_mod.run_all(ref, traj, st, ref_tau)
+    engine = engine_check(params, traj, ref_tau)
+    if engine is not None:
+        checks.append(engine)
     r = Run(params, params_name, traj, ref_terms, ref_tau, ladder, rod_state, rod_force, checks)
     r.metrics.update(metrics(r, command, extra_hash))
     return r
+
+
+#: Largest Pinocchio-MuJoCo torque difference accepted: measured round-off is ~1e-14 N·m (closure systems of
+#: condition ~56 on torques of ~10 N·m), the small inertias MuJoCo needs change torques by < 5e-13 N·m; a
+#: modelling error as small as a microgram at an elbow shows as ~4e-9 N·m (docs/mujoco.md).
+ENGINE_TOLERANCE = 1e-9
+
+
+def engine_check(params: Params, traj: Trajectory, ref_tau: np.ndarray) -> checks_mod.Check | None:
+    """The reference against MuJoCo's closed-loop inverse dynamics (None when MuJoCo is not installed)."""
+    try:
+        from . import mujoco_reference
+
+        mujoco_reference.import_mujoco()
+    except Exception:  # noqa: BLE001 - optional engine: the report says it was not run
+        return None
+    diff = float(np.abs(mujoco_reference.torques(params, traj) - ref_tau).max())
+    return checks_mod.Check("engine cross-check (MuJoCo)", diff, ENGINE_TOLERANCE, "N·m",
+                            "largest |tau_MuJoCo − tau_Pinocchio| over legs and samples: MuJoCo's own kinematics, site "
+                            "Jacobians and mj_inverse (constraints off), projected like the reference (docs/mujoco.md)")
 
 
 def _versions() -> dict[str, str]:
@@ -102,8 +125,15 @@ def _versions() -> dict[str, str]:
 
     from . import __version__
 
-    return {"deltarod": __version__, "pinocchio": pinocchio.__version__, "numpy": np.__version__,
-            "python": platform.python_version()}
+    out = {"deltarod": __version__, "pinocchio": pinocchio.__version__, "numpy": np.__version__,
+           "python": platform.python_version()}
+    try:
+        import mujoco
+
+        out["mujoco"] = mujoco.__version__
+    except ImportError:
+        out["mujoco"] = "not installed (pip install 'deltarod[mujoco]' for the engine cross-check)"
+    return out
 
 
 def metrics(r: Run, command: str, extra_hash: str) -> dict:
@@ -234,7 +264,7 @@ def _html_table(header, rows) -> str:
     return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
-SECTIONS = [("1. What was run", "params"), ("2. The reference checks its own work", "checks"),
+SECTIONS = [("1. What was run", "params"), ("2. The reference checks its own work, and against a second engine (MuJoCo)", "checks"),
             ("3. Term by term: reference against the paper's model", "terms"),
             ("4. The ladder: the paper's error attributed to its causes", "ladder"),
             ("5a. The paper's claim: the rod makes the torques larger (Figures 9-10)", "rod_effect"),
