@@ -29,7 +29,7 @@ def gate_report(tmp_path_factory):
 
 
 def test_outputs_exist(gate_report):
-    for name in ("report.html", "report.md", "metrics.json", "torques_reference.csv", "terms_reference.csv", "terms_paper.csv",
+    for name in ("report.html", "report.md", "metrics.json", "animation.html", "torques_reference.csv", "terms_reference.csv", "terms_paper.csv",
                  "torques_paper.csv", "torques_paper_fix-all.csv"):
         assert (gate_report / name).is_file(), name
     pngs = sorted(p.name for p in (gate_report / "figures").glob("*.png"))

@@ -61,6 +61,8 @@ class Run:
     rod_state: paper_model.RodState
     ref_rod_force: np.ndarray
     checks: list[checks_mod.Check]
+    reference: reference.Reference
+    q: np.ndarray
     metrics: dict = field(default_factory=dict)
 
     @property
@@ -95,7 +97,7 @@ def run(params: Params, params_name: str, traj: Trajectory, command: str = "", e
     engine = engine_check(params, traj, ref_tau)
     if engine is not None:
         checks.append(engine)
-    r = Run(params, params_name, traj, ref_terms, ref_tau, ladder, rod_state, rod_force, checks)
+    r = Run(params, params_name, traj, ref_terms, ref_tau, ladder, rod_state, rod_force, checks, ref, st.q)
     r.metrics.update(metrics(r, command, extra_hash))
     return r
 
@@ -271,13 +273,26 @@ SECTIONS = [("1. What was run", "params"), ("2. The reference checks its own wor
             ("5b. The rod's force on the platform and its coordinate systems (Figures 6, 8d)", "rod")]
 
 
-def write(r: Run, out_dir: str | Path, links: dict[str, str] | None = None) -> Path:
-    """Write the run's report into ``out_dir`` atomically (replacing a previous report there)."""
+def write(r: Run, out_dir: str | Path, links: dict[str, str] | None = None, animation: bool = True) -> Path:
+    """Write the run's report into ``out_dir`` atomically (replacing a previous report there); with
+    ``animation``, also ``animation.html``: the meshcat animation of the run, arms coloured by the paper
+    model's torque error."""
     out_dir = Path(out_dir)
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes 0700; a report directory gets the usual permissions
     try:
-        _write_into(r, tmp, links or {})
+        links = dict(links or {})
+        if animation:
+            from . import viz
+
+            viz.static_html(tmp / "animation.html", r.reference, r.q, r.traj.t,
+                            torque=r.paper_terms.total - r.ref_terms.total,
+                            title=f"{r.traj.name}, {r.params_name}: arms coloured by the paper model's torque error (N·m)")
+            links = {"animation of this run (meshcat, offline)": "animation.html", **links}
+        _write_into(r, tmp, links)
         if out_dir.exists():
             old = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old.", dir=out_dir.parent))
             os.replace(out_dir, old / "x")
