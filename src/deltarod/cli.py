@@ -278,8 +278,10 @@ def _register(cmd: click.Command) -> None:
 
 
 from .cli_control import control as _control  # noqa: E402
+from .cli_studies import study as _study  # noqa: E402
 
 _register(_control)
+_register(_study)
 
 
 @main.command()

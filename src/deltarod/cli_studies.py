@@ -1,0 +1,117 @@
+"""``deltarod study``: the model error studies (workspace, speed, sweep) from the command line.
+
+Argument handling only; the work is in :mod:`deltarod.studies`. Errors are raised as
+:class:`~deltarod.errors.DeltarodError` (the main ``deltarod`` command prints them as one line on stderr).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import click
+
+from .errors import DeltarodError
+
+PARAMS_HELP = "preset (paper, paper-identified) or a YAML parameter file"
+RANGE_HELP = "START:STOP:COUNT (m, inclusive) or one value"
+
+
+def _common(func):
+    """The options every study takes."""
+
+    @click.option("--out", "out", required=True, type=click.Path(file_okay=False),
+                  help="Study directory: cases/ (one file per finished case), results.parquet (or .csv), figures/, summary.md. "
+                       "Re-running into the same directory computes only the cases not stored yet.")
+    @click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP)
+    @click.option("--executor", type=click.Choice(["process", "dask"]), default=None,
+                  help="process: a local process pool (the default); dask: Dask's distributed scheduler "
+                       "(needs: pip install 'deltarod[distributed]').")
+    @click.option("--scheduler", default=None, metavar="ADDRESS",
+                  help="Dask scheduler address (e.g. tcp://10.0.0.5:8786); implies --executor dask. Without it, "
+                       "--executor dask starts a local Dask cluster.")
+    @click.option("--workers", type=int, default=None, help="Worker processes (default: every core); ignored with --scheduler.")
+    @click.option("--batch", type=int, default=None, help="Cases per task (default: automatic, at most 8).")
+    @click.option("--quiet", is_flag=True, help="No progress bar.")
+    @functools.wraps(func)
+    def wrapper(*args, **kwargs):
+        return func(*args, **kwargs)
+
+    return wrapper
+
+
+def _execute(st, out, executor, scheduler, workers, batch, quiet) -> None:
+    from . import studies
+
+    if executor is None:
+        executor = "dask" if scheduler else "process"
+    if executor == "process" and scheduler:
+        raise DeltarodError("--scheduler is for --executor dask")
+    if workers is not None and workers < 1:
+        raise DeltarodError(f"--workers must be at least 1, got {workers}")
+    if batch is not None and batch < 1:
+        raise DeltarodError(f"--batch must be at least 1, got {batch}")
+    if executor == "process":
+        res = studies.run(st, out, workers=workers, batch=batch, progress=not quiet)
+    else:
+        with studies.open_executor("dask", None if scheduler else workers, scheduler) as ex:
+            res = studies.run(st, out, ex, batch=batch, progress=not quiet)
+    c = res.status_counts
+    click.echo(f"{st.kind} study: {len(st.cases)} cases ({res.computed} computed, {res.reused} already stored); "
+               f"{c['ok']} ok, {c['unreachable']} unreachable" + (f", {c['error']} error" if c["error"] else "")
+               + f"; {res.seconds:.1f} s")
+    click.echo(res.headline)
+    click.echo(f"table: {res.table_path}")
+    click.echo(f"summary: {res.summary}")
+
+
+@click.group("study", context_settings={"help_option_names": ["-h", "--help"]})
+def study() -> None:
+    """Model error studies: the paper's model against the reference over the workspace, over speed, or over the
+    parameters (every rung of the ladder, per leg and term)."""
+
+
+@study.command()
+@click.option("--x", "x", default="-0.2:0.2:9", show_default=True, help="Grid of x, " + RANGE_HELP)
+@click.option("--y", "y", default="-0.2:0.2:9", show_default=True, help="Grid of y, " + RANGE_HELP)
+@click.option("--z", "z", default="-0.95:-0.65:4", show_default=True, help="Grid of z, " + RANGE_HELP)
+@click.option("--width", type=float, default=0.1, show_default=True,
+              help="Width of the gate-shaped move at each point (m, along x).")
+@click.option("--height", type=float, default=0.025, show_default=True, help="Height of the move (m).")
+@_common
+def workspace(x, y, z, width, height, out, params_spec, executor, scheduler, workers, batch, quiet) -> None:
+    """Over a grid of platform positions: at each point a short gate-shaped move (0.1 s up, 0.4 s across,
+    0.1 s down), centred there. Unreachable points are kept, marked."""
+    from . import studies
+
+    st = studies.workspace(params_spec, x, y, z, width, height)
+    _execute(st, out, executor, scheduler, workers, batch, quiet)
+
+
+@study.command()
+@click.option("--trajectory", "traj", default="gate", show_default=True, help="A standard trajectory: gate, line, line-axis.")
+@click.option("--factors", default="0.5,0.75,1,1.25,1.5,2", show_default=True,
+              help="Time-scale factors, comma-separated (f > 1 slower; speed = 1/f); each segment must stay whole ms.")
+@_common
+def speed(traj, factors, out, params_spec, executor, scheduler, workers, batch, quiet) -> None:
+    """The same trajectory time-scaled: how each term's error grows with speed."""
+    from . import studies
+
+    st = studies.speed(params_spec, traj, factors)
+    _execute(st, out, executor, scheduler, workers, batch, quiet)
+
+
+@study.command()
+@click.option("--param", "changes", multiple=True, required=True, metavar="NAME=START:STOP:COUNT",
+              help="A parameter to vary (any parameter key but alpha_deg, SPEC units); repeat for a second one.")
+@click.option("--trajectory", "traj", default="gate", show_default=True, help="A standard trajectory: gate, line, line-axis.")
+@_common
+def sweep(changes, traj, out, params_spec, executor, scheduler, workers, batch, quiet) -> None:
+    """One or two parameters varied: the error of every rung of the ladder against them."""
+    from . import studies
+
+    st = studies.sweep(params_spec, list(changes), traj)
+    _execute(st, out, executor, scheduler, workers, batch, quiet)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    study()
