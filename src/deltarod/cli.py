@@ -61,14 +61,22 @@ def main(debug: bool) -> None:
     """deltarod: the paper's Delta-with-rod model against an exact Pinocchio reference."""
 
 
-@main.command()
+@main.command(context_settings={"ignore_unknown_options": True, "allow_extra_args": True})
 @click.argument("name")
-@click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Output CSV.")
+@click.option("--out", "out", default=None, type=click.Path(dir_okay=False), help="Output CSV.")
+@click.pass_context
 @_friendly
-def trajectory(name: str, out: str) -> None:
-    """Write a standard trajectory NAME (gate, line, line-axis, static:X,Y,Z) as CSV."""
+def trajectory(ctx: click.Context, name: str, out: str | None) -> None:
+    """Write a standard trajectory NAME (gate, line, line-axis, static:X,Y,Z) as CSV; `trajectory fourier
+    [OPTIONS]` writes a Fourier excitation trajectory (the options of `deltarod excite --help`)."""
     from . import files, trajectories
 
+    if name == "fourier":
+        return ctx.invoke(main.commands["excite"], **_excite.make_context("fourier", list(ctx.args) + (["--out", out] if out else [])).params)
+    if ctx.args:
+        raise DeltarodError(f"unexpected option(s) {' '.join(ctx.args)} for trajectory {name!r}")
+    if out is None:
+        raise DeltarodError("missing option --out FILE.csv")
     files.write_trajectory(out, trajectories.standard(name))
     click.echo(f"wrote {out}")
 
@@ -174,14 +182,32 @@ def torques(traj: str, params_spec: str, model: str, fix: str | None, out: str, 
 @click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP)
 @click.option("--campaign", "campaign_file", default=None, type=click.Path(dir_okay=False),
               help="A campaign YAML (e.g. validation/campaign.yaml): a list of runs.")
+@click.option("--measured", default=None, type=click.Path(dir_okay=False),
+              help="A measured joint log (docs/measured.md): validate the models against it instead.")
+@click.option("--measured-without-rod", default=None, type=click.Path(dir_okay=False),
+              help="with --measured: a second log of the same motion without the rod (the paper's Figure 12).")
+@click.option("--deg", is_flag=True, help="with --measured: unbracketed angles and rates are in degrees.")
+@click.option("--kt", default=None, help="with --measured: torque constants K1,K2,K3 (N·m/A) when the log has currents.")
+@click.option("--window", default=0.025, show_default=True, type=float, help="with --measured: Savitzky-Golay window, s.")
+@click.option("--order", default=5, show_default=True, type=int, help="with --measured: Savitzky-Golay order.")
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="Output directory.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 @_friendly
-def validate(trajs: tuple[str, ...], params_spec: str, campaign_file: str | None, out: str, quiet: bool) -> None:
-    """Validation report(s): the paper's model against the reference, term by term, with the reference's checks."""
+def validate(trajs: tuple[str, ...], params_spec: str, campaign_file: str | None, measured: str | None,
+             measured_without_rod: str | None, deg: bool, kt: str | None, window: float, order: int, out: str,
+             quiet: bool) -> None:
+    """Validation report(s): the paper's model against the reference, term by term, with the reference's checks;
+    or, with --measured, every model against a measured joint log."""
     from . import campaign, report
 
     command = "deltarod " + " ".join(sys.argv[1:]) if sys.argv and "deltarod" in sys.argv[0] else "deltarod validate"
+    if measured is not None:
+        if trajs or campaign_file:
+            raise DeltarodError("give --measured, or --trajectory/--campaign, not both")
+        from .cli_measured import run_validate_measured
+
+        run_validate_measured(measured, measured_without_rod, params_spec, deg, kt, window, order, out, command)
+        return
     if campaign_file is not None:
         if trajs:
             raise DeltarodError("give --campaign or --trajectory, not both")
@@ -267,21 +293,30 @@ def rod(traj: str, params_spec: str, fix: str | None, out: str) -> None:
     click.echo(f"wrote {out} ({len(tr)} samples)")
 
 
+def _friendly_copy(cmd: click.Command) -> click.Command:
+    """A copy of a command (or group) whose callbacks report errors as one line; the original is left as it is."""
+    import copy
+
+    new = copy.copy(cmd)
+    if isinstance(cmd, click.Group):
+        new.commands = {name: _friendly_copy(sub) for name, sub in cmd.commands.items()}
+    elif cmd.callback is not None:
+        new.callback = _friendly(cmd.callback)
+    return new
+
+
 def _register(cmd: click.Command) -> None:
     """Add a command defined in another module, with the same one-line error handling."""
-    if isinstance(cmd, click.Group):
-        for sub in cmd.commands.values():
-            sub.callback = _friendly(sub.callback)
-    elif cmd.callback is not None:
-        cmd.callback = _friendly(cmd.callback)
-    main.add_command(cmd)
+    main.add_command(_friendly_copy(cmd))
 
 
 from .cli_control import control as _control  # noqa: E402
+from .cli_identify import excite as _excite, identify as _identify, measure as _measure  # noqa: E402
+from .cli_measured import synthetic_log as _synthetic_log, validate_measured as _validate_measured  # noqa: E402
 from .cli_studies import study as _study  # noqa: E402
 
-_register(_control)
-_register(_study)
+for _cmd in (_control, _study, _validate_measured, _synthetic_log, _excite, _measure, _identify):
+    _register(_cmd)
 
 
 @main.command()

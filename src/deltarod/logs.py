@@ -8,18 +8,40 @@ Log format (CSV, one header line, columns found by name):
 
 Smoothing and differentiation (the default, chosen for servo logs): a Savitzky-Golay filter of polynomial order
 ``order`` (default 5) over a window of ``window`` s (default 0.025 s, 25 samples at 1 kHz), applied to the angles
-on a uniform grid (the log is resampled by cubic interpolation if it is not uniform) and differentiated
-analytically: it is zero-phase (a symmetric, non-causal filter), exact on polynomials of degree <= order, and
-its error on a smooth motion is ~ window^(order+1) times the motion's (order+1)-th derivative. On a 1 kHz log
-of a standard trajectory the default recovers accelerations to ~1e-4 of their peak with no noise (see
-``tests/test_logs.py`` for the bounds with noise and quantisation).
+on a uniform grid (the log is resampled by cubic-spline interpolation of the angles and torques, at its median
+step, if it is not uniform) and differentiated analytically: it is zero-phase (a symmetric, non-causal filter),
+exact on polynomials of degree <= order, and its error on a smooth motion is ~ window^(order+1) times the
+motion's (order+1)-th derivative. The platform's pose comes from the measured angles themselves (forward
+kinematics), its velocity and acceleration from the filtered rates and accelerations.
+
+Accuracy of the default on 1 kHz synthetic logs of the standard trajectories (tests/test_logs.py; errors are the
+norm of the error vector over the peak norm of the true quantity; docs/measured.md has the table):
+
+* no noise: position < 1e-9 m (2.9e-16 measured). Where the jerk jumps, at the joints of the rest-to-rest
+  segments, the filter smears the acceleration over one window: within half a window of a joint the
+  acceleration is within 10 % of its peak (8.9 % measured on gate) and the velocity within 1e-3 (5.4e-4);
+  farther away within 1e-4 (3.2e-5) and 1e-6 (6.3e-8). On ``line``, which has no joint inside, the acceleration
+  is within 1e-5 of its peak everywhere (5.8e-6; 3.8e-7 farther than half a window from its ends). The
+  reference's torques along the recovered motion meet the true ones to the same accuracy: 1e-4 of the leg's peak
+  far from the joints (2.4e-5), 10 % near them (5.9e-2), except where Coulomb friction changes sign: at an
+  instant of rest the recovered rate is a small number of either sign, and ``f_c sign(dtheta)`` jumps by up to
+  2 f_c there.
+* white angle noise of standard deviation s (plus quantisation, q / sqrt(12) for a count of q rad): the joint
+  accelerations carry noise of RMS ``G2 s``, G2 = :func:`noise_gains` ``[2]`` = 30544 s^-2 for the default at
+  1 kHz (the rate's gain is 123 s^-1), everywhere but within half a window of the log's ends, where the fit is
+  one-sided and the gain grows up to 14 times (the validation report leaves those samples out). With s = 1e-5
+  rad, 2^20 counts/rev and 0.02 N·m of torque noise, over 8 seeds: joint-acceleration RMS error <= 1.5 G2 s
+  (1.30 G2 s measured on gate, 1.07 on line); platform acceleration RMS error <= 3 % of its peak on gate (1.8 %),
+  <= 7 % on line (5.2 %); the reference's torques from the recovered motion within 0.12 N·m RMS per leg of the
+  true ones for ``paper`` (0.083) and 0.17 N·m for ``paper-identified`` (0.122; its heavier arms and bars turn
+  the same acceleration noise into more torque), Coulomb sign changes left out.
 """
 
 from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +53,9 @@ from .trajectories import Trajectory
 
 _UNITS = {"rad": 1.0, "deg": math.pi / 180, "rad/s": 1.0, "deg/s": math.pi / 180, "s": 1.0, "ms": 1e-3,
           "N·m": 1.0, "Nm": 1.0, "N.m": 1.0, "A": 1.0, "mNm": 1e-3}
+#: The units each kind of column may carry (a column of another name may carry any known unit).
+_UNITS_OF = {"t": ("s", "ms"), "theta": ("rad", "deg"), "dtheta": ("rad/s", "deg/s"), "tau": ("N·m", "Nm", "N.m", "mNm"),
+             "current": ("A",)}
 _COL = re.compile(r"^\s*([A-Za-z_]+?)([123])?\s*(?:\[(.+)\])?\s*$")
 
 
@@ -43,6 +68,12 @@ class JointLog:
     dtheta: np.ndarray | None
     tau: np.ndarray | None
     source: str = "log"
+    #: The file line (1-based, the header is line 1) of each sample, when read from a file.
+    lines: np.ndarray | None = field(default=None, compare=False, repr=False)
+
+    def line(self, i: int) -> int | None:
+        """The file line of sample ``i`` (None for a log not read from a file)."""
+        return None if self.lines is None else int(self.lines[i])
 
     @property
     def uniform(self) -> bool:
@@ -72,34 +103,45 @@ def read_log(path: str | Path, deg: bool = False, torque_constants: tuple[float,
         base, leg, unit = m.group(1), m.group(2) or "", m.group(3)
         if unit is not None and unit not in _UNITS:
             raise DeltarodError(f"{path} line 1, column {raw.strip()}: unknown unit {unit!r}; known: {', '.join(_UNITS)}")
+        if unit is not None and base in _UNITS_OF and unit not in _UNITS_OF[base]:
+            raise DeltarodError(f"{path} line 1, column {raw.strip()}: unit {unit!r} does not fit a {base} column; "
+                                f"expected one of {', '.join(_UNITS_OF[base])}")
         scale = _UNITS[unit] if unit is not None else (math.pi / 180 if deg and base in ("theta", "dtheta") else 1.0)
         names.append(base + leg)
         scales.append(scale)
-    from .files import read_csv
-
     need = ["t", "theta1", "theta2", "theta3"]
     missing = [c for c in need if c not in names]
     if missing:
         raise DeltarodError(f"{path} line 1: missing column(s) {', '.join(missing)}; a log needs t,theta1,theta2,theta3")
+    for base in ("dtheta", "tau", "current"):
+        have = [f"{base}{i}" for i in (1, 2, 3) if f"{base}{i}" in names]
+        if have and len(have) < 3:
+            lack = [f"{base}{i}" for i in (1, 2, 3) if f"{base}{i}" not in names]
+            raise DeltarodError(f"{path} line 1: column(s) {', '.join(have)} without {', '.join(lack)}; give all three legs")
+    if "tau1" not in names and "current1" in names:
+        if torque_constants is None:
+            raise DeltarodError(f"{path} line 1, columns current1..current3: the log has motor currents: give the torque "
+                                "constants (N·m/A, one per motor) to turn them into torques")
+        if len(torque_constants) != 3 or not all(math.isfinite(k) and k > 0 for k in torque_constants):
+            raise DeltarodError(f"torque constants must be three positive numbers (N·m/A), got {tuple(torque_constants)!r}")
     tmp = "\n".join([",".join(names)] + lines[1:])
     cols = _read_renamed(path, tmp, names)
     cols = {k: v * scales[names.index(k)] for k, v in cols.items()}
+    line_of = np.array([i + 1 for i, ln in enumerate(lines) if i > 0 and ln.strip()])
     t = cols["t"]
     dt = np.diff(t)
     if dt.size and np.any(dt > gap_factor * np.median(dt)):
         k = int(np.argmax(dt > gap_factor * np.median(dt))) + 1
-        raise DeltarodError(f"{path} line {k + 2}: a gap in time of {dt[k - 1]:.6g} s after t = {t[k - 1]:.6g} s "
+        raise DeltarodError(f"{path} line {line_of[k]}, column t: a gap in time of {dt[k - 1]:.6g} s after t = {t[k - 1]:.6g} s "
                             f"(more than {gap_factor:g} x the median step {np.median(dt):.3g} s)")
     theta = np.column_stack([cols[f"theta{i}"] for i in (1, 2, 3)])
-    dtheta = np.column_stack([cols[f"dtheta{i}"] for i in (1, 2, 3)]) if all(f"dtheta{i}" in cols for i in (1, 2, 3)) else None
+    dtheta = np.column_stack([cols[f"dtheta{i}"] for i in (1, 2, 3)]) if "dtheta1" in cols else None
     tau = None
-    if all(f"tau{i}" in cols for i in (1, 2, 3)):
+    if "tau1" in cols:
         tau = np.column_stack([cols[f"tau{i}"] for i in (1, 2, 3)])
-    elif all(f"current{i}" in cols for i in (1, 2, 3)):
-        if torque_constants is None:
-            raise DeltarodError(f"{path}: the log has motor currents: give the torque constants (N·m/A) to turn them into torques")
-        tau = np.column_stack([cols[f"current{i}"] * torque_constants[i - 1] for i in (1, 2, 3)])
-    return JointLog(t, theta, dtheta, tau, str(path))
+    elif "current1" in cols:
+        tau = np.column_stack([cols[f"current{i}"] * torque_constants[i - 1] for i in (1, 2, 3)])  # type: ignore[index]
+    return JointLog(t, theta, dtheta, tau, str(path), line_of)
 
 
 def _read_renamed(path: Path, text: str, names: list[str]) -> dict[str, np.ndarray]:
@@ -119,13 +161,31 @@ def _read_renamed(path: Path, text: str, names: list[str]) -> dict[str, np.ndarr
         tmp.unlink(missing_ok=True)
 
 
+def window_samples(dt: float, window: float = 0.025, order: int = 5) -> int:
+    """The odd number of samples :func:`savgol` uses for a ``window`` s at step ``dt`` s (at least order + 2)."""
+    if not (window > 0 and math.isfinite(window)):
+        raise DeltarodError(f"the smoothing window must be a positive time in s, got {window!r}")
+    if not (isinstance(order, (int, np.integer)) and not isinstance(order, bool) and 2 <= order <= 12):
+        raise DeltarodError(f"the filter's polynomial order must be an integer from 2 to 12 (accelerations need 2), got {order!r}")
+    n = int(round(window / dt)) | 1
+    return max(n, order + 2 + (order % 2 == 0))
+
+
+def noise_gains(dt: float, window: float = 0.025, order: int = 5) -> tuple[float, float, float]:
+    """How much white noise of standard deviation 1 on the angles becomes on the filter's value, rate and
+    acceleration away from the log's ends: the 2-norms of the filter's three impulse responses (1, 1/s, 1/s²)."""
+    from scipy.signal import savgol_coeffs
+
+    n = window_samples(dt, window, order)
+    return tuple(float(np.linalg.norm(savgol_coeffs(n, order, deriv=d, delta=dt))) for d in (0, 1, 2))  # type: ignore[return-value]
+
+
 def savgol(y: np.ndarray, dt: float, window: float = 0.025, order: int = 5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Zero-phase Savitzky-Golay smoothing of ``y`` (N, k) on a uniform grid of step ``dt``: value, first and second
     derivatives. Ends use the filter's polynomial fit (``mode='interp'``)."""
     from scipy.signal import savgol_filter
 
-    n = int(round(window / dt)) | 1
-    n = max(n, order + 2 + (order % 2 == 0))
+    n = window_samples(dt, window, order)
     if n > y.shape[0]:
         raise DeltarodError(f"the log is too short ({y.shape[0]} samples) for a {window:g} s smoothing window")
     return tuple(savgol_filter(y, n, order, deriv=d, delta=dt, axis=0, mode="interp") for d in (0, 1, 2))  # type: ignore[return-value]
@@ -163,8 +223,36 @@ def platform_motion(params: Params, theta: np.ndarray, dtheta: np.ndarray, ddthe
     return p, v, a
 
 
+def check_reach(params: Params, log: JointLog) -> None:
+    """Raise, naming the file, line and columns, at the first sample whose angles the robot cannot take: the three
+    legs do not meet, a leg is stretched or folded (singular), or the rod cannot reach the platform."""
+
+    def fail(i: int, why: str) -> None:
+        where = f"{log.source} line {log.line(i)}" if log.lines is not None else f"{log.source} sample {i}"
+        raise UnreachableError(f"{where}, columns theta1..theta3: joint angles ({', '.join(f'{x:.6g}' for x in log.theta[i])}) rad "
+                               f"at t = {log.t[i]:.6g} s are outside the reachable set: {why}", i, float(log.t[i])) from None
+
+    try:
+        p = kinematics.forward_kinematics(params, log.theta)
+    except UnreachableError as exc:
+        fail(exc.index, "the three legs do not meet")
+    try:
+        kinematics.leg_geometry(params, p, log.theta)
+    except UnreachableError as exc:
+        fail(exc.index, f"leg {exc.leg} is singular (its upper arm in line with its bars)")
+    try:
+        kinematics.check_rod_reach(params, p)
+    except UnreachableError as exc:
+        fail(exc.index, f"the telescopic rod cannot reach the platform (|P| = {np.linalg.norm(p[exc.index]):.6g} m)")
+    above = ~(p[:, 2] < 0)
+    if above.any():
+        i = int(np.argmax(above))
+        fail(i, f"the platform would be at or above the base (z = {p[i, 2]:.6g} m; it hangs below, z < 0)")
+
+
 def recover(params: Params, log: JointLog, window: float = 0.025, order: int = 5) -> Recovered:
     """Smooth and differentiate the log's angles, then the platform motion (every model can be evaluated on it)."""
+    check_reach(params, log)
     t, theta, tau = log.t, log.theta, log.tau
     resampled = not log.uniform
     if resampled:
@@ -173,7 +261,7 @@ def recover(params: Params, log: JointLog, window: float = 0.025, order: int = 5
         dt = float(np.median(np.diff(t)))
         grid = t[0] + dt * np.arange(int(math.floor((t[-1] - t[0]) / dt)) + 1)
         theta = CubicSpline(t, theta, axis=0)(grid)
-        tau = None if tau is None else np.column_stack([np.interp(grid, t, tau[:, i]) for i in range(3)])
+        tau = None if tau is None else CubicSpline(t, tau, axis=0)(grid)
         t = grid
     dt = float(np.mean(np.diff(t)))
     _, dth, ddth = savgol(theta, dt, window, order)

@@ -1,0 +1,187 @@
+"""Click commands for parameter identification (the paper's Section 5.2): ``excite``, ``measure``, ``identify``.
+
+Argument handling only; the work is in :mod:`deltarod.excitation` and :mod:`deltarod.identification`. Bad
+input raises :class:`~deltarod.errors.DeltarodError`; the main CLI turns it into one line on stderr. The
+commands are plain :class:`click.Command` objects, to be added to the main group (``main.add_command``).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import click
+
+from .errors import DeltarodError
+
+PARAMS_HELP = "preset (paper, paper-identified) or a YAML parameter file"
+
+
+def _trajectory(spec: str):
+    from .cli import load_trajectory  # at call time: the main CLI module is loaded by then
+
+    return load_trajectory(spec)
+
+
+def _point(text: str, what: str) -> tuple[float, float, float]:
+    try:
+        values = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise DeltarodError(f"{what} must be X,Y,Z: three finite numbers in m, got {text!r}")
+    return values  # type: ignore[return-value]
+
+
+def _command_line() -> str:
+    return "deltarod " + " ".join(sys.argv[1:]) if sys.argv and "deltarod" in sys.argv[0] else ""
+
+
+def _fix(model: str, fix: str | None):
+    from . import identification as I
+
+    return I.model_fix(model, fix)
+
+
+@click.command("excite")
+@click.option("--harmonics", default=5, show_default=True, type=int, help="Number of harmonics H (>= 2).")
+@click.option("--period", default=None, type=float, help="Period T in s, a whole number of ms (default 10; the base frequency is 1/T).")
+@click.option("--base-frequency", default=None, type=float, help="Base frequency in Hz, instead of --period.")
+@click.option("--optimize/--no-optimize", default=True, show_default=True,
+              help="Minimise the regressor's condition number (--no-optimize: the seeded starting guess).")
+@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the starting guesses.")
+@click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP + " (geometry).")
+@click.option("--model", type=click.Choice(["exact", "paper"]), default="exact", show_default=True,
+              help="Model whose regressor is conditioned.")
+@click.option("--fix", default=None, help="With --model paper: switches (comma-separated) or 'all'.")
+@click.option("--max-speed", default=3.0, show_default=True, type=float, help="Joint speed limit, rad/s.")
+@click.option("--max-acceleration", default=30.0, show_default=True, type=float, help="Joint acceleration limit, rad/s².")
+@click.option("--margin", default=0.3, show_default=True, type=float,
+              help="Smallest leg margin |s_i·t_i|/b (1: bar along the elbow's motion, 0: leg stretched or folded).")
+@click.option("--rod-margin", default=0.05, show_default=True, type=float, help="Rod length kept below l1 + l2, m.")
+@click.option("--start", default="0,0,-0.8", show_default=True, help="Start and end pose X,Y,Z (m), at rest.")
+@click.option("--bound", default=0.3, show_default=True, type=float, help="Largest |coefficient| of the series, m.")
+@click.option("--restarts", default=3, show_default=True, type=int, help="Optimisation runs (seeded starts).")
+@click.option("--evaluations", default=1500, show_default=True, type=int, help="Objective evaluations per run.")
+@click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Output trajectory CSV.")
+def excite(harmonics, period, base_frequency, optimize, seed, params_spec, model, fix, max_speed, max_acceleration,
+           margin, rod_margin, start, bound, restarts, evaluations, out) -> None:
+    """An excitation trajectory for identification: a Fourier series per axis, at rest at both ends, within
+    the limits, optimised for the condition number of the identification regressor (the paper's ref. [26])."""
+    from . import excitation as X, files, params as P
+
+    if period is None and base_frequency is None:
+        period = 10.0
+    prm = P.resolve(params_spec)
+    limits = X.Limits(max_speed, max_acceleration, margin, rod_margin)
+    d = X.design(prm, harmonics, period, base_frequency=base_frequency, optimize=optimize, seed=seed, limits=limits,
+                 fix=_fix(model, fix), start=_point(start, "--start"), bound=bound, restarts=restarts,
+                 max_evaluations=evaluations)
+    files.write_trajectory(out, d.trajectory)
+    f = d.feasibility
+    click.echo(f"wrote {out} ({len(d.trajectory)} samples, T = {d.series.period:g} s, {d.series.harmonics} harmonics)")
+    click.echo(f"condition number (unit-norm columns, model {model}): starting guess {d.cond_initial:.4g}"
+               + (f", optimised {d.cond:.4g} ({d.evaluations} evaluations, {d.restarts} runs)" if d.optimized else ""))
+    click.echo(f"leg margin >= {f.margin:.3g}, rod length <= {f.rod_length:.4g} m, |dθ| <= {f.speed:.3g} rad/s, "
+               f"|ddθ| <= {f.acceleration:.3g} rad/s², at rest at both ends")
+
+
+@click.command("measure")
+@click.option("--trajectory", "traj", required=True, help="gate, line, line-axis, static:X,Y,Z, or a trajectory CSV file")
+@click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP + " (the virtual robot).")
+@click.option("--no-rod", is_flag=True, help="Measure the robot without its telescopic rod (m_l1 = m_l2 = c_d = 0).")
+@click.option("--noise", default=0.0, show_default=True, type=float, help="Std of Gaussian torque noise, N·m.")
+@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the noise.")
+@click.option("--quantization", default=None, type=int, help="Encoder counts per revolution (angles rounded; "
+              "rates and accelerations estimated from them).")
+@click.option("--cutoff", default=20.0, show_default=True, type=float,
+              help="With --quantization: low-pass cutoff (Hz) of the rate estimator.")
+@click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Output measurement CSV.")
+def measure(traj, params_spec, no_rod, noise, seed, quantization, cutoff, out) -> None:
+    """A virtual measurement: the reference's motor torques along a trajectory, with the angles, rates and
+    accelerations an encoder would give (CSV: t, theta1..3, dtheta1..3, ddtheta1..3, tau1..3)."""
+    from . import identification as I, params as P
+
+    prm = P.resolve(params_spec)
+    m = I.measure(prm, _trajectory(traj), rod=not no_rod, noise=noise, seed=seed, quantization=quantization,
+                  cutoff_hz=cutoff)
+    I.write_measurement(out, m)
+    click.echo(f"wrote {out} ({len(m)} samples, {'without' if no_rod else 'with'} the rod, noise {noise:g} N·m"
+               + (f", {quantization} counts/rev" if quantization else "") + ")")
+
+
+@click.command("identify")
+@click.option("--measured", required=True, help="Measurement CSV with the rod (without it, with --no-rod).")
+@click.option("--measured-without-rod", "without", default=None,
+              help="Measurement CSV without the rod: then the paper's two steps (Delta, then rod).")
+@click.option("--no-rod", is_flag=True, help="--measured is without the rod: identify the Delta only.")
+@click.option("--model", type=click.Choice(["paper", "exact"]), default="paper", show_default=True,
+              help="paper: the paper's model (with --fix switches); exact: all four switches.")
+@click.option("--fix", default=None, help="With --model paper: switches to exact physics, comma-separated "
+              "(rod-inertia, rod-metric, platform-mass, exact-bars) or 'all'.")
+@click.option("--params", "params_spec", default="paper", show_default=True,
+              help=PARAMS_HELP + ": geometry, g, and the values not identified.")
+@click.option("--truth", "truth_spec", default=None, help=PARAMS_HELP + ": the virtual robot, for the truth column "
+              "and for --verify with a trajectory.")
+@click.option("--verify", "verify_spec", default=None, help="Verification: a measurement CSV, or a trajectory "
+              "(name or CSV) measured on --truth without noise.")
+@click.option("--rod-space", type=click.Choice(["torque", "xi"]), default="torque", show_default=True,
+              help="Step 2 in torque space, or in the paper's xi-space (eq. 44).")
+@click.option("--clamp", is_flag=True, help="Write significantly negative I_m, m_p, rod masses, damping or friction "
+              "as 0 (as the SPEC's paper-identified does with Table 2's I_m) instead of failing.")
+@click.option("--window", default=0.025, show_default=True, type=float,
+              help="For joint logs (no acceleration columns): Savitzky-Golay window, s (docs/measured.md).")
+@click.option("--order", default=5, show_default=True, type=int, help="For joint logs: Savitzky-Golay order.")
+@click.option("--deg", is_flag=True, help="For joint logs: unbracketed angles and rates are in degrees.")
+@click.option("--kt", default=None, help="For joint logs with currents: torque constants K1,K2,K3 (N·m/A).")
+@click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="Output directory.")
+def identify(measured, without, no_rod, model, fix, params_spec, truth_spec, verify_spec, rod_space, clamp, window, order,
+             deg, kt, out) -> None:
+    """Identify the model's parameters (the paper's Section 5.2) from measurements; write the parameter YAML,
+    a report (Markdown + figures) and its numbers (JSON)."""
+    from . import identification as I, params as P
+
+    if no_rod and without:
+        raise DeltarodError("--no-rod says --measured has no rod; --measured-without-rod is then meaningless")
+    base = P.resolve(params_spec)
+    truth = P.resolve(truth_spec) if truth_spec is not None else None
+    fixset = _fix(model, fix)
+    from .cli_measured import parse_kt
+
+    read = lambda f: I.read_measurement(f, base, window, order, deg, parse_kt(kt))  # noqa: E731
+    m = read(measured)
+    m0 = read(without) if without else None
+    vm = None
+    if verify_spec is not None:
+        if I.is_measurement_file(verify_spec):
+            vm = read(verify_spec)
+        else:
+            if truth is None:
+                raise DeltarodError(f"--verify {verify_spec}: measuring a trajectory needs the virtual robot: give --truth PARAMS")
+            vm = I.measure(truth, _trajectory(verify_spec), rod=not no_rod)
+    ident = I.identify(m, base, fixset, without_rod=m0, rod=not no_rod, rod_space=rod_space)
+    ver = I.verify(ident, vm) if vm is not None else None
+    prm, error = I.write_report(ident, out, truth=truth, truth_name=truth_spec or "", base_name=params_spec,
+                                verification=ver, command=_command_line(), clamp=clamp)
+    click.echo(summary(ident, truth, ver))
+    click.echo(f"report: {out}/report.md" + (f", parameters: {out}/identified.yaml" if prm is not None else ""))
+    if error is not None:
+        raise DeltarodError(f"no parameter file written (the report is): {error}; --clamp writes it with 0 instead")
+
+
+def summary(ident, truth=None, ver=None) -> str:
+    """A plain-text table of the estimates (and truth), for the terminal."""
+    from . import identification as I
+
+    rows = I.estimate_table(ident, truth)
+    head = f"{'parameter':<10} {'estimate':>12} {'std':>10}" + (f" {'truth':>10} {'bias/std':>9}" if truth else "")
+    lines = [f"model {ident.model}: " + "; ".join(f"{s.label.split(':')[0]} rank {s.fit.rank}/{len(s.names)}, "
+                                                  f"cond {s.fit.cond_normalized:.3g}" for s in ident.steps), head]
+    for r in rows:
+        line = f"{r['name']:<10} {r['estimate']:>12.6g} {r['std']:>10.3g}"
+        if truth:
+            line += f" {r['truth']:>10.6g} {r['bias_sigmas']:>9.3g}"
+        lines.append(line)
+    if ver is not None:
+        lines.append(f"verification on {ver.name}: RMS error per leg " + ", ".join(f"{x:.3g}" for x in ver.rms) + " N·m")
+    return "\n".join(lines)

@@ -1,0 +1,107 @@
+"""``deltarod validate-measured`` and ``deltarod synthetic-log``: argument handling for the validation against
+measured joint logs (the work is in :mod:`deltarod.measured` and :mod:`deltarod.logs`)."""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import click
+
+from .errors import DeltarodError
+
+PARAMS_HELP = "preset (paper, paper-identified) or a YAML parameter file"
+LOG_HELP = ("joint log CSV: t, theta1..3, optionally dtheta1..3, and tau1..3 (N·m) or current1..3 (A, with --kt); "
+            "units may follow names in brackets, e.g. theta1[deg], t[ms]")
+
+
+def parse_kt(text: str | None) -> tuple[float, float, float] | None:
+    """``K1,K2,K3`` (or one K for all three motors), N·m/A, positive."""
+    if text is None:
+        return None
+    try:
+        vals = [float(x) for x in text.split(",")]
+    except ValueError:
+        vals = []
+    if len(vals) == 1:
+        vals *= 3
+    if len(vals) != 3 or not all(math.isfinite(v) and v > 0 for v in vals):
+        raise DeltarodError(f"--kt expects one or three positive torque constants (N·m/A) separated by commas, got {text!r}")
+    return tuple(vals)  # type: ignore[return-value]
+
+
+def _command_line(default: str) -> str:
+    return "deltarod " + " ".join(sys.argv[1:]) if sys.argv and "deltarod" in sys.argv[0] else default
+
+
+def run_validate_measured(measured: str, measured_without_rod: str | None = None, params_spec: str = "paper",
+                          deg: bool = False, kt: str | None = None, window: float = 0.025, order: int = 5,
+                          out: str = "measured-report", command: str | None = None, echo=click.echo) -> dict:
+    """What ``validate-measured`` (and ``validate --measured``) do; returns the metrics."""
+    from . import logs, measured as M, params as P
+
+    if not (window > 0 and math.isfinite(window)):
+        raise DeltarodError(f"--window must be a positive time in s, got {window!r}")
+    if not 2 <= order <= 12:
+        raise DeltarodError(f"--order must be from 2 to 12 (the accelerations need 2), got {order!r}")
+    prm = P.resolve(params_spec)
+    constants = parse_kt(kt)
+    log = logs.read_log(measured, deg=deg, torque_constants=constants)
+    log2 = logs.read_log(measured_without_rod, deg=deg, torque_constants=constants) if measured_without_rod else None
+    r = M.run(prm, params_spec, log, window, order, log2, command or _command_line("deltarod validate-measured"))
+    M.write(r, out)
+    echo(M.sampling_text(r.metrics))
+    echo(M.summary_table(r.metrics))
+    echo(f"report: {out}/report.html")
+    return r.metrics
+
+
+@click.command("validate-measured")
+@click.option("--measured", "measured", required=True, type=click.Path(dir_okay=False), help=LOG_HELP)
+@click.option("--measured-without-rod", "measured_without_rod", default=None, type=click.Path(dir_okay=False),
+              help="a second log of the same motion, the robot without its rod (the paper's Figure 12).")
+@click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP)
+@click.option("--deg", is_flag=True, help="angles and rates without a bracketed unit are in degrees.")
+@click.option("--kt", default=None, help="torque constants K1,K2,K3 (N·m/A) when the log has currents.")
+@click.option("--window", default=0.025, show_default=True, type=float, help="Savitzky-Golay window, s.")
+@click.option("--order", default=5, show_default=True, type=int, help="Savitzky-Golay polynomial order.")
+@click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="output directory")
+def validate_measured(measured, measured_without_rod, params_spec, deg, kt, window, order, out):
+    """Validation against a measured joint log: every model's torques along the recovered motion against the measured ones."""
+    run_validate_measured(measured, measured_without_rod, params_spec, deg, kt, window, order, out)
+
+
+@click.command("synthetic-log")
+@click.option("--trajectory", "traj", required=True, help="gate, line, line-axis, static:X,Y,Z, or a trajectory CSV file")
+@click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP)
+@click.option("--rate", default=1000.0, show_default=True, type=float, help="sampling rate, Hz.")
+@click.option("--torque-noise", default=0.0, show_default=True, type=float, help="Gaussian torque noise, std N·m.")
+@click.option("--angle-noise", default=0.0, show_default=True, type=float, help="Gaussian angle noise, std rad.")
+@click.option("--counts", default=None, type=int, help="encoder counts per revolution (quantisation of the angles).")
+@click.option("--time-offset", default=0.0, show_default=True, type=float, help="added to every time stamp, s.")
+@click.option("--seed", default=0, show_default=True, type=int)
+@click.option("--no-rod", "no_rod", is_flag=True, help="the robot without its rod (rod masses and slide damping zero).")
+@click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="output log CSV")
+def synthetic_log(traj, params_spec, rate, torque_noise, angle_noise, counts, time_offset, seed, no_rod, out):
+    """A synthetic joint log whose truth is known: the reference's motion and torques, with noise and quantisation."""
+    from . import logs, measured as M, params as P
+    from .cli import load_trajectory
+
+    if not (rate > 0 and math.isfinite(rate)):
+        raise DeltarodError(f"--rate must be a positive number of Hz, got {rate!r}")
+    for name, val in (("torque-noise", torque_noise), ("angle-noise", angle_noise)):
+        if not (val >= 0 and math.isfinite(val)):
+            raise DeltarodError(f"--{name} must be a non-negative standard deviation, got {val!r}")
+    if counts is not None and counts < 1:
+        raise DeltarodError(f"--counts must be a positive number of counts per revolution, got {counts!r}")
+    if not math.isfinite(time_offset):
+        raise DeltarodError(f"--time-offset must be a finite time in s, got {time_offset!r}")
+    prm = P.resolve(params_spec)
+    if no_rod:
+        prm = M.no_rod(prm)
+    tr = load_trajectory(traj)
+    if tr.duration <= 0:
+        raise DeltarodError(f"trajectory {traj!r} lasts 0 s: a log needs a motion of some duration")
+    log = logs.synthetic(prm, tr, rate, torque_noise, angle_noise, counts, time_offset, seed)
+    logs.write_log(out, log)
+    click.echo(f"wrote {out} ({log.t.shape[0]} samples at {rate:g} Hz{', robot without its rod' if no_rod else ''})")
