@@ -30,7 +30,7 @@ from .trajectories import Trajectory
 
 SCHEMA = "deltarod-validation/1"
 PACKAGE_DIR = Path(__file__).resolve().parent
-ERRATA = PACKAGE_DIR.parents[1] / "docs" / "paper-errata.md"
+ERRATA = PACKAGE_DIR / "paper-errata.md"  # docs/paper-errata.md, shipped with the package
 
 
 def inputs_hash(extra: str = "") -> str:
