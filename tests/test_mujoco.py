@@ -107,7 +107,7 @@ def test_tree_dynamics_agree_in_random_states(engines, matched):
     N = 20
     q = rng.uniform(-1.0, 1.0, (N, model.nq))
     v, a = rng.normal(size=(N, model.nv)), rng.normal(size=(N, model.nv))
-    kq, kv = ref.iq["platform_free"], ref.iv["platform_free"]
+    kq = ref.iq["platform_free"]
     quat = rng.normal(size=(N, 4))
     q[:, kq + 3:kq + 7] = quat / np.linalg.norm(quat, axis=1, keepdims=True)
     ms = eng.convert(reference.States(q, v, a, None, None))

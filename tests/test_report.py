@@ -12,7 +12,7 @@ import pytest
 from click.testing import CliRunner
 
 import browser
-from deltarod import campaign, checks, files, preset, report, trajectories
+from deltarod import campaign, checks, files, report
 from deltarod.cli import main
 from deltarod.terms import TERM_NAMES, read_terms
 

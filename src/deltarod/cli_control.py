@@ -13,17 +13,9 @@ PARAMS_HELP = "preset (paper, paper-identified) or a YAML parameter file"
 
 
 def _floats3(text: str | None, name: str, default: tuple[float, float, float]) -> tuple[float, float, float]:
-    if text is None:
-        return default
-    try:
-        vals = [float(x) for x in text.split(",")]
-    except ValueError:
-        vals = []
-    if len(vals) == 1:
-        vals *= 3
-    if len(vals) != 3 or not all(v >= 0 for v in vals):
-        raise DeltarodError(f"--{name} expects one or three non-negative numbers separated by commas, got {text!r}")
-    return tuple(vals)  # type: ignore[return-value]
+    from .cli_options import per_motor
+
+    return default if text is None else per_motor(text, name, "numbers")
 
 
 @click.command()

@@ -17,17 +17,9 @@ LOG_HELP = ("joint log CSV: t, theta1..3, optionally dtheta1..3, and tau1..3 (N�
 
 def parse_kt(text: str | None) -> tuple[float, float, float] | None:
     """``K1,K2,K3`` (or one K for all three motors), N·m/A, positive."""
-    if text is None:
-        return None
-    try:
-        vals = [float(x) for x in text.split(",")]
-    except ValueError:
-        vals = []
-    if len(vals) == 1:
-        vals *= 3
-    if len(vals) != 3 or not all(math.isfinite(v) and v > 0 for v in vals):
-        raise DeltarodError(f"--kt expects one or three positive torque constants (N·m/A) separated by commas, got {text!r}")
-    return tuple(vals)  # type: ignore[return-value]
+    from .cli_options import per_motor
+
+    return None if text is None else per_motor(text, "kt", "torque constants (N·m/A)", positive=True)
 
 
 def _command_line(default: str) -> str:

@@ -23,9 +23,6 @@ import hashlib
 import html
 import json
 import math
-import os
-import shutil
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -584,20 +581,8 @@ def _sections(r: MeasuredRun) -> list[tuple[str, list[str], list[str], str]]:
 def write(r: MeasuredRun, out_dir: str | Path) -> Path:
     """Write the run's report into ``out_dir`` atomically (replacing a previous report there)."""
     out_dir = Path(out_dir)
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
-    try:
+    with files.atomic_dir(out_dir) as tmp:
         _write_into(r, tmp)
-        if out_dir.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old.", dir=out_dir.parent))
-            os.replace(out_dir, old / "x")
-            os.replace(tmp, out_dir)
-            shutil.rmtree(old)
-        else:
-            os.replace(tmp, out_dir)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return out_dir
 
 

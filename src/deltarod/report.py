@@ -13,10 +13,7 @@ import datetime as _dt
 import hashlib
 import html
 import json
-import os
 import platform
-import shutil
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -278,12 +275,7 @@ def write(r: Run, out_dir: str | Path, links: dict[str, str] | None = None, anim
     ``animation``, also ``animation.html``: the meshcat animation of the run, arms coloured by the paper
     model's torque error."""
     out_dir = Path(out_dir)
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes 0700; a report directory gets the usual permissions
-    try:
+    with files.atomic_dir(out_dir) as tmp:
         links = dict(links or {})
         if animation:
             from . import viz
@@ -293,16 +285,6 @@ def write(r: Run, out_dir: str | Path, links: dict[str, str] | None = None, anim
                             title=f"{r.traj.name}, {r.params_name}: arms coloured by the paper model's torque error (N·m)")
             links = {"animation of this run (meshcat, offline)": "animation.html", **links}
         _write_into(r, tmp, links)
-        if out_dir.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old.", dir=out_dir.parent))
-            os.replace(out_dir, old / "x")
-            os.replace(tmp, out_dir)
-            shutil.rmtree(old)
-        else:
-            os.replace(tmp, out_dir)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return out_dir
 
 
