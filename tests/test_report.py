@@ -46,7 +46,8 @@ def test_metrics_recomputed_from_csvs(gate_report):
     t, ref = files.read_torques(gate_report / "torques_reference.csv")
     assert m["run"]["samples"] == len(t) == 601
     for label, rung in m["ladder"].items():
-        slug = {"paper": "paper", "all four": "paper_fix-all"}.get(label, "paper_fix-" + label.lstrip("+"))
+        slug = report._slug(label)
+        assert (gate_report / f"torques_{slug}.csv").is_file()
         _, tau = files.read_torques(gate_report / f"torques_{slug}.csv")
         e = tau - ref
         assert np.allclose(rung["max"], np.abs(e).max(axis=0), rtol=1e-12, atol=1e-14)
@@ -63,6 +64,9 @@ def test_metrics_recomputed_from_csvs(gate_report):
     head = m["headline"]
     assert head["paper_max_error"] == pytest.approx(max(m["ladder"]["paper"]["max"]))
     assert head["all_switches_max_error"] < 1e-9  # the ladder is complete
+    assert len(m["ladder"]) == 10  # paper, four switches alone, all four, and four "exact but"
+    own = {s: m["ladder"][f"exact but {s}"]["max"][head["worst_leg"] - 1] for s in head["error_of_choice_alone"]}
+    assert head["main_cause"] == max(own, key=own.get)
     # Figures 9-10: the rod's share follows from the terms
     without = rt.total - rt["rod_gravity"] - rt["rod_inertia"] - rt["rod_damping"]
     assert np.allclose(m["rod_effect"]["reference"]["peak_without"], np.abs(without).max(axis=0), rtol=1e-12)

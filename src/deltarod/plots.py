@@ -133,16 +133,16 @@ def stacked_terms(t, terms: dict, title):
 def ladder(labels, errors, title):
     """Largest torque error per leg of each rung of the ladder (log scale)."""
     errors = np.asarray(errors)
-    fig, ax = plt.subplots(figsize=(9, 3.8), constrained_layout=True)
+    fig, ax = plt.subplots(figsize=(12, 4.2), constrained_layout=True)
     x = np.arange(len(labels))
     for i in range(3):
         ax.bar(x + (i - 1) * 0.27, np.maximum(errors[:, i], 1e-16), 0.27, color=LEG_COLORS[i], label=f"leg {i + 1}")
-    ax.set_xticks(x, labels, rotation=15)
+    ax.set_xticks(x, labels, rotation=25, ha="right")
     ax.set_yscale("log")
     ax.set_ylabel("max |τ − τ_ref| (N·m)")
     ax.grid(alpha=0.3, axis="y")
-    ax.legend()
-    ax.set_title(f"The ladder: paper model with each switch to exact physics — {title}")
+    ax.legend(loc="center", ncol=3)  # the empty band between the rungs that err and those at round-off
+    ax.set_title(f"The ladder: the paper's model, each switch alone, all four; and each choice alone ('exact but') — {title}")
     return fig
 
 

@@ -39,6 +39,17 @@ def inputs_hash(extra: str = "") -> str:
     return h.hexdigest()
 
 
+def attribution_rungs() -> list[tuple[str, frozenset[str]]]:
+    """(label, switches) with every switch on but one: the error that one of the paper's choices causes on its
+    own, against otherwise exact physics (the choices' errors interact, so "alone" and "all but" both matter)."""
+    return [(f"exact but {s}", frozenset(paper_model.SWITCHES) - {s}) for s in paper_model.SWITCHES]
+
+
+def report_rungs() -> list[tuple[str, frozenset[str]]]:
+    """Every model a report evaluates: the ladder, then the attribution rungs."""
+    return ladder_rungs() + attribution_rungs()
+
+
 def ladder_rungs() -> list[tuple[str, frozenset[str]]]:
     """(label, switches) of the ladder: the paper's model, each switch alone, all four."""
     return ([("paper", frozenset())] + [(f"+{s}", frozenset({s})) for s in paper_model.SWITCHES]
@@ -87,7 +98,7 @@ def run(params: Params, params_name: str, traj: Trajectory, command: str = "", e
     st = ref.states(traj)
     ref_tau = ref.torques(traj, st)
     ref_terms = ref.terms(traj, st)
-    ladder = {label: paper_model.terms(params, traj, fix) for label, fix in ladder_rungs()}
+    ladder = {label: paper_model.terms(params, traj, fix) for label, fix in report_rungs()}
     rod_state = paper_model.rod_state(params, traj)
     rod_force = _rod_force_reference(ref, st, ref_tau)
     checks = checks_mod.run_all(ref, traj, st, ref_tau)
@@ -140,12 +151,15 @@ def metrics(r: Run, command: str, extra_hash: str) -> dict:
     prm, traj = r.params, r.traj
     ref_total = r.ref_terms.total
     ladder = {}
-    for label, fix in ladder_rungs():
+    for label, fix in report_rungs():
         ladder[label] = {"fix": sorted(fix), **compare.error_stats(ref_total, r.ladder[label].total)}
     base = np.array(ladder["paper"]["max"])
     reductions = {s: (base - np.array(ladder[f"+{s}"]["max"])).tolist() for s in paper_model.SWITCHES}
+    own = {s: ladder[f"exact but {s}"]["max"] for s in paper_model.SWITCHES}
     worst_leg = int(np.argmax(base))
-    cause = max(paper_model.SWITCHES, key=lambda s: reductions[s][worst_leg])
+    # the main cause: the choice that, alone against otherwise exact physics, errs the most on the worst leg
+    cause = max(paper_model.SWITCHES, key=lambda s: own[s][worst_leg])
+    best_alone = max(paper_model.SWITCHES, key=lambda s: reductions[s][worst_leg])
     rs = r.rod_state
     phi1, phi2 = np.asarray(rs.phi1), np.asarray(rs.phi2)
     jump1 = float(np.abs(np.diff(phi1[:, 2])).max()) if len(traj) > 1 else 0.0
@@ -166,7 +180,8 @@ def metrics(r: Run, command: str, extra_hash: str) -> dict:
         "ladder": ladder,
         "headline": {"paper_max_error": float(base.max()), "worst_leg": worst_leg + 1,
                      "paper_max_error_relative": ladder["paper"]["relative"][worst_leg],
-                     "main_cause": cause, "reduction_by_switch": reductions,
+                     "main_cause": cause, "error_of_choice_alone": own, "reduction_by_switch": reductions,
+                     "best_single_switch": best_alone,
                      "all_switches_max_error": float(max(ladder["all four"]["max"]))},
         "rod_effect": {"reference": compare.rod_effect(r.ref_terms), "paper": compare.rod_effect(r.paper_terms)},
         "rod": {"paper_force_peak": compare.peak(F).tolist(),
@@ -184,7 +199,7 @@ def metrics(r: Run, command: str, extra_hash: str) -> dict:
 def _figures(r: Run) -> list[tuple[str, str, object]]:
     t, title = r.traj.t, f"{r.traj.name}, {r.params_name}"
     rs = r.rod_state
-    ladder_labels = [label for label, _ in ladder_rungs()]
+    ladder_labels = [label for label, _ in report_rungs()]
     errs = [r.metrics["ladder"][lab]["max"] for lab in ladder_labels]
     return [
         ("platform_motion", "Platform position, velocity and acceleration (the paper's Figure 7)",
@@ -246,10 +261,16 @@ def _tables(r: Run) -> dict[str, tuple[list[str], list[list[str]]]]:
 
 def _headline(r: Run) -> str:
     h = r.metrics["headline"]
-    red = h["reduction_by_switch"][h["main_cause"]][h["worst_leg"] - 1]
+    leg = h["worst_leg"] - 1
+    cause, best = h["main_cause"], h["best_single_switch"]
+    own = h["error_of_choice_alone"][cause][leg]
+    red = h["reduction_by_switch"][best][leg]
+    single = (f"The single switch that helps most is `{best}` (it removes {red:.3g} N·m)." if red > 1e-9 else
+              "No single switch reduces it: the choices' errors partly cancel, so each fixed alone leaves the rest uncancelled.")
     return (f"The paper's model is off by up to {h['paper_max_error']:.3g} N·m ({100 * h['paper_max_error_relative']:.1f} % of the "
-            f"peak torque) on leg {h['worst_leg']}; its main cause is `{h['main_cause']}` (that switch alone removes "
-            f"{red:.3g} N·m of it). With all four switches the model meets the reference to {h['all_switches_max_error']:.1e} N·m.")
+            f"peak torque) on leg {h['worst_leg']}. Its main cause is `{cause}`: that choice alone, with the rest exact, errs by "
+            f"{own:.3g} N·m there. {single} With all four switches the model meets the reference to "
+            f"{h['all_switches_max_error']:.1e} N·m.")
 
 
 def _md_table(header, rows) -> str:
@@ -294,7 +315,7 @@ def _write_into(r: Run, d: Path, links: dict[str, str]) -> None:
     files.write_torques(d / "torques_reference.csv", t, r.ref_tau)
     r.ref_terms.write(d / "terms_reference.csv")
     r.paper_terms.write(d / "terms_paper.csv")
-    for label, _ in ladder_rungs():
+    for label, _ in report_rungs():
         files.write_torques(d / f"torques_{_slug(label)}.csv", t, r.ladder[label].total)
     files.write_text_atomic(d / "metrics.json", json.dumps(r.metrics, indent=1) + "\n")
     figs = []
@@ -352,6 +373,8 @@ def _page(title: str, body: list[str]) -> str:
 
 
 def _slug(label: str) -> str:
+    if label.startswith("exact but "):
+        return "paper_only-" + label[len("exact but "):]
     return {"paper": "paper", "all four": "paper_fix-all"}.get(label, "paper_fix-" + label.lstrip("+"))
 
 
