@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from deltarod import control, preset, trajectories
+from deltarod.errors import DeltarodError
 
 
 @pytest.fixture(scope="module")
@@ -30,13 +31,30 @@ def test_free_fall_conserves_energy(plant):
 
 
 def test_exact_feedforward_tracks_to_the_hold_error(plant):
-    """Exact feedforward from a consistent start: only the zero-order hold's error remains, O(T²): it falls by
-    4x when the servo period halves, and is below 1e-6 rad from 2 kHz on."""
+    """Exact feedforward at mid-period from a consistent start: the zero-order hold's error remains, O(T²): it falls
+    by 4x when the servo period halves, and is below 1e-6 rad from 2 kHz on (3.3e-6 at 1 kHz)."""
     gate = trajectories.standard("gate")
     errs = {rate: np.abs(control.simulate(plant, gate, "exact", servo_rate=rate).error).max() for rate in (1000, 2000, 4000)}
     assert errs[1000] < 5e-6
     assert errs[2000] < 1e-6 and errs[4000] < 0.3e-6
     assert 3.5 < errs[1000] / errs[2000] < 4.5 and 3.5 < errs[2000] / errs[4000] < 4.5
+
+
+def test_exact_discrete_feedforward_tracks_to_the_integration_error(plant):
+    """With the hold compensated (the sampled-data inverse of the exact model) only the difference between the
+    feedforward model's RK4 and the plant's remains: below 1e-6 rad at the default 1 kHz and 1 ms plant step, and
+    falling as h^4 when the feedforward model's step shrinks against a finer plant."""
+    gate = trajectories.standard("gate")
+    default = np.abs(control.simulate(plant, gate, "exact", hold="discrete").error).max()
+    assert default < 1e-6
+    errs = [np.abs(control.simulate(plant, gate, "exact", hold="discrete", plant_dt=2.5e-4, ff_substeps=n).error).max()
+            for n in (1, 2)]
+    assert errs[0] < 1e-9 and 8 < errs[0] / errs[1] < 32  # fourth order: ~16x per halving
+
+
+def test_discrete_hold_needs_the_exact_model(plant):
+    with pytest.raises(DeltarodError, match="forward dynamics"):
+        control.simulate(plant, trajectories.standard("line"), "paper", hold="discrete")
 
 
 def test_pd_only_is_stable_and_worse(plant):

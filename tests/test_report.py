@@ -123,3 +123,21 @@ def test_committed_campaign_report_is_current():
         m = json.loads((ROOT / "validation" / "latest" / spec.slug / "metrics.json").read_text())
         assert m["run"]["inputs_hash"] == want, f"validation/latest/{spec.slug} is stale: regenerate the campaign report"
         assert m["checks_passed"]
+
+
+def test_report_modules_cover_the_import_closure():
+    """Every package module the report imports (directly, lazily or through another) is in the input hash."""
+    import ast
+
+    pkg = ROOT / "src" / "deltarod"
+    seen, todo = set(), ["report", "campaign"]
+    while todo:
+        name = todo.pop()
+        if name in seen:
+            continue
+        seen.add(name)
+        for node in ast.walk(ast.parse((pkg / f"{name}.py").read_text())):
+            if isinstance(node, ast.ImportFrom) and node.level == 1:
+                mods = [node.module] if node.module else [a.name for a in node.names]
+                todo += [m.split(".")[0] for m in mods if (pkg / f"{m.split('.')[0]}.py").exists()]
+    assert seen <= set(report.REPORT_MODULES), sorted(seen - set(report.REPORT_MODULES))

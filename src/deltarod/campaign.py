@@ -52,9 +52,9 @@ def load(path: str | Path) -> tuple[list[RunSpec], str]:
 def run_many(specs: list[RunSpec], out_dir: str | Path, command: str = "", extra_hash: str = "",
              progress: bool = True, load_trajectory=None) -> list[dict]:
     """Run and write each spec into ``out_dir/<trajectory>_<params>/``, then the index; return the metrics."""
-    from .cli import load_trajectory as _load  # the same resolution of names and files as the CLI
+    from .trajectories import resolve
 
-    load_trajectory = load_trajectory or _load
+    load_trajectory = load_trajectory or resolve
     out_dir = Path(out_dir)
     results = []
     bar = tqdm(specs, desc="validation runs", unit="run", disable=not progress, leave=False)

@@ -40,14 +40,9 @@ def _friendly(func):
 
 def load_trajectory(spec: str):
     """A standard trajectory name, ``static:X,Y,Z``, or a trajectory CSV file."""
-    from . import files, trajectories
+    from .trajectories import resolve
 
-    if spec in trajectories.STANDARD_NAMES or spec.startswith("static:"):
-        return trajectories.standard(spec)
-    path = Path(spec)
-    if not path.exists():
-        raise DeltarodError(f"trajectory {spec!r}: not a standard trajectory ({', '.join(trajectories.STANDARD_NAMES)}, static:X,Y,Z) nor an existing file")
-    return files.read_trajectory(path)
+    return resolve(spec)
 
 
 TRAJ_HELP = "gate, line, line-axis, static:X,Y,Z, or a trajectory CSV file"

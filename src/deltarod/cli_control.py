@@ -29,14 +29,19 @@ def _floats3(text: str | None, name: str, default: tuple[float, float, float]) -
 @click.option("--cycles", default=1, show_default=True, type=click.IntRange(1, 1000), help="run the trajectory back and forth N times.")
 @click.option("--servo-rate", default=1000.0, show_default=True, type=click.FloatRange(min=10), help="control rate, Hz.")
 @click.option("--plant-step", default=1e-3, show_default=True, type=click.FloatRange(min=1e-6), help="largest RK4 step of the plant, s.")
+@click.option("--hold", type=click.Choice(["midpoint", "discrete"]), default="midpoint", show_default=True,
+              help="feedforward across the zero-order hold: the model's torque at mid-period, or (exact model only) the "
+              "sampled-data inverse that lands on the planned angles at every servo instant.")
+@click.option("--ff-substeps", default=1, show_default=True, type=click.IntRange(1, 64),
+              help="with --hold discrete: RK4 steps per servo period of the feedforward's own model.")
 @click.option("--saturation", default=None, type=click.FloatRange(min=0), help="torque limit, N·m.")
 @click.option("--noise", default=None, help="measurement noise std: angle rad[,rate rad/s].")
 @click.option("--seed", default=0, show_default=True, type=int)
 @click.option("--compare", "compare_mode", is_flag=True, help="run the paper's comparison: traditional against paper, same gains and plant.")
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="output directory")
 @click.option("--quiet", is_flag=True)
-def control(traj, plant_spec, ff, fix, ff_spec, kp, kd, cycles, servo_rate, plant_step, saturation, noise, seed,
-            compare_mode, out, quiet):
+def control(traj, plant_spec, ff, fix, ff_spec, kp, kd, cycles, servo_rate, plant_step, hold, ff_substeps, saturation,
+            noise, seed, compare_mode, out, quiet):
     """Closed-loop simulation: PD + torque feedforward on the reference robot (the paper's Section 5.3)."""
     from . import control as C
     from . import files, paper_model, params as P, plots
@@ -63,7 +68,8 @@ def control(traj, plant_spec, ff, fix, ff_spec, kp, kd, cycles, servo_rate, plan
     results, metrics = {}, {}
     for kind in kinds:
         r = C.simulate(plant, tr, kind, ff_prm, fixset if kind == "paper" else frozenset(), gains, servo_rate, plant_step,
-                       saturation, nz, seed, progress=not quiet)
+                       saturation, nz, seed, progress=not quiet, hold=hold if kind == "exact" else "midpoint",
+                       ff_substeps=ff_substeps)
         label = kind + (f" (fix {','.join(sorted(fixset))})" if kind == "paper" and fixset else "")
         results[label] = r
         metrics[label] = C.metrics(r)
@@ -72,7 +78,7 @@ def control(traj, plant_spec, ff, fix, ff_spec, kp, kd, cycles, servo_rate, plan
     for label, r in results.items():
         C.write_log(r, out_dir / f"tracking_{label.split(' ')[0]}.csv")
     doc = {"trajectory": tr.name, "plant": plant_spec, "feedforward_params": ff_spec or plant_spec, "gains": {"kp": gains.kp, "kd": gains.kd},
-           "servo_rate_hz": servo_rate, "plant_step_s": plant_step, "saturation": saturation, "noise": nz, "results": metrics}
+           "servo_rate_hz": servo_rate, "plant_step_s": plant_step, "hold": hold, "saturation": saturation, "noise": nz, "results": metrics}
     if compare_mode:
         lab_t, lab_p = list(metrics)
         ratio = [p / t if t > 0 else float("nan") for p, t in zip(metrics[lab_p]["rms_error"], metrics[lab_t]["rms_error"])]

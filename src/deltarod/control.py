@@ -6,8 +6,15 @@ saturation, and the controller's torque held over each servo period (zero-order 
 only the measured motor angles and rates (plus optional noise): joint-space PD on the desired joint
 trajectory plus a feedforward from a chosen model.
 
-Feedforward timing: a held torque acts over [t_k, t_k + T]; the feedforward is the model's torque at the
-middle of that interval, t_k + T/2, which makes the hold's error second order in T.
+Feedforward timing (``hold``): a held torque acts over [t_k, t_k + T].
+- ``midpoint`` (default, any model): the model's torque at the middle of the interval, t_k + T/2. The velocity
+  gained over the interval is then right to O(T³), but each interval leaves a position defect of about
+  tau' T³ / (12 I), which accumulates until the PD balances it: an O(T²) tracking error (3.3e-6 rad on the
+  gate at 1 kHz with the exact model, 8.3e-7 at 2 kHz).
+- ``discrete`` (exact model only, it needs forward dynamics): the sampled-data inverse. The held torques are
+  solved, interval by interval, so that the model, integrated with its own RK4 (``ff_substeps`` per period),
+  reaches the planned motor angles exactly at every servo instant; the D term then tracks the rates the model
+  has under those torques. What remains is the difference between the model's and the plant's integration.
 """
 
 from __future__ import annotations
@@ -24,6 +31,7 @@ from .params import Params
 from .trajectories import Trajectory
 
 FEEDFORWARDS = ("none", "traditional", "paper", "exact")
+HOLDS = ("midpoint", "discrete")
 #: The paper's "roughly reduced by half" (Section 5.3), read as an RMS-error ratio paper/traditional in this window.
 ABOUT_HALF = (0.4, 0.6)
 
@@ -146,18 +154,65 @@ def feedforward(kind: str, params: Params, traj: Trajectory, fix: frozenset[str]
     raise DeltarodError(f"unknown feedforward {kind!r}; expected one of {', '.join(FEEDFORWARDS)}")
 
 
+def discrete_feedforward(params: Params, traj: Trajectory, theta_d: np.ndarray, T: float, substeps: int = 1,
+                         guess: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Sampled-data inverse dynamics of the exact model with parameters ``params``: the torques (K, 3) N·m to hold
+    over each servo period T so that the model's motor angles equal ``theta_d`` (K, 3) rad at every servo instant
+    (Newton on each interval, its Jacobian by finite differences), and the model's motor rates (K, 3) rad/s then."""
+    model = Plant(params)
+    q, v = model.initial_state(traj)
+    K = theta_d.shape[0]
+    u_all = np.zeros((K, 3))
+    rates = np.zeros((K, 3))
+    rates[0] = model.motors(q, v)[1]
+    h = T / substeps
+
+    def after(u):
+        qq, vv = q, v
+        for _ in range(substeps):
+            qq, vv = model.step(qq, vv, u, h)
+        return qq, vv
+
+    eps = 1e-3  # N·m: the end angles are affine in u to O(T^2); the FD Jacobian is exact to round-off
+    for k in range(K - 1):
+        u = np.array(guess[k] if guess is not None else u_all[max(k - 1, 0)], dtype=float)
+        qn, vn = after(u)
+        r = model.motors(qn, vn)[0] - theta_d[k + 1]
+        J = np.column_stack([(model.motors(*after(u + eps * e))[0] - theta_d[k + 1] - r) / eps for e in np.eye(3)])
+        for _ in range(5):
+            if np.abs(r).max() < 1e-14:
+                break
+            u = u - np.linalg.solve(J, r)
+            qn, vn = after(u)
+            r = model.motors(qn, vn)[0] - theta_d[k + 1]
+        u_all[k] = u
+        q, v = qn, vn
+        rates[k + 1] = model.motors(q, v)[1]
+    u_all[-1] = u_all[-2] if K > 1 else u_all[-1]
+    return u_all, rates
+
+
 def simulate(plant: Plant, traj: Trajectory, ff_kind: str = "exact", ff_params: Params | None = None,
              fix: frozenset[str] = frozenset(), gains: Gains = Gains(), servo_rate: float = 1000.0,
              plant_dt: float = 1e-3, saturation: float | None = None, noise: tuple[float, float] = (0.0, 0.0),
-             seed: int = 0, progress: bool = False) -> SimResult:
+             seed: int = 0, progress: bool = False, hold: str = "midpoint", ff_substeps: int = 1) -> SimResult:
     """Closed-loop simulation along ``traj``: PD + feedforward at ``servo_rate`` Hz, RK4 plant steps of at most
-    ``plant_dt`` s inside each servo period; ``noise`` = (angle std rad, rate std rad/s) on the measurements."""
+    ``plant_dt`` s inside each servo period; ``noise`` = (angle std rad, rate std rad/s) on the measurements;
+    ``hold``: how the feedforward accounts for the zero-order hold (module docstring)."""
+    if hold not in HOLDS:
+        raise DeltarodError(f"unknown hold {hold!r}; expected one of {', '.join(HOLDS)}")
+    if hold == "discrete" and ff_kind != "exact":
+        raise DeltarodError("the discrete hold compensation needs the model's forward dynamics: use it with the exact feedforward")
     T = 1.0 / servo_rate
     sub = max(1, int(round(T / plant_dt)))
     h = T / sub
     t = traj.t[0] + np.arange(int(round(traj.duration * servo_rate)) + 1) * T
-    desired = kinematics.trajectory_joints(plant.params, at_times(traj, t))
-    ff = feedforward(ff_kind, ff_params or plant.params, at_times(traj, t + T / 2), fix)
+    ctrl_params = ff_params or plant.params  # the controller plans with its own model of the robot
+    desired = kinematics.trajectory_joints(ctrl_params, at_times(traj, t))
+    ff = feedforward(ff_kind, ctrl_params, at_times(traj, t + T / 2), fix)
+    rate_d = desired.dtheta
+    if hold == "discrete":
+        ff, rate_d = discrete_feedforward(ctrl_params, traj, desired.theta, T, ff_substeps, guess=ff)
     kp, kd = np.asarray(gains.kp, dtype=float), np.asarray(gains.kd, dtype=float)
     rng = np.random.default_rng(seed)
     q, v = plant.initial_state(traj)
@@ -177,7 +232,7 @@ def simulate(plant: Plant, traj: Trajectory, ff_kind: str = "exact", ff_params: 
             raise DeltarodError(f"simulation diverged at t = {t[k]:.4g} s")
         meas_th = th + noise[0] * rng.standard_normal(3) if noise[0] else th
         meas_dth = dth + noise[1] * rng.standard_normal(3) if noise[1] else dth
-        u = ff[k] + kp * (desired.theta[k] - meas_th) + kd * (desired.dtheta[k] - meas_dth)
+        u = ff[k] + kp * (desired.theta[k] - meas_th) + kd * (rate_d[k] - meas_dth)
         if saturation is not None:
             u = np.clip(u, -saturation, saturation)
         log["tau"][k] = u
@@ -185,7 +240,7 @@ def simulate(plant: Plant, traj: Trajectory, ff_kind: str = "exact", ff_params: 
             break
         for _ in range(sub):
             q, v = plant.step(q, v, u, h)
-    return SimResult(t, log["theta"], log["dtheta"], desired.theta, desired.dtheta, log["tau"], ff, res)
+    return SimResult(t, log["theta"], log["dtheta"], desired.theta, rate_d, log["tau"], ff, res)
 
 
 def metrics(r: SimResult) -> dict:

@@ -30,10 +30,18 @@ PACKAGE_DIR = Path(__file__).resolve().parent
 ERRATA = PACKAGE_DIR / "paper-errata.md"  # docs/paper-errata.md, shipped with the package
 
 
+#: The modules whose code makes a report (the import closure of this module, lazy imports included: a test
+#: checks the list against the source). A committed report is stale when their hash changes.
+REPORT_MODULES = ("report", "campaign", "checks", "closed_loop", "compare", "description", "errors", "files",
+                  "kinematics", "mjcf", "mujoco_reference", "paper_model", "params", "plots", "reference", "rod",
+                  "terms", "trajectories", "viz", "__init__")
+
+
 def inputs_hash(extra: str = "") -> str:
-    """SHA-256 of the code that makes a report (every module of the package) and ``extra`` (e.g. a campaign file)."""
+    """SHA-256 of the code that makes a report (:data:`REPORT_MODULES`) and ``extra`` (e.g. a campaign file)."""
     h = hashlib.sha256()
-    for path in sorted(PACKAGE_DIR.glob("*.py")):
+    for name in sorted(REPORT_MODULES):
+        path = PACKAGE_DIR / f"{name}.py"
         h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
     h.update(extra.encode())
     return h.hexdigest()

@@ -168,3 +168,18 @@ def _parse_point(text: str, name: str) -> tuple[float, float, float]:
     if len(values) != 3 or not all(np.isfinite(values)):
         raise DeltarodError(f"static pose {name!r}: expected static:X,Y,Z with three finite numbers in m")
     return values  # type: ignore[return-value]
+
+
+def resolve(spec: str) -> Trajectory:
+    """A standard trajectory name, ``static:X,Y,Z``, or the path of a trajectory CSV file."""
+    from pathlib import Path
+
+    if spec in STANDARD_NAMES or spec.startswith("static:"):
+        return standard(spec)
+    path = Path(spec)
+    if not path.exists():
+        raise DeltarodError(f"trajectory {spec!r}: not a standard trajectory ({', '.join(STANDARD_NAMES)}, static:X,Y,Z) "
+                            "nor an existing file")
+    from .files import read_trajectory
+
+    return read_trajectory(path)
