@@ -275,3 +275,14 @@ def test_bad_inputs(paper):
         K.inverse_kinematics(paper, np.array([[0, 0, -0.8], [0, np.nan, -0.8]]))
     with pytest.raises(DeltarodError, match=r"joint angles are not finite at sample 0"):
         K.forward_kinematics(paper, np.array([np.inf, 0, 0]))
+
+
+def test_platform_motion_inverts_joint_motion(paper, gate):
+    """kinematics.platform_motion (used for measured logs) gives back the platform motion joint_motion started from."""
+    from deltarod import kinematics
+
+    jm = kinematics.trajectory_joints(paper, gate)
+    p, v, a = kinematics.platform_motion(paper, jm.theta, jm.dtheta, jm.ddtheta, gate.t)
+    assert np.abs(p - gate.p).max() < 1e-12
+    assert np.abs(v - gate.v).max() < 1e-12 * max(1.0, np.abs(gate.v).max())
+    assert np.abs(a - gate.a).max() < 1e-10 * max(1.0, np.abs(gate.a).max())

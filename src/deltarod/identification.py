@@ -398,7 +398,7 @@ def platform_motion(params: Params, t: np.ndarray, theta: np.ndarray, dtheta: np
 
     Raises :class:`~deltarod.errors.DeltarodError` when the angles are out of reach or not on the elbow-out
     branch that every model uses."""
-    p = kinematics.forward_kinematics(params, theta)
+    p, v, a = kinematics.platform_motion(params, theta, dtheta, ddtheta, t)
     back = kinematics.inverse_kinematics(params, p, t)
     err = np.abs(back - theta).max(axis=1)
     if np.any(err > 1e-6):
@@ -406,12 +406,6 @@ def platform_motion(params: Params, t: np.ndarray, theta: np.ndarray, dtheta: np
         raise DeltarodError(f"measurement {name!r}: the joint angles at sample {n} (t = {t[n]:.6g} s) are not an "
                             "elbow-out pose of this robot (its inverse kinematics gives back angles "
                             f"{err[n]:.3g} rad away): wrong geometry in the parameters, or wrong angle convention")
-    g = kinematics.leg_geometry(params, p, theta, t)
-    J = g.s / g.st[..., None]
-    v = np.linalg.solve(J, dtheta[..., None])[..., 0]
-    w = v[:, None, :] - g.dB * dtheta[..., None]
-    rhs = (g.st * ddtheta - np.einsum("nik,nik->ni", w, w) + np.einsum("nik,nik->ni", g.s, g.ddB) * dtheta**2)
-    a = np.linalg.solve(g.s, rhs[..., None])[..., 0]
     return Trajectory(t, p, v, a, name=name)
 
 

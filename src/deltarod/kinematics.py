@@ -174,6 +174,22 @@ def joint_motion(params: Params, p: np.ndarray, v: np.ndarray, a: np.ndarray, t:
     return JointMotion(theta, dtheta, ddtheta, J, g)
 
 
+def platform_motion(params: Params, theta: np.ndarray, dtheta: np.ndarray, ddtheta: np.ndarray,
+                    t: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The inverse of :func:`joint_motion`: platform position (N, 3) m by forward kinematics (eq. 1), velocity
+    v = J_r^-1 dtheta (N, 3) m/s (eq. 18) and acceleration (N, 3) m/s² from the same rate equation,
+    ``s_i · a = (s_i·dB_i) ddtheta_i - |v - dB_i dtheta_i|² + (s_i·ddB_i) dtheta_i²``."""
+    theta = np.asarray(theta, dtype=float).reshape(-1, 3)
+    dtheta = np.asarray(dtheta, dtype=float).reshape(theta.shape)
+    ddtheta = np.asarray(ddtheta, dtype=float).reshape(theta.shape)
+    p = forward_kinematics(params, theta)
+    g = leg_geometry(params, p, theta, t)
+    v = np.linalg.solve(g.s / g.st[..., None], dtheta[..., None])[..., 0]
+    w = v[:, None, :] - g.dB * dtheta[..., None]
+    rhs = g.st * ddtheta - np.einsum("nik,nik->ni", w, w) + np.einsum("nik,nik->ni", g.s, g.ddB) * dtheta**2
+    return p, v, np.linalg.solve(g.s, rhs[..., None])[..., 0]
+
+
 def trajectory_joints(params: Params, traj) -> JointMotion:
     """:func:`joint_motion` along a :class:`~deltarod.trajectories.Trajectory` (errors name sample and time)."""
     check_rod_reach(params, traj.p, traj.t)

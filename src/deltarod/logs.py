@@ -208,19 +208,11 @@ def platform_motion(params: Params, theta: np.ndarray, dtheta: np.ndarray, ddthe
     """Platform position (N, 3) m by forward kinematics, velocity v = J^-1 dtheta and acceleration from the
     differentiated closure s_i·(a - ...) (the inverse of kinematics.joint_motion's rate equations)."""
     try:
-        p = kinematics.forward_kinematics(params, theta)
+        return kinematics.platform_motion(params, theta, dtheta, ddtheta, t)
     except UnreachableError as exc:
         where = f" (t = {t[exc.index]:.6g} s)" if t is not None else ""
         raise UnreachableError(f"joint angles at sample {exc.index}{where} are outside the reachable set: {exc}", exc.index,
                                None if t is None else float(t[exc.index])) from None
-    g = kinematics.leg_geometry(params, p, theta, t)
-    J = g.s / g.st[..., None]
-    v = np.linalg.solve(J, dtheta[..., None])[..., 0]
-    w = v[:, None, :] - g.dB * dtheta[..., None]
-    # s_i · a = (s_i·dB_i) ddtheta_i - |w_i|^2 + (s_i·ddB_i) dtheta_i^2
-    rhs = g.st * ddtheta - np.einsum("nik,nik->ni", w, w) + np.einsum("nik,nik->ni", g.s, g.ddB) * dtheta**2
-    a = np.linalg.solve(g.s, rhs[..., None])[..., 0]
-    return p, v, a
 
 
 def check_reach(params: Params, log: JointLog) -> None:

@@ -610,11 +610,7 @@ def _write_into(r: MeasuredRun, d: Path) -> None:
     (d / "figures").mkdir()
     _write_csvs(r, d)
     files.write_text_atomic(d / "metrics.json", json.dumps(r.metrics, indent=1) + "\n")
-    figs = []
-    for name, caption, make in _figures(r):
-        plots.save(make(), d / "figures" / f"{name}.png")
-        figs.append((name, caption))
-    captions = dict(figs)
+    captions = plots.save_all(_figures(r), d / "figures")
     tables = _tables(r)
     m = r.metrics
     v = m["run"]["versions"]

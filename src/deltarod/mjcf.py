@@ -47,7 +47,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from . import kinematics
-from .description import PLATFORM_ROT_INERTIA, SIDES
+from .description import PLATFORM_ROT_INERTIA, SIDES, _f, _vec
 from .params import Params
 
 MJCF_NAME = "deltarod.xml"
@@ -107,14 +107,6 @@ def closure_sites(params: Params) -> list[tuple[str, str, str]]:
     out = [(f"bar_{i}_{side}_end", f"closure_bar_{i}_{side}_end_a", f"closure_bar_{i}_{side}_end_b")
            for i in (1, 2, 3) for side, _ in SIDES]
     return out + [("rod_end", "closure_rod_end_a", "closure_rod_end_b")]
-
-
-def _f(x: float) -> str:
-    return repr(float(x))
-
-
-def _vec(v) -> str:
-    return " ".join(_f(x) for x in v)
 
 
 def _inertial(pad: str, inertial: Inertial) -> str:

@@ -146,6 +146,17 @@ def ladder(labels, errors, title):
     return fig
 
 
+def save_all(figures, directory) -> dict[str, str]:
+    """Make and save each (name, caption, make) as ``directory/name.png``; return {name: caption}."""
+    from pathlib import Path
+
+    captions = {}
+    for name, caption, make in figures:
+        save(make(), Path(directory) / f"{name}.png")
+        captions[name] = caption
+    return captions
+
+
 def save(fig, path) -> None:
     """Save a figure as PNG atomically and close it."""
     from .files import atomic_path

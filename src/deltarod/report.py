@@ -326,10 +326,7 @@ def _write_into(r: Run, d: Path, links: dict[str, str]) -> None:
     for label, _ in report_rungs():
         files.write_torques(d / f"torques_{_slug(label)}.csv", t, r.ladder[label].total)
     files.write_text_atomic(d / "metrics.json", json.dumps(r.metrics, indent=1) + "\n")
-    figs = []
-    for name, caption, make in _figures(r):
-        plots.save(make(), d / "figures" / f"{name}.png")
-        figs.append((name, caption))
+    captions = plots.save_all(_figures(r), d / "figures")
     tables = _tables(r)
     m = r.metrics
     status = ("All reference checks PASS." if r.passed else
@@ -343,7 +340,6 @@ def _write_into(r: Run, d: Path, links: dict[str, str]) -> None:
         md.append(f"[{k}]({v})  ")
     fig_of = {"params": ["platform_motion"], "checks": [], "terms": ["reference_vs_paper", "terms_reference"],
               "ladder": ["ladder"], "rod_effect": ["torques_with_without_rod"], "rod": ["rod_axes"]}
-    captions = dict(figs)
     for title, key in SECTIONS:
         md += ["", f"## {title}", "", _md_table(*tables[key]), ""]
         md += [f"![{captions[f]}](figures/{f}.png)\n\n*{captions[f]}*\n" for f in fig_of[key]]
