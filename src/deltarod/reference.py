@@ -205,6 +205,7 @@ def from_description(params: Params, desc: description.Description) -> Reference
         model = pin.buildModelFromXML(desc.urdf)
     except (ValueError, RuntimeError) as exc:
         raise DeltarodError(f"URDF ({desc.source}) could not be loaded by Pinocchio: {exc}") from None
+    model.gravity = pin.Motion(np.array([0.0, 0.0, -params.g]), np.zeros(3))  # the parameters' g, not Pinocchio's 9.81
     loop = closed_loop.from_model(model, [(c.name, c.link1, c.xyz1, c.link2, c.xyz2) for c in desc.closures],
                                   desc.actuated)
     m = loop.model
