@@ -16,18 +16,8 @@ NAME = re.compile(r"`(deltarod(?:\.\w+)+)`")
 
 
 def _cells(line: str) -> list[str]:
-    """The cells of a Markdown table row (``|`` inside backticks does not split, as in `|P|`)."""
-    cells, cur, code = [], "", False
-    for ch in line.strip().strip("|"):
-        if ch == "`":
-            code = not code
-        if ch == "|" and not code:
-            cells.append(cur.strip())
-            cur = ""
-        else:
-            cur += ch
-    cells.append(cur.strip())
-    return cells
+    """The cells of a Markdown table row; an escaped pipe (``\\|``, as in `\\|P\\|`) does not split."""
+    return [c.strip() for c in re.split(r"(?<!\\)\|", line.strip().strip("|"))]
 
 
 def _rows() -> list[tuple[int, list[str]]]:
