@@ -156,3 +156,24 @@ def test_index_links_every_page_and_every_link_resolves():
     pages = {p.name for p in (ROOT / "docs").glob("*.md")} - {"index.md"}
     unlisted = sorted(pages - {Path(link).name for link in links})
     assert not unlisted, f"docs/index.md does not list {unlisted}"
+
+
+# --------------------------------------------------------------------------------------------- names in the prose
+#: Backticked ``deltarod.*`` words that are file names, not Python names.
+FILE_NAMES = {"deltarod.urdf"}
+
+
+@pytest.mark.parametrize("page", ["specification.md", "index.md"])
+def test_every_python_name_a_page_mentions_exists(page):
+    from test_equations_doc import NAME, resolve  # one resolver for both pages' checks
+
+    names = sorted(set(NAME.findall((ROOT / "docs" / page).read_text(encoding="utf-8"))) - FILE_NAMES)
+    bad = []
+    for name in names:
+        try:
+            resolve(name)
+        except (ImportError, AttributeError) as exc:
+            bad.append(f"{name}: {exc}")
+    assert not bad, f"docs/{page} names what cannot be imported:\n" + "\n".join(bad)
+    if page == "specification.md":
+        assert len(names) > 30  # the regex finds them
