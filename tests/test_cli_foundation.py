@@ -23,7 +23,8 @@ def run(*args):
 
 
 def all_files(d):
-    return sorted(p.relative_to(d).as_posix() for p in pathlib.Path(d).rglob("*") if p.is_file())
+    """Every file under ``d`` but deltarod's lists of the files it wrote (.deltarod-output.json)."""
+    return sorted(p.relative_to(d).as_posix() for p in pathlib.Path(d).rglob("*") if p.is_file() and p.name != ".deltarod-output.json")
 
 
 def assert_failed(result, *fragments):

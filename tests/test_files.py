@@ -30,7 +30,8 @@ def awkward_trajectory(n=200, seed=5):
 
 
 def listing(d):
-    return sorted(p.name for p in pathlib.Path(d).iterdir())
+    """The names in ``d``, but deltarod's list of the files it wrote there (tests/test_output_safety.py)."""
+    return sorted(p.name for p in pathlib.Path(d).iterdir() if p.name != files.MANIFEST)
 
 
 # ---------------------------------------------------------------------------- round trips
@@ -126,7 +127,7 @@ def test_failure_midway_through_writing_leaves_no_file_and_no_temp_file(tmp_path
 
 def test_failed_write_keeps_the_previous_file(tmp_path, monkeypatch, gate):
     f = tmp_path / "gate.csv"
-    f.write_text("old contents\n")
+    files.write_text_atomic(f, "old contents\n")  # deltarod's own earlier output (it would not replace a foreign file)
 
     def fail(self, data, *args, **kwargs):
         raise OSError("disk full")

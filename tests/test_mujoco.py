@@ -148,7 +148,7 @@ def test_mjcf_write_and_load(tmp_path):
     path = mjcf.write(preset("paper"), tmp_path / "sub" / "robot.xml")
     assert path.read_text() == mjcf.build(preset("paper"))
     assert mujoco.MjModel.from_xml_path(str(path)).nv == 24
-    assert [p.name for p in path.parent.iterdir()] == ["robot.xml"]  # nothing temporary left behind
+    assert sorted(p.name for p in path.parent.iterdir()) == [".deltarod-output.json", "robot.xml"]  # nothing temporary left
 
 
 def test_mjcf_loads_in_pinocchio_parser(tmp_path, matched):

@@ -118,10 +118,11 @@ def test_committed_campaign_report_is_current():
     specs, text = campaign.load(ROOT / "validation" / "campaign.yaml")
     want = report.inputs_hash(text)
     index = json.loads((ROOT / "validation" / "latest" / "index.json").read_text())
-    assert [e["run"] for e in index] == [s.slug for s in specs]
-    for spec in specs:
-        m = json.loads((ROOT / "validation" / "latest" / spec.slug / "metrics.json").read_text())
-        assert m["run"]["inputs_hash"] == want, f"validation/latest/{spec.slug} is stale: regenerate the campaign report"
+    names = campaign.slugs(specs)
+    assert [e["run"] for e in index] == names
+    for slug in names:
+        m = json.loads((ROOT / "validation" / "latest" / slug / "metrics.json").read_text())
+        assert m["run"]["inputs_hash"] == want, f"validation/latest/{slug} is stale: regenerate the campaign report"
         assert m["checks_passed"]
 
 

@@ -326,7 +326,7 @@ def test_live_server_is_local_and_gone_after(sig):
         assert all(a.ip == "127.0.0.1" for a in listening), listening
         children = [p.pid for p in tree[1:]]
         proc.send_signal(sig)
-        assert proc.wait(timeout=15) == 0
+        assert proc.wait(timeout=15) == 128 + sig  # stopped by a signal: the shell's status, 130 or 143
         reader.join(timeout=5)
         assert "stopped" in "".join(lines.queue)
     finally:

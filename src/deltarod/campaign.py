@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,8 +24,39 @@ class RunSpec:
     params: str
 
     @property
-    def slug(self) -> str:
-        return f"{Path(self.trajectory).stem if self.trajectory not in STANDARD_NAMES else self.trajectory}_{Path(self.params).stem}".replace(":", "-").replace(",", "_")
+    def base_slug(self) -> str:
+        """A readable folder name: ``<trajectory>_<params>``, a standard trajectory or ``static:X,Y,Z`` as
+        written (``:`` as ``-``, ``,`` as ``_``), a file by its stem; a preset by its name. Not unique: two runs
+        may share it (see :func:`slugs`)."""
+        t = self.trajectory if self.trajectory in STANDARD_NAMES or self.trajectory.startswith("static:") else Path(self.trajectory).stem
+        p = self.params if self.params in params_mod.PRESETS else Path(self.params).stem
+        name = f"{t}_{p}".replace(":", "-").replace(",", "_")
+        return re.sub(r"[^A-Za-z0-9._+-]", "-", name).lstrip(".") or "run"
+
+
+def slugs(specs: list[RunSpec]) -> list[str]:
+    """Each run's own folder name, deterministic and unique within the campaign: :attr:`RunSpec.base_slug`,
+    with ``-<8 hex digits of the SHA-256 of the trajectory and parameter texts>`` where runs differing in them
+    share a base name (``a/x.csv`` and ``b/x.csv``, ``paper`` and ``paper.yaml``), and ``-2``, ``-3``, ... for a
+    run listed again (compared without case, for case-insensitive file systems)."""
+    def digest(s: RunSpec) -> str:
+        return hashlib.sha256((s.trajectory + "\n" + s.params).encode()).hexdigest()[:8]
+
+    base = [s.base_slug for s in specs]
+    distinct: dict[str, set[RunSpec]] = {}
+    for b, s in zip(base, specs):
+        distinct.setdefault(b.lower(), set()).add(s)
+    names = [b if len(distinct[b.lower()]) == 1 else f"{b}-{digest(s)}" for b, s in zip(base, specs)]
+    out: list[str] = []
+    taken: set[str] = set()
+    for n in names:
+        name, k = n, 1
+        while name.lower() in taken:
+            k += 1
+            name = f"{n}-{k}"
+        taken.add(name.lower())
+        out.append(name)
+    return out
 
 
 def load(path: str | Path) -> tuple[list[RunSpec], str]:
@@ -51,21 +84,24 @@ def load(path: str | Path) -> tuple[list[RunSpec], str]:
 
 def run_many(specs: list[RunSpec], out_dir: str | Path, command: str = "", extra_hash: str = "",
              progress: bool = True, load_trajectory=None) -> list[dict]:
-    """Run and write each spec into ``out_dir/<trajectory>_<params>/``, then the index; return the metrics."""
+    """Run and write each spec into its own folder ``out_dir/<slug>/`` (:func:`slugs`), then the index; return
+    the metrics. The campaign is one output set: written whole, or (a run failing) not at all, the earlier
+    output in ``out_dir`` then left as it was (:func:`deltarod.output.atomic_dir`)."""
     from .trajectories import resolve
 
     load_trajectory = load_trajectory or resolve
-    out_dir = Path(out_dir)
+    names = slugs(specs)
     results = []
-    bar = tqdm(specs, desc="validation runs", unit="run", disable=not progress, leave=False)
-    for spec in bar:
-        bar.set_postfix_str(spec.slug)
-        prm = params_mod.resolve(spec.params)
-        traj = load_trajectory(spec.trajectory)
-        r = report.run(prm, spec.params, traj, command=command, extra_hash=extra_hash)
-        report.write(r, out_dir / spec.slug, links={"index of this campaign": "../index.html"})
-        results.append(r.metrics)
-    write_index(out_dir, [s.slug for s in specs], results, command)
+    with files.atomic_dir(out_dir) as tmp:
+        bar = tqdm(list(zip(specs, names)), desc="validation runs", unit="run", disable=not progress, leave=False)
+        for spec, slug in bar:
+            bar.set_postfix_str(slug)
+            prm = params_mod.resolve(spec.params)
+            traj = load_trajectory(spec.trajectory)
+            r = report.run(prm, spec.params, traj, command=command, extra_hash=extra_hash)
+            report.write(r, tmp / slug, links={"index of this campaign": "../index.html"})
+            results.append(r.metrics)
+        write_index(tmp, names, results, command)
     return results
 
 

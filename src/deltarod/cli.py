@@ -16,15 +16,53 @@ def _fail(message: str) -> None:
     sys.exit(2)
 
 
+OUTPUT_OPTIONS = ("out", "terms_out", "html")  # the options that name what a command writes
+INTO_EXISTING = "--into-existing"
+INTO_EXISTING_HELP = ("Write into an --out folder that holds files deltarod did not write; they are left untouched "
+                      "(without it such a folder is refused). deltarod's own earlier output there is replaced.")
+
+
+def _command_line(ctx: click.Context) -> str:
+    import shlex
+
+    if sys.argv and "deltarod" in sys.argv[0]:
+        return "deltarod " + shlex.join(sys.argv[1:])
+    return ctx.command_path
+
+
+def _check_outputs(ctx: click.Context, kwargs: dict) -> None:
+    """Refuse, before any work, an output that would delete or overwrite a file deltarod did not write."""
+    from . import output
+
+    for p in ctx.command.params:
+        value = kwargs.get(p.name)
+        if p.name in OUTPUT_OPTIONS and isinstance(p.type, click.Path) and value is not None:
+            if isinstance(value, str) and not value.strip():
+                raise DeltarodError(f"{p.opts[0]} is empty: give a {'file' if p.type.file_okay else 'folder'} name"
+                                    + ("" if p.type.file_okay else " (. for the current folder)"))
+            (output.check_file if p.type.file_okay else output.check_dir)(value)
+
+
 def _friendly(func):
-    """Turn library errors (and unexpected ones) into one line on stderr, unless --debug."""
+    """Turn library errors (and unexpected ones) into one line on stderr, unless --debug; check the outputs
+    first and write them by the output rule (deltarod.output), beside foreign files with --into-existing."""
 
     @functools.wraps(func)
     def wrapper(*args, **kwargs):
+        from . import output
+
         ctx = click.get_current_context()
         debug = ctx.find_root().params.get("debug", False)
+        into_existing = bool(kwargs.pop("into_existing", False))
         try:
-            return func(*args, **kwargs)
+            with output.policy(into_existing=into_existing or None, command=_command_line(ctx)):
+                _check_outputs(ctx, kwargs)
+                return func(*args, **kwargs)
+        except output.OutputConflict as exc:
+            if debug:
+                raise
+            hint = exc.beside and any(p.name == "into_existing" for p in ctx.command.params) and not into_existing
+            _fail(str(exc) + (f", or pass {INTO_EXISTING} to write beside them (they are left untouched)" if hint else ""))
         except DeltarodError as exc:
             if debug:
                 raise
@@ -35,6 +73,24 @@ def _friendly(func):
             _fail(f"{type(exc).__name__}: {exc}")
 
     return wrapper
+
+
+class _Main(click.Group):
+    """The ``deltarod`` group: SIGINT, SIGTERM (and SIGHUP) stop a command cleanly, its temporaries removed
+    and nothing half-written left, with the shell's exit status 128 + the signal number (130, 143, 129)."""
+
+    def invoke(self, ctx: click.Context):
+        import signal
+
+        from . import output
+
+        with output.raising():
+            try:
+                return super().invoke(ctx)
+            except KeyboardInterrupt as exc:
+                signum = exc.signum if isinstance(exc, output.Interrupted) else int(signal.SIGINT)
+                click.echo(f"deltarod: stopped by {signal.Signals(signum).name}; nothing half-written was left", err=True)
+                raise click.exceptions.Exit(128 + signum) from None
 
 
 def load_trajectory(spec: str):
@@ -48,7 +104,7 @@ TRAJ_HELP = "gate, line, line-axis, static:X,Y,Z, or a trajectory CSV file"
 PARAMS_HELP = "preset (paper, paper-identified) or a YAML parameter file"
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(cls=_Main, context_settings={"help_option_names": ["-h", "--help"]})
 @click.option("--debug", is_flag=True, help="Show full tracebacks on errors.")
 @click.version_option(package_name="deltarod")
 def main(debug: bool) -> None:
@@ -165,9 +221,10 @@ def torques(traj: str, params_spec: str, model: str, fix: str | None, out: str, 
     else:
         terms = model_terms(model, prm, tr, fix)
         text_tau = files.format_csv(files.TORQUE_COLUMNS, np.column_stack([tr.t, terms.total]))
-        if terms_out is not None:
-            terms.write(terms_out)
-        files.write_text_atomic(out, text_tau)
+        with files.output_set():  # the torques and the terms: both files or neither
+            if terms_out is not None:
+                terms.write(terms_out)
+            files.write_text_atomic(out, text_tau)
     click.echo(f"wrote {out}" + (f" and {terms_out}" if terms_out else "") + f" ({len(tr)} samples, model {model})")
 
 
@@ -258,7 +315,10 @@ def viz(traj: str, params_spec: str, speed: float, loop: bool, color_by: str, sh
         if res.tau_max is not None:
             click.echo(V.range_text(res.tau_max))
         return
-    V.live(ref, q, tr.t, speed=speed, loop=loop, fps=fps, torque=torque, rod_force=force, out=click.echo)
+    if V.live(ref, q, tr.t, speed=speed, loop=loop, fps=fps, torque=torque, rod_force=force, out=click.echo):
+        from . import output
+
+        raise output.Interrupted(output.last_signal or 2)  # stopped by Ctrl-C (or SIGTERM): the shell's status
 
 
 @main.command()
@@ -292,6 +352,7 @@ def _friendly_copy(cmd: click.Command) -> click.Command:
     import copy
 
     new = copy.copy(cmd)
+    new.params = list(cmd.params)  # options added to the copy (--into-existing) stay off the original
     if isinstance(cmd, click.Group):
         new.commands = {name: _friendly_copy(sub) for name, sub in cmd.commands.items()}
     elif cmd.callback is not None:
@@ -322,6 +383,21 @@ def mjcf(params_spec: str, out: str) -> None:
     from . import mjcf as M, params as P
 
     click.echo(f"wrote {M.write(P.resolve(params_spec), out)}")
+
+
+def _add_into_existing(cmd: click.Command) -> None:
+    """Give every command that writes an output folder (--out of a folder) the same --into-existing flag."""
+    if isinstance(cmd, click.Group):
+        for sub in cmd.commands.values():
+            _add_into_existing(sub)
+        return
+    writes_folder = any(p.name in OUTPUT_OPTIONS and isinstance(p.type, click.Path) and not p.type.file_okay
+                        for p in cmd.params)
+    if writes_folder and not any(p.name == "into_existing" for p in cmd.params):
+        cmd.params.append(click.Option([INTO_EXISTING, "into_existing"], is_flag=True, help=INTO_EXISTING_HELP))
+
+
+_add_into_existing(main)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -74,9 +74,6 @@ def control(traj, plant_spec, ff, fix, ff_spec, kp, kd, cycles, servo_rate, plan
         results[label] = r
         metrics[label] = C.metrics(r)
     out_dir = Path(out)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    for label, r in results.items():
-        C.write_log(r, out_dir / f"tracking_{label.split(' ')[0]}.csv")
     doc = {"trajectory": tr.name, "plant": plant_spec, "feedforward_params": ff_spec or plant_spec, "gains": {"kp": gains.kp, "kd": gains.kd},
            "servo_rate_hz": servo_rate, "plant_step_s": plant_step, "hold": hold, "saturation": saturation, "noise": nz, "results": metrics}
     if compare_mode:
@@ -86,8 +83,11 @@ def control(traj, plant_spec, ff, fix, ff_spec, kp, kd, cycles, servo_rate, plan
         doc["about_half_window"] = list(C.ABOUT_HALF)
         doc["claim_holds_per_joint"] = [bool(C.ABOUT_HALF[0] <= x <= C.ABOUT_HALF[1]) for x in ratio]
         doc["claim_about_half_holds"] = all(doc["claim_holds_per_joint"])
-    files.write_text_atomic(out_dir / "metrics.json", json.dumps(doc, indent=1) + "\n")
-    plots.save(C.figure(results, f"Tracking on {tr.name}, plant {plant_spec}"), out_dir / "tracking.png")
+    with files.atomic_dir(out_dir) as d:  # the logs, metrics.json and the figure: all of them or none
+        for label, r in results.items():
+            C.write_log(r, d / f"tracking_{label.split(' ')[0]}.csv")
+        files.write_text_atomic(d / "metrics.json", json.dumps(doc, indent=1) + "\n")
+        plots.save(C.figure(results, f"Tracking on {tr.name}, plant {plant_spec}"), d / "tracking.png")
     for label, m in metrics.items():
         click.echo(f"{label:<24} RMS error (mrad) " + ", ".join(f"{1e3 * x:.4f}" for x in m["rms_error"])
                    + " | peak " + ", ".join(f"{1e3 * x:.4f}" for x in m["peak_error"]) + f" | closure residual {m['closure_residual_max']:.1e} m")

@@ -190,16 +190,16 @@ def build(params: Params) -> Description:
 
 
 def write(params: Params, out_dir: str | Path) -> tuple[Path, Path]:
-    """Write ``deltarod.urdf`` and ``deltarod_closures.yaml`` into ``out_dir`` (atomically)."""
-    from .files import write_text_atomic
+    """Write ``deltarod.urdf`` and ``deltarod_closures.yaml`` into the output folder ``out_dir``: both or
+    neither (:func:`deltarod.output.atomic_dir`)."""
+    from .files import atomic_dir
 
     desc = build(params)
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    urdf, side = out_dir / URDF_NAME, out_dir / CLOSURES_NAME
-    write_text_atomic(urdf, desc.urdf)
-    write_text_atomic(side, desc.sidecar())
-    return urdf, side
+    with atomic_dir(out_dir) as tmp:
+        (tmp / URDF_NAME).write_text(desc.urdf)
+        (tmp / CLOSURES_NAME).write_text(desc.sidecar())
+    return out_dir / URDF_NAME, out_dir / CLOSURES_NAME
 
 
 def read_sidecar(path: str | Path) -> tuple[tuple[Closure, ...], tuple[str, ...], dict[str, tuple[str, ...]]]:

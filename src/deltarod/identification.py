@@ -913,14 +913,20 @@ def write_report(ident: Identification, out_dir: str | Path, *, truth: Params | 
                  command: str = "", clamp: bool = False) -> tuple[Params | None, str | None]:
     """Write ``out_dir``: ``identified.yaml`` (when the result is a valid parameter set), ``report.md`` with
     ``figures/*.png``, ``identification.json`` and ``verification.csv``. Returns the identified parameters
-    (or None) and the error that prevented them (or None)."""
+    (or None) and the error that prevented them (or None). Written as a whole or not at all; a run into
+    the folder of an earlier one replaces it completely (:func:`deltarod.output.atomic_dir`)."""
+    with files.atomic_dir(out_dir) as out:
+        return _write_report_into(out, ident, truth, truth_name, base_name, verification, command, clamp)
+
+
+def _write_report_into(out: Path, ident: Identification, truth: Params | None, truth_name: str, base_name: str,
+                       verification: Verification | None, command: str, clamp: bool) -> tuple[Params | None, str | None]:
     import json
 
     from . import params as P
     from . import plots
 
-    out = Path(out_dir)
-    (out / "figures").mkdir(parents=True, exist_ok=True)
+    (out / "figures").mkdir()
     try:
         prm, notes = to_params(ident, clamp=clamp)
         error = None

@@ -525,14 +525,12 @@ class Table:
                 fmt = [(lambda v: "%.17g" % v) if c.dtype.kind == "f" else str for c in self.columns.values()]
                 for row in zip(*cols):
                     w.writerow([f(v) for f, v in zip(fmt, row)])
-            base.with_suffix(".parquet").unlink(missing_ok=True)
             return path
         path = base.with_suffix(".parquet")
         arrays = {k: (pa.array(c.tolist(), type=pa.string()) if c.dtype.kind == "O" else pa.array(c))
                   for k, c in self.columns.items()}
         with files.atomic_path(path) as tmp:
             pq.write_table(pa.table(arrays), tmp)
-        base.with_suffix(".csv").unlink(missing_ok=True)
         return path
 
 
@@ -793,7 +791,7 @@ def _store(out: Path, case: Case, res: dict, run_id: str) -> None:
     count = int(old.get("compute_count", 0)) + 1 if old else 1
     doc = {"schema": CASE_SCHEMA, **res, "case": case.to_dict(), "compute_count": count, "run_id": run_id,
            "computed_at": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="microseconds")}
-    files.write_text_atomic(path, json.dumps(doc) + "\n")
+    files.write_cached(path, json.dumps(doc) + "\n")
 
 
 def run(study: Study, out: str | Path, executor: cf.Executor | None = None, *, workers: int | None = None,
@@ -806,10 +804,8 @@ def run(study: Study, out: str | Path, executor: cf.Executor | None = None, *, w
 
     t_start = time.perf_counter()
     out = Path(out)
-    (out / "cases").mkdir(parents=True, exist_ok=True)
-    for tmp in (out / "cases").glob(".*.tmp"):  # left by a run killed while writing
-        tmp.unlink(missing_ok=True)
-    files.write_text_atomic(out / "study.json", json.dumps(study.to_dict(), indent=1) + "\n")
+    files.claim_dir(out, "cases")  # refuses a folder of foreign files; cases/ is deltarod's cache, kept across runs
+    files.remove_stale_temporaries(out / "cases")  # left by a run killed while writing
     todo = pending(study, out)
     n_unique = len({c.key for c in study.cases})
     reused = n_unique - len(todo)
@@ -853,13 +849,16 @@ def run(study: Study, out: str | Path, executor: cf.Executor | None = None, *, w
                       "they will be computed again on the next run", stacklevel=2)
     col = collect(study, out)
     table = col.table()
-    table_path = table.write(out / "results")
-    figs = tuple(write_figures(col, out / "figures")) if figures else ()
     headline = _headline(col)
-    summary = write_summary(col, out / "summary.md", figs, table_path)
+    with files.atomic_dir(out, keep=("cases",)) as tmp:  # the study's outputs: all of them, replacing the earlier ones
+        files.write_text_atomic(tmp / "study.json", json.dumps(study.to_dict(), indent=1) + "\n")
+        table_path = table.write(tmp / "results")
+        figs = tuple(write_figures(col, tmp / "figures")) if figures else ()
+        summary = write_summary(col, tmp / "summary.md", figs, table_path)
+    final = lambda p: out / p.relative_to(tmp)  # noqa: E731
     counts = {s: int(np.sum(col.status == s)) for s in STATUSES}
-    return StudyResult(out, table, table_path, len(todo), reused, counts, figs, summary, headline,
-                       time.perf_counter() - t_start)
+    return StudyResult(out, table, final(table_path), len(todo), reused, counts, tuple(final(p) for p in figs),
+                       final(summary), headline, time.perf_counter() - t_start)
 
 
 # ============================================================================================ figures

@@ -47,7 +47,6 @@ import signal
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -693,25 +692,6 @@ def _talking_to(server: Server):
         raise DeltarodError(f"the meshcat server is {state} ({exc})") from None
 
 
-@contextlib.contextmanager
-def _stop_signals_interrupt():
-    """SIGINT and SIGTERM raise KeyboardInterrupt while in the block (main thread only), so that clean-up runs;
-    SIGINT explicitly too, since a process started in the background by a shell inherits it ignored."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum, frame):
-        raise KeyboardInterrupt
-
-    old = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for sig, h in old.items():
-            signal.signal(sig, h)
-
-
 def live(model, q: np.ndarray, t: np.ndarray, *, speed: float = 1.0, loop: bool = False, fps: float = DEFAULT_FPS,
          torque: np.ndarray | None = None, tau_max: float | None = None, rod_force: np.ndarray | None = None,
          force_scale: float = FORCE_SCALE, wait_for_browser: bool = True,
@@ -723,7 +703,9 @@ def live(model, q: np.ndarray, t: np.ndarray, *, speed: float = 1.0, loop: bool 
     Returns True if interrupted, False if the playback ended."""
     fr = frames(model, q, t, fps=fps, speed=speed, torque=torque, tau_max=tau_max, rod_force=rod_force,
                 force_scale=force_scale)
-    with _stop_signals_interrupt():
+    from .output import raising
+
+    with raising():  # SIGINT, SIGTERM raise (a KeyboardInterrupt), so that clean-up runs
         try:
             with Server() as server, _talking_to(server):
                 vis = server.visualizer()

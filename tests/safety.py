@@ -1,0 +1,71 @@
+"""Helpers for tests of the output rule (deltarod never deletes or overwrites a file it did not write): take a
+snapshot of a folder tree and assert that a command left it exactly as it was, or find temporaries left behind.
+
+    before = safety.snapshot(out)
+    ... run a command that must fail ...
+    safety.assert_unchanged(before, out)      # same paths, same bytes, same kinds (file, folder, link)
+    assert safety.temporaries(out.parent) == []
+
+Import it from a test module in tests/ with ``import safety`` (tests/ is on the path, as for ``browser``).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from deltarod import output
+
+FOLDER = "<folder>"
+
+
+def snapshot(root: str | Path) -> dict[str, object] | None:
+    """Every entry under ``root`` (not following links): relative POSIX path -> the file's bytes, ``FOLDER``,
+    or ``("link", target)``; None when ``root`` does not exist. A file ``root`` maps ``"."`` to its bytes."""
+    root = Path(root)
+    if not root.exists() and not root.is_symlink():
+        return None
+    if root.is_symlink():
+        return {".": ("link", os.readlink(root))}
+    if root.is_file():
+        return {".": root.read_bytes()}
+    snap: dict[str, object] = {}
+    for dirpath, dirnames, filenames in os.walk(root):
+        for name in dirnames + filenames:
+            p = Path(dirpath) / name
+            rel = p.relative_to(root).as_posix()
+            if p.is_symlink():
+                snap[rel] = ("link", os.readlink(p))
+            elif p.is_dir():
+                snap[rel] = FOLDER
+            else:
+                snap[rel] = p.read_bytes()
+    return snap
+
+
+def differences(before: dict | None, after: dict | None) -> list[str]:
+    """Readable differences between two snapshots (empty when equal)."""
+    if before is None or after is None:
+        return [] if before is after else [f"{'created' if before is None else 'removed'} (the whole tree)"]
+    out = [f"removed {k}" for k in sorted(set(before) - set(after))]
+    out += [f"added {k}" for k in sorted(set(after) - set(before))]
+    out += [f"changed {k}" for k in sorted(set(before) & set(after)) if before[k] != after[k]]
+    return out
+
+
+def assert_unchanged(before: dict | None, root: str | Path) -> None:
+    """``root`` is exactly as in ``before`` (a :func:`snapshot`): same entries, same bytes."""
+    diff = differences(before, snapshot(root))
+    assert not diff, f"{root} was changed: " + "; ".join(diff[:10])
+
+
+def temporaries(root: str | Path) -> list[str]:
+    """deltarod temporaries (``.<name>.deltarod-tmp-<pid>-<random>``) anywhere under ``root``, and entries that
+    look like the temporaries of earlier versions (``.<name>.<random>.tmp``, ``..old.``)."""
+    root = Path(root)
+    found = []
+    for dirpath, dirnames, filenames in os.walk(root):
+        for name in dirnames + filenames:
+            if output.is_temporary(name) or (name.startswith(".") and (name.endswith(".tmp") or ".old." in name)):
+                found.append((Path(dirpath) / name).relative_to(root).as_posix())
+    return sorted(found)
