@@ -351,10 +351,11 @@ def _unmake(created: list[Path]) -> None:
             d.rmdir()
 
 
-def _foreign_message(shown: Path, foreign: list[str], changed: set[str]) -> str:
+def _foreign_message(shown: Path, foreign: list[str], changed: set[str], listed: bool) -> str:
     first = foreign[0]
     more = f" and {len(foreign) - 1} more" if len(foreign) > 1 else ""
-    why = "changed since deltarod wrote it" if first in changed else "not written by deltarod"
+    why = ("changed since deltarod wrote it" if first in changed else "not written by deltarod"
+           + ("" if listed else f", as the folder has no {MANIFEST}"))
     return (f"refusing to write into {shown}: it holds files deltarod did not write ({shown / first}: {why}{more}); "
             "choose another folder")
 
@@ -447,7 +448,8 @@ def _check_dir(d: Path) -> _DirScan | None:
     remove_stale_temporaries(Path(os.path.abspath(d)).parent)
     scan = _scan_dir(d)
     if scan.foreign and not _policy.get().into_existing:
-        raise OutputConflict(_foreign_message(d, scan.foreign, scan.changed), d / scan.foreign[0], beside=True)
+        raise OutputConflict(_foreign_message(d, scan.foreign, scan.changed, scan.manifest is not None),
+                             d / scan.foreign[0], beside=True)
     return scan
 
 
