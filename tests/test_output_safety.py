@@ -382,8 +382,9 @@ def test_output_dir_rule_in_the_library(tmp_path):
         (tmp / "sub").mkdir()
         (tmp / "sub" / "b.txt").write_text("2")
     assert sorted(own_files(d)) == ["a.txt", "sub/b.txt"]
-    with files.atomic_dir(d) as tmp:  # replaced completely: no a.txt, no sub/
+    with files.atomic_dir(d) as tmp:  # replaced completely: no a.txt, no sub/ (and an empty folder is not kept)
         (tmp / "c.txt").write_text("3")
+        (tmp / "empty" / "deeper").mkdir(parents=True)
     assert sorted(p.relative_to(d).as_posix() for p in d.rglob("*")) == sorted([MANIFEST, "c.txt"])
     (d / "theirs.txt").write_text("keep")
     with pytest.raises(OutputConflict, match="theirs.txt") as info:
@@ -432,6 +433,17 @@ def test_output_file_rule_in_the_library(tmp_path):
         files.write_text_atomic("", "x")
     assert (g.read_text(), f.read_text()) == ("theirs\n", "edited\n")
     assert safety.temporaries(tmp_path) == []
+
+
+def test_outputs_written_at_once_into_one_folder_are_all_listed(tmp_path):
+    """Eight writers at once (threads; processes take the same lock on the folder): no entry of the list is lost."""
+    names = [f"f{k}.csv" for k in range(8)]
+    with cf.ThreadPoolExecutor(8) as ex:
+        list(ex.map(lambda n: files.write_text_atomic(tmp_path / n, n * 20000), names))
+    doc = json.loads((tmp_path / MANIFEST).read_text())
+    assert sorted(doc["sets"]) == names and "pending" not in doc
+    for n in names:
+        files.write_text_atomic(tmp_path / n, "again")  # each still recognised as deltarod's
 
 
 @pytest.mark.parametrize("exchange", [True, False], ids=["renameat2", "two-renames"])

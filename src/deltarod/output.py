@@ -300,6 +300,23 @@ def _save_manifest(directory: Path, doc: dict) -> None:
         raise
 
 
+@contextlib.contextmanager
+def _locked(directory: Path) -> Iterator[None]:
+    """Hold an exclusive lock on ``directory`` (flock on the folder itself: no lock file) while its manifest is
+    read, changed and written, so that two deltarod processes writing into one folder keep both entries."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        yield
+        return
+    fd = os.open(directory, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # releases the lock
+
+
 def _recorded(doc: dict | None, rel: str) -> list[dict]:
     """Every record of ``rel`` in a manifest (any set, and the pending ones of an unfinished commit)."""
     if doc is None:
@@ -551,8 +568,12 @@ class _FileTarget(_Target):
         self.entry = _entry(self.tmp)
 
     def commit(self) -> None:
+        with _locked(self.final.parent):
+            self._commit()
+
+    def _commit(self) -> None:
         f, name = self.final, self.final.name
-        doc = read_manifest(f.parent) or _empty_manifest()  # as it is now: another output of the set may have changed it
+        doc = read_manifest(f.parent) or _empty_manifest()  # as it is now: another output may have changed it
         doc.setdefault("pending", {})
         old = _entry(f) if f.exists() else None
         for key, s in list(doc["sets"].items()):
@@ -598,6 +619,9 @@ class _DirTarget(_Target):
         self.inside = self.tmp.parent != parent
 
     def check(self) -> None:
+        for rel in reversed(_dirs_under(self.tmp)):  # an empty folder is nobody's file: none is put in place
+            with contextlib.suppress(OSError):
+                (self.tmp / rel).rmdir()
         self.scan = _check_dir(self.final)
         self.new = {rel: _entry(self.tmp / rel) for rel in _files_under(self.tmp) if rel != MANIFEST}
         if self.scan is None:
@@ -647,7 +671,12 @@ class _DirTarget(_Target):
                 raise
             shutil.rmtree(old)
             return
-        # in place: list old and new, move the new files in, delete the old ones, then list the new only
+        with _locked(d):
+            self._commit_in_place(cmd, caches)
+
+    def _commit_in_place(self, cmd: str, caches: list[str]) -> None:
+        """List old and new, move the new files in, delete the old ones, then list the new only."""
+        d, scan = self.final, self.scan
         doc = read_manifest(d) or _empty_manifest()
         doc.setdefault("pending", {})
         (self.tmp / MANIFEST).unlink(missing_ok=True)
@@ -661,9 +690,8 @@ class _DirTarget(_Target):
         doc["sets"][OWN] = {"command": cmd, "files": self.new}
         doc["caches"] = caches
         _save_manifest(d, doc)
-        for rel in _dirs_under(self.tmp):
-            (d / rel).mkdir(parents=True, exist_ok=True)
         for rel in self.new:
+            (d / rel).parent.mkdir(parents=True, exist_ok=True)
             os.replace(self.tmp / rel, d / rel)
         for rel in sorted(set(scan.own) - set(self.new)):
             (d / rel).unlink(missing_ok=True)
