@@ -50,6 +50,7 @@ nav:
       - MuJoCo: mujoco.md
   - Reference:
       - Validation metrics: metrics-schema.md
+      - Robustness: robustness.md
       - API reference:
           - Overview: api/index.md
           - Parameters and motion: api/motion.md
