@@ -7,6 +7,10 @@ snapshot of a folder tree and assert that a command left it exactly as it was, o
     assert safety.temporaries(out.parent) == []
 
 Import it from a test module in tests/ with ``import safety`` (tests/ is on the path, as for ``browser``).
+
+For a table of bad inputs, make the folder's earlier content with deltarod itself (e.g. ``deltarod urdf --out
+OUT``) or leave ``OUT`` absent: a file deltarod did not write in ``OUT`` makes every command stop before it reads
+any input (``refusing to write into OUT ...``), which would hide the input's own message.
 """
 
 from __future__ import annotations
