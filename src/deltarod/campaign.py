@@ -8,7 +8,6 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
 from tqdm import tqdm
 
 from . import files, params as params_mod, report
@@ -61,14 +60,11 @@ def slugs(specs: list[RunSpec]) -> list[str]:
 
 def load(path: str | Path) -> tuple[list[RunSpec], str]:
     """Runs of a campaign file and its text (part of the reports' input hash)."""
+    from .params import MAX_FILE_BYTES, parse_yaml
+
     path = Path(path)
-    try:
-        text = path.read_text()
-        doc = yaml.safe_load(text)
-    except OSError as exc:
-        raise DeltarodError(f"cannot read campaign {path}: {exc.strerror}") from None
-    except yaml.YAMLError as exc:
-        raise DeltarodError(f"{path}: not valid YAML ({exc})") from None
+    text = files.read_text(path, "campaign", MAX_FILE_BYTES)
+    doc = parse_yaml(text, str(path))
     if not isinstance(doc, dict) or not isinstance(doc.get("runs"), list) or not doc["runs"]:
         raise DeltarodError(f"{path}: expected a mapping with a non-empty list 'runs' of {{trajectory, params}}")
     runs = []

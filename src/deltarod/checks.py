@@ -11,6 +11,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import closed_loop as CL
+from .errors import DeltarodError
 from .reference import Reference, States
 from .trajectories import Trajectory
 
@@ -26,6 +27,8 @@ TOLERANCES = {
     # constraintDynamics solves a 45x45 KKT system; its round-off on accelerations ~1e-12
     "forward_consistency": 1e-8,  # rad/s², m/s²
 }
+#: Fewest samples of a trajectory without analytic segments (second-order differences at both ends).
+MIN_SAMPLED = 3
 _FD8 = np.array([1 / 280, -4 / 105, 1 / 5, -4 / 5, 0.0, 4 / 5, -1 / 5, 4 / 105, -1 / 280])
 
 
@@ -67,6 +70,10 @@ def energy_rate(ref: Reference, traj: Trajectory, h: float = 1e-3) -> np.ndarray
     continuation past the segment's ends), 8th-order central differences (truncation ~h^8, round-off ~eps E/h).
     Without: 4th-order differences of the sampled energy (second order at the two ends)."""
     if not traj.segments:
+        if len(traj) < MIN_SAMPLED:
+            raise DeltarodError(f"trajectory {traj.name!r} has {len(traj)} sample{'s' if len(traj) != 1 else ''}: the power-balance "
+                                f"check differentiates the energy over time and needs at least {MIN_SAMPLED} samples "
+                                "(a standard trajectory or static:X,Y,Z has analytic derivatives and needs only one)")
         E = energies(ref, ref.states(traj))
         return np.gradient(E, traj.t, edge_order=2) if len(E) < 5 else _fd4(E, traj.t)
     seg = traj.segment_of()

@@ -8,12 +8,18 @@ import sys
 import click
 import numpy as np
 
-from .errors import DeltarodError
+from .cli_options import Finite, max_samples_option
+from .errors import DeltarodError, SizeError, cut
+from .limits import MAX_FRAMES
 
 
-def _fail(message: str) -> None:
-    click.echo(f"deltarod: error: {message}", err=True)
-    sys.exit(2)
+def _fail(message: str, code: int = 2) -> None:
+    click.echo(f"deltarod: error: {' '.join(str(message).split())}", err=True)
+    sys.exit(code)
+
+
+#: Most warnings shown after a command that succeeded (a failed command shows its one error line only).
+MAX_WARNINGS = 5
 
 
 OUTPUT_OPTIONS = ("out", "terms_out", "html")  # the options that name what a command writes
@@ -45,39 +51,67 @@ def _check_outputs(ctx: click.Context, kwargs: dict) -> None:
 
 def _friendly(func):
     """Turn library errors (and unexpected ones) into one line on stderr, unless --debug; check the outputs
-    first and write them by the output rule (deltarod.output), beside foreign files with --into-existing."""
+    first and write them by the output rule (deltarod.output), beside foreign files with --into-existing.
+    Python and numpy warnings are held back: after a success each distinct one is shown as one line; after a
+    failure, none."""
 
     @functools.wraps(func)
     def wrapper(*args, **kwargs):
+        import warnings
+
         from . import output
 
         ctx = click.get_current_context()
         debug = ctx.find_root().params.get("debug", False)
         into_existing = bool(kwargs.pop("into_existing", False))
-        try:
-            with output.policy(into_existing=into_existing or None, command=_command_line(ctx)):
-                _check_outputs(ctx, kwargs)
-                return func(*args, **kwargs)
-        except output.OutputConflict as exc:
-            if debug:
+        with warnings.catch_warnings(record=True) as caught:  # the filters in force decide what is recorded
+            try:
+                with output.policy(into_existing=into_existing or None, command=_command_line(ctx)):
+                    _check_outputs(ctx, kwargs)
+                    result = func(*args, **kwargs)
+            except output.OutputConflict as exc:
+                if debug:
+                    raise
+                hint = exc.beside and any(p.name == "into_existing" for p in ctx.command.params) and not into_existing
+                _fail(str(exc) + (f", or pass {INTO_EXISTING} to write beside them (they are left untouched)" if hint else ""))
+            except SizeError as exc:
+                if debug:
+                    raise
+                option = "--" + exc.parameter.replace("_", "-")
+                need = f"{exc.needed:.0f}" if exc.needed < 1e15 else "N"
+                _fail(f"{exc}; pass {option} {need} to allow it")
+            except DeltarodError as exc:
+                if debug:
+                    raise
+                _fail(str(exc))
+            except (OSError, MemoryError) as exc:
+                if debug:
+                    raise
+                _fail(f"{type(exc).__name__}: {cut(str(exc), 300)}")
+            except click.exceptions.ClickException:
                 raise
-            hint = exc.beside and any(p.name == "into_existing" for p in ctx.command.params) and not into_existing
-            _fail(str(exc) + (f", or pass {INTO_EXISTING} to write beside them (they are left untouched)" if hint else ""))
-        except DeltarodError as exc:
-            if debug:
-                raise
-            _fail(str(exc))
-        except (OSError, MemoryError) as exc:
-            if debug:
-                raise
-            _fail(f"{type(exc).__name__}: {exc}")
+            except Exception as exc:  # noqa: BLE001 - a bug is still one line (the traceback with --debug)
+                if debug:
+                    raise
+                _fail(f"internal error ({type(exc).__name__}: {cut(str(exc), 200)}); run with --debug for the traceback "
+                      "and please report it", code=1)
+        seen: list[str] = []
+        for w in caught:
+            text = " ".join(str(w.message).split())
+            if text not in seen:
+                seen.append(text)
+        for text in seen[:MAX_WARNINGS]:
+            click.echo(f"deltarod: warning: {cut(text, 300)}", err=True)
+        return result
 
     return wrapper
 
 
 class _Main(click.Group):
     """The ``deltarod`` group: SIGINT, SIGTERM (and SIGHUP) stop a command cleanly, its temporaries removed
-    and nothing half-written left, with the shell's exit status 128 + the signal number (130, 143, 129)."""
+    and nothing half-written left, with the shell's exit status 128 + the signal number (130, 143, 129); click's
+    usage errors (a missing option, a value of the wrong type, an unknown command) are one line on stderr too,
+    like every other error."""
 
     def invoke(self, ctx: click.Context):
         import signal
@@ -91,6 +125,24 @@ class _Main(click.Group):
                 signum = exc.signum if isinstance(exc, output.Interrupted) else int(signal.SIGINT)
                 click.echo(f"deltarod: stopped by {signal.Signals(signum).name}; nothing half-written was left", err=True)
                 raise click.exceptions.Exit(128 + signum) from None
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        try:
+            code = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except click.exceptions.ClickException as exc:
+            if type(exc).__name__ == "NoArgsIsHelpError":  # a group without a command: its help, as click shows it
+                exc.show()
+                sys.exit(exc.exit_code)
+            ctx = getattr(exc, "ctx", None)
+            hint = f" (see '{ctx.command_path} --help')" if ctx is not None else ""
+            _fail(exc.format_message() + hint, exc.exit_code)
+        except click.exceptions.Abort as exc:  # Ctrl-C outside a command (while click reads the arguments)
+            interrupted = isinstance(exc.__cause__, KeyboardInterrupt)
+            click.echo("deltarod: interrupted" if interrupted else "deltarod: aborted", err=True)
+            sys.exit(130 if interrupted else 1)
+        sys.exit(code if isinstance(code, int) and not isinstance(code, bool) else 0)  # an Exit's status, or 0
 
 
 def load_trajectory(spec: str):
@@ -239,8 +291,8 @@ def torques(traj: str, params_spec: str, model: str, fix: str | None, out: str, 
               help="with --measured: a second log of the same motion without the rod (the paper's Figure 12).")
 @click.option("--deg", is_flag=True, help="with --measured: unbracketed angles and rates are in degrees.")
 @click.option("--kt", default=None, help="with --measured: torque constants K1,K2,K3 (N·m/A) when the log has currents.")
-@click.option("--window", default=0.025, show_default=True, type=float, help="with --measured: Savitzky-Golay window, s.")
-@click.option("--order", default=5, show_default=True, type=int, help="with --measured: Savitzky-Golay order.")
+@click.option("--window", default=0.025, show_default=True, type=Finite(min=0, min_open=True), help="with --measured: Savitzky-Golay window, s.")
+@click.option("--order", default=5, show_default=True, type=click.IntRange(2, 12), help="with --measured: Savitzky-Golay order.")
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="Output directory.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 @_friendly
@@ -252,6 +304,12 @@ def validate(trajs: tuple[str, ...], params_spec: str, campaign_file: str | None
     from . import campaign, report
 
     command = "deltarod " + " ".join(sys.argv[1:]) if sys.argv and "deltarod" in sys.argv[0] else "deltarod validate"
+    if measured is None:
+        ctx = click.get_current_context()
+        given = [f"--{name.replace('_', '-')}" for name in ("measured_without_rod", "deg", "kt", "window", "order")
+                 if ctx.get_parameter_source(name) is click.core.ParameterSource.COMMANDLINE]
+        if given:
+            raise DeltarodError(f"{', '.join(given)} appl{'y' if len(given) > 1 else 'ies'} to --measured only (a joint log)")
     if measured is not None:
         if trajs or campaign_file:
             raise DeltarodError("give --measured, or --trajectory/--campaign, not both")
@@ -294,14 +352,16 @@ def validate(trajs: tuple[str, ...], params_spec: str, campaign_file: str | None
 @click.option("--fps", type=float, default=60.0, show_default=True, help="Frames per second shown.")
 @click.option("--html", "html", default=None, type=click.Path(dir_okay=False),
               help="Write a self-contained HTML page instead of serving a live viewer.")
+@max_samples_option(MAX_FRAMES, "frames")
 @_friendly
 def viz(traj: str, params_spec: str, speed: float, loop: bool, color_by: str, show_force: bool, fps: float,
-        html: str | None) -> None:
+        html: str | None, max_samples: int) -> None:
     """3D view of the robot along a trajectory: a live meshcat viewer on 127.0.0.1, or an HTML page."""
     from . import params as P, reference, viz as V
 
     prm = P.resolve(params_spec)
     tr = load_trajectory(traj)
+    V.frame_indices(tr.t, fps, speed, max_samples)  # the size check, before anything is computed
     ref = reference.build(prm)
     q = ref.states(tr).q
     torque = V.arm_torques(color_by, prm, tr, ref)
@@ -310,12 +370,13 @@ def viz(traj: str, params_spec: str, speed: float, loop: bool, color_by: str, sh
         if loop:
             raise DeltarodError("--loop applies to the live viewer only, not with --html")
         res = V.static_html(html, ref, q, tr.t, fps=fps, speed=speed, torque=torque, rod_force=force,
-                            title=f"{tr.name} ({params_spec})")
+                            title=f"{tr.name} ({params_spec})", max_samples=max_samples)
         click.echo(f"wrote {html} ({res.frames} frame{'s' if res.frames != 1 else ''} at {fps:g} fps, speed x{speed:g}, {res.size / 1e6:.2f} MB)")
         if res.tau_max is not None:
             click.echo(V.range_text(res.tau_max))
         return
-    if V.live(ref, q, tr.t, speed=speed, loop=loop, fps=fps, torque=torque, rod_force=force, out=click.echo):
+    if V.live(ref, q, tr.t, speed=speed, loop=loop, fps=fps, torque=torque, rod_force=force, out=click.echo,
+              max_samples=max_samples):
         from . import output
 
         raise output.Interrupted(output.last_signal or 2)  # stopped by Ctrl-C (or SIGTERM): the shell's status

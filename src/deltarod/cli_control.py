@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import click
 
-from .errors import DeltarodError
+from .cli_options import SEED, Finite, max_samples_option
+from .errors import DeltarodError, shown
+from .limits import MAX_SAMPLES
 
 PARAMS_HELP = "preset (paper, paper-identified) or a YAML parameter file"
 
@@ -27,21 +30,22 @@ def _floats3(text: str | None, name: str, default: tuple[float, float, float]) -
 @click.option("--kp", default=None, help="proportional gains N·m/rad (one or three, default 600).")
 @click.option("--kd", default=None, help="derivative gains N·m·s/rad (one or three, default 30).")
 @click.option("--cycles", default=1, show_default=True, type=click.IntRange(1, 1000), help="run the trajectory back and forth N times.")
-@click.option("--servo-rate", default=1000.0, show_default=True, type=click.FloatRange(min=10), help="control rate, Hz.")
-@click.option("--plant-step", default=1e-3, show_default=True, type=click.FloatRange(min=1e-6), help="largest RK4 step of the plant, s.")
+@click.option("--servo-rate", default=1000.0, show_default=True, type=Finite(min=10), help="control rate, Hz.")
+@click.option("--plant-step", default=1e-3, show_default=True, type=Finite(min=1e-6), help="largest RK4 step of the plant, s.")
 @click.option("--hold", type=click.Choice(["midpoint", "discrete"]), default="midpoint", show_default=True,
               help="feedforward across the zero-order hold: the model's torque at mid-period, or (exact model only) the "
               "sampled-data inverse that lands on the planned angles at every servo instant.")
 @click.option("--ff-substeps", default=1, show_default=True, type=click.IntRange(1, 64),
               help="with --hold discrete: RK4 steps per servo period of the feedforward's own model.")
-@click.option("--saturation", default=None, type=click.FloatRange(min=0), help="torque limit, N·m.")
+@click.option("--saturation", default=None, type=Finite(min=0), help="torque limit, N·m.")
 @click.option("--noise", default=None, help="measurement noise std: angle rad[,rate rad/s].")
-@click.option("--seed", default=0, show_default=True, type=int)
+@click.option("--seed", default=0, show_default=True, type=SEED)
 @click.option("--compare", "compare_mode", is_flag=True, help="run the paper's comparison: traditional against paper, same gains and plant.")
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="output directory")
 @click.option("--quiet", is_flag=True)
+@max_samples_option(MAX_SAMPLES, "servo samples")
 def control(traj, plant_spec, ff, fix, ff_spec, kp, kd, cycles, servo_rate, plant_step, hold, ff_substeps, saturation,
-            noise, seed, compare_mode, out, quiet):
+            noise, seed, compare_mode, out, quiet, max_samples):
     """Closed-loop simulation: PD + torque feedforward on the reference robot (the paper's Section 5.3)."""
     from . import control as C
     from . import files, paper_model, params as P, plots
@@ -53,12 +57,18 @@ def control(traj, plant_spec, ff, fix, ff_spec, kp, kd, cycles, servo_rate, plan
     if cycles > 1:
         tr = C.cycles(tr, cycles)
     gains = C.Gains(_floats3(kp, "kp", C.Gains().kp), _floats3(kd, "kd", C.Gains().kd))
+    if hold == "discrete" and (ff != "exact" or compare_mode):
+        raise DeltarodError("--hold discrete needs --feedforward exact (the sampled-data inverse uses the exact model's "
+                            "forward dynamics); the other feedforwards take the mid-period torque (--hold midpoint)")
     nz = (0.0, 0.0)
-    if noise:
+    if noise is not None:
         try:
             vals = [float(x) for x in noise.split(",")]
         except ValueError:
-            raise DeltarodError(f"--noise expects 'ANGLE_STD[,RATE_STD]', got {noise!r}") from None
+            vals = []
+        if not 1 <= len(vals) <= 2 or not all(math.isfinite(v) and v >= 0 for v in vals):
+            raise DeltarodError(f"--noise expects one or two non-negative standard deviations 'ANGLE_STD[,RATE_STD]' "
+                                f"(rad, rad/s), got {shown(noise)}")
         nz = (vals[0], vals[1] if len(vals) > 1 else 0.0)
     fixset = paper_model.parse_fix(fix or "")
     if fixset and ff != "paper" and not compare_mode:
@@ -69,7 +79,7 @@ def control(traj, plant_spec, ff, fix, ff_spec, kp, kd, cycles, servo_rate, plan
     for kind in kinds:
         r = C.simulate(plant, tr, kind, ff_prm, fixset if kind == "paper" else frozenset(), gains, servo_rate, plant_step,
                        saturation, nz, seed, progress=not quiet, hold=hold if kind == "exact" else "midpoint",
-                       ff_substeps=ff_substeps)
+                       ff_substeps=ff_substeps, max_samples=max_samples)
         label = kind + (f" (fix {','.join(sorted(fixset))})" if kind == "paper" and fixset else "")
         results[label] = r
         metrics[label] = C.metrics(r)

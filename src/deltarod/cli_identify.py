@@ -12,7 +12,9 @@ import sys
 
 import click
 
+from .cli_options import SEED, Finite, max_samples_option
 from .errors import DeltarodError
+from .limits import MAX_SAMPLES
 
 PARAMS_HELP = "preset (paper, paper-identified) or a YAML parameter file"
 
@@ -45,27 +47,28 @@ def _fix(model: str, fix: str | None):
 
 @click.command("excite")
 @click.option("--harmonics", default=5, show_default=True, type=int, help="Number of harmonics H (>= 2).")
-@click.option("--period", default=None, type=float, help="Period T in s, a whole number of ms (default 10; the base frequency is 1/T).")
-@click.option("--base-frequency", default=None, type=float, help="Base frequency in Hz, instead of --period.")
+@click.option("--period", default=None, type=Finite(min=0, min_open=True), help="Period T in s, a whole number of ms (default 10; the base frequency is 1/T).")
+@click.option("--base-frequency", default=None, type=Finite(min=0, min_open=True), help="Base frequency in Hz, instead of --period.")
 @click.option("--optimize/--no-optimize", default=True, show_default=True,
               help="Minimise the regressor's condition number (--no-optimize: the seeded starting guess).")
-@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the starting guesses.")
+@click.option("--seed", default=0, show_default=True, type=SEED, help="Seed of the starting guesses.")
 @click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP + " (geometry).")
 @click.option("--model", type=click.Choice(["exact", "paper"]), default="exact", show_default=True,
               help="Model whose regressor is conditioned.")
 @click.option("--fix", default=None, help="With --model paper: switches (comma-separated) or 'all'.")
-@click.option("--max-speed", default=3.0, show_default=True, type=float, help="Joint speed limit, rad/s.")
-@click.option("--max-acceleration", default=30.0, show_default=True, type=float, help="Joint acceleration limit, rad/s².")
-@click.option("--margin", default=0.3, show_default=True, type=float,
+@click.option("--max-speed", default=3.0, show_default=True, type=Finite(min=0, min_open=True), help="Joint speed limit, rad/s.")
+@click.option("--max-acceleration", default=30.0, show_default=True, type=Finite(min=0, min_open=True), help="Joint acceleration limit, rad/s².")
+@click.option("--margin", default=0.3, show_default=True, type=Finite(min=0, max=1, max_open=True),
               help="Smallest leg margin |s_i·t_i|/b (1: bar along the elbow's motion, 0: leg stretched or folded).")
-@click.option("--rod-margin", default=0.05, show_default=True, type=float, help="Rod length kept below l1 + l2, m.")
+@click.option("--rod-margin", default=0.05, show_default=True, type=Finite(min=0), help="Rod length kept below l1 + l2, m.")
 @click.option("--start", default="0,0,-0.8", show_default=True, help="Start and end pose X,Y,Z (m), at rest.")
-@click.option("--bound", default=0.3, show_default=True, type=float, help="Largest |coefficient| of the series, m.")
-@click.option("--restarts", default=3, show_default=True, type=int, help="Optimisation runs (seeded starts).")
-@click.option("--evaluations", default=1500, show_default=True, type=int, help="Objective evaluations per run.")
+@click.option("--bound", default=0.3, show_default=True, type=Finite(min=0, min_open=True), help="Largest |coefficient| of the series, m.")
+@click.option("--restarts", default=3, show_default=True, type=click.IntRange(1, 1000), help="Optimisation runs (seeded starts).")
+@click.option("--evaluations", default=1500, show_default=True, type=click.IntRange(0, 10**7), help="Objective evaluations per run.")
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Output trajectory CSV.")
+@max_samples_option(MAX_SAMPLES, "trajectory samples")
 def excite(harmonics, period, base_frequency, optimize, seed, params_spec, model, fix, max_speed, max_acceleration,
-           margin, rod_margin, start, bound, restarts, evaluations, out) -> None:
+           margin, rod_margin, start, bound, restarts, evaluations, out, max_samples) -> None:
     """An excitation trajectory for identification: a Fourier series per axis, at rest at both ends, within
     the limits, optimised for the condition number of the identification regressor (the paper's ref. [26])."""
     from . import excitation as X, files, params as P
@@ -76,7 +79,7 @@ def excite(harmonics, period, base_frequency, optimize, seed, params_spec, model
     limits = X.Limits(max_speed, max_acceleration, margin, rod_margin)
     d = X.design(prm, harmonics, period, base_frequency=base_frequency, optimize=optimize, seed=seed, limits=limits,
                  fix=_fix(model, fix), start=_point(start, "--start"), bound=bound, restarts=restarts,
-                 max_evaluations=evaluations)
+                 max_evaluations=evaluations, max_samples=max_samples)
     files.write_trajectory(out, d.trajectory)
     f = d.feasibility
     click.echo(f"wrote {out} ({len(d.trajectory)} samples, T = {d.series.period:g} s, {d.series.harmonics} harmonics)")
@@ -90,11 +93,11 @@ def excite(harmonics, period, base_frequency, optimize, seed, params_spec, model
 @click.option("--trajectory", "traj", required=True, help="gate, line, line-axis, static:X,Y,Z, or a trajectory CSV file")
 @click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP + " (the virtual robot).")
 @click.option("--no-rod", is_flag=True, help="Measure the robot without its telescopic rod (m_l1 = m_l2 = c_d = 0).")
-@click.option("--noise", default=0.0, show_default=True, type=float, help="Std of Gaussian torque noise, N·m.")
-@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the noise.")
-@click.option("--quantization", default=None, type=int, help="Encoder counts per revolution (angles rounded; "
+@click.option("--noise", default=0.0, show_default=True, type=Finite(min=0), help="Std of Gaussian torque noise, N·m.")
+@click.option("--seed", default=0, show_default=True, type=SEED, help="Seed of the noise.")
+@click.option("--quantization", default=None, type=click.IntRange(min=1), help="Encoder counts per revolution (angles rounded; "
               "rates and accelerations estimated from them).")
-@click.option("--cutoff", default=20.0, show_default=True, type=float,
+@click.option("--cutoff", default=20.0, show_default=True, type=Finite(min=0, min_open=True),
               help="With --quantization: low-pass cutoff (Hz) of the rate estimator.")
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Output measurement CSV.")
 def measure(traj, params_spec, no_rod, noise, seed, quantization, cutoff, out) -> None:

@@ -8,7 +8,9 @@ import sys
 
 import click
 
-from .errors import DeltarodError
+from .cli_options import SEED, max_samples_option
+from .errors import DeltarodError, shown
+from .limits import MAX_SAMPLES, MAX_TORQUE
 
 PARAMS_HELP = "preset (paper, paper-identified) or a YAML parameter file"
 LOG_HELP = ("joint log CSV: t, theta1..3, optionally dtheta1..3, and tau1..3 (N·m) or current1..3 (A, with --kt); "
@@ -33,9 +35,9 @@ def run_validate_measured(measured: str, measured_without_rod: str | None = None
     from . import logs, measured as M, params as P
 
     if not (window > 0 and math.isfinite(window)):
-        raise DeltarodError(f"--window must be a positive time in s, got {window!r}")
+        raise DeltarodError(f"--window must be a positive time in s, got {shown(window)}")
     if not 2 <= order <= 12:
-        raise DeltarodError(f"--order must be from 2 to 12 (the accelerations need 2), got {order!r}")
+        raise DeltarodError(f"--order must be from 2 to 12 (the accelerations need 2), got {shown(order)}")
     prm = P.resolve(params_spec)
     constants = parse_kt(kt)
     log = logs.read_log(measured, deg=deg, torque_constants=constants)
@@ -71,29 +73,32 @@ def validate_measured(measured, measured_without_rod, params_spec, deg, kt, wind
 @click.option("--angle-noise", default=0.0, show_default=True, type=float, help="Gaussian angle noise, std rad.")
 @click.option("--counts", default=None, type=int, help="encoder counts per revolution (quantisation of the angles).")
 @click.option("--time-offset", default=0.0, show_default=True, type=float, help="added to every time stamp, s.")
-@click.option("--seed", default=0, show_default=True, type=int)
+@click.option("--seed", default=0, show_default=True, type=SEED)
 @click.option("--no-rod", "no_rod", is_flag=True, help="the robot without its rod (rod masses and slide damping zero).")
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="output log CSV")
-def synthetic_log(traj, params_spec, rate, torque_noise, angle_noise, counts, time_offset, seed, no_rod, out):
+@max_samples_option(MAX_SAMPLES, "log samples")
+def synthetic_log(traj, params_spec, rate, torque_noise, angle_noise, counts, time_offset, seed, no_rod, out, max_samples):
     """A synthetic joint log whose truth is known: the reference's motion and torques, with noise and quantisation."""
     from . import logs, measured as M, params as P
     from .cli import load_trajectory
 
     if not (rate > 0 and math.isfinite(rate)):
-        raise DeltarodError(f"--rate must be a positive number of Hz, got {rate!r}")
-    for name, val in (("torque-noise", torque_noise), ("angle-noise", angle_noise)):
+        raise DeltarodError(f"--rate must be a positive number of Hz, got {shown(rate)}")
+    for name, val, most, unit in (("torque-noise", torque_noise, MAX_TORQUE, "N·m"), ("angle-noise", angle_noise, math.pi, "rad")):
         if not (val >= 0 and math.isfinite(val)):
-            raise DeltarodError(f"--{name} must be a non-negative standard deviation, got {val!r}")
+            raise DeltarodError(f"--{name} must be a non-negative standard deviation, got {shown(val)}")
+        if val > most:
+            raise DeltarodError(f"--{name} {shown(val)} {unit} is more than {most:.6g} {unit}: noise that large leaves no signal")
     if counts is not None and counts < 1:
-        raise DeltarodError(f"--counts must be a positive number of counts per revolution, got {counts!r}")
+        raise DeltarodError(f"--counts must be a positive number of counts per revolution, got {shown(counts)}")
     if not math.isfinite(time_offset):
-        raise DeltarodError(f"--time-offset must be a finite time in s, got {time_offset!r}")
+        raise DeltarodError(f"--time-offset must be a finite time in s, got {shown(time_offset)}")
     prm = P.resolve(params_spec)
     if no_rod:
         prm = M.no_rod(prm)
     tr = load_trajectory(traj)
     if tr.duration <= 0:
         raise DeltarodError(f"trajectory {traj!r} lasts 0 s: a log needs a motion of some duration")
-    log = logs.synthetic(prm, tr, rate, torque_noise, angle_noise, counts, time_offset, seed)
+    log = logs.synthetic(prm, tr, rate, torque_noise, angle_noise, counts, time_offset, seed, max_samples=max_samples)
     logs.write_log(out, log)
     click.echo(f"wrote {out} ({log.t.shape[0]} samples at {rate:g} Hz{', robot without its rod' if no_rod else ''})")

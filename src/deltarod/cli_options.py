@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import math
 
-from .errors import DeltarodError
+import click
+
+from .errors import DeltarodError, shown
 
 
 def per_motor(text: str, option: str, what: str, positive: bool = False) -> tuple[float, float, float]:
@@ -18,5 +20,52 @@ def per_motor(text: str, option: str, what: str, positive: bool = False) -> tupl
     ok = len(vals) == 3 and all(math.isfinite(v) and (v > 0 if positive else v >= 0) for v in vals)
     if not ok:
         kind = "positive" if positive else "non-negative"
-        raise DeltarodError(f"--{option} expects one or three {kind} {what} separated by commas, got {text!r}")
+        raise DeltarodError(f"--{option} expects one or three {kind} {what} separated by commas, got {shown(text)}")
     return tuple(vals)  # type: ignore[return-value]
+
+
+class Finite(click.FloatRange):
+    """A finite number, optionally in a range (click's FloatRange lets nan and inf through)."""
+
+    name = "finite number"
+
+    def convert(self, value, param, ctx):
+        rv = super().convert(value, param, ctx)
+        if not math.isfinite(rv):
+            self.fail(f"{shown(value)} is not a finite number", param, ctx)
+        return rv
+
+
+class Count(click.ParamType):
+    """A whole number >= ``minimum``, also written like ``1e6``."""
+
+    name = "count"
+
+    def __init__(self, minimum: int = 1):
+        self.minimum = minimum
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, int) and not isinstance(value, bool):
+            n = value
+        else:
+            try:
+                x = float(str(value).strip())
+                n = int(x) if math.isfinite(x) and x == int(x) else None
+            except (ValueError, OverflowError):
+                n = None
+            if n is None:
+                self.fail(f"{shown(value)} is not a whole number", param, ctx)
+        if n < self.minimum:
+            self.fail(f"{n} is less than {self.minimum}", param, ctx)
+        return n
+
+
+#: A random seed: numpy takes any non-negative whole number.
+SEED = click.IntRange(min=0)
+
+
+def max_samples_option(default: int, unit: str):
+    """The ``--max-samples N`` option of every command whose options choose a size (docs/robustness.md)."""
+    return click.option("--max-samples", "max_samples", type=Count(1), default=default, show_default=True,
+                        help=f"Largest number of {unit} to compute: a bigger request is refused before any memory is "
+                        "spent (raise it to ask for more).")

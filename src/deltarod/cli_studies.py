@@ -10,7 +10,9 @@ import functools
 
 import click
 
+from .cli_options import Finite, max_samples_option
 from .errors import DeltarodError
+from .limits import MAX_CASES
 
 PARAMS_HELP = "preset (paper, paper-identified) or a YAML parameter file"
 RANGE_HELP = "START:STOP:COUNT (m, inclusive) or one value"
@@ -29,9 +31,10 @@ def _common(func):
     @click.option("--scheduler", default=None, metavar="ADDRESS",
                   help="Dask scheduler address (e.g. tcp://10.0.0.5:8786); implies --executor dask. Without it, "
                        "--executor dask starts a local Dask cluster.")
-    @click.option("--workers", type=int, default=None, help="Worker processes (default: every core); ignored with --scheduler.")
-    @click.option("--batch", type=int, default=None, help="Cases per task (default: automatic, at most 8).")
+    @click.option("--workers", type=click.IntRange(min=1), default=None, help="Worker processes (default: every core); ignored with --scheduler.")
+    @click.option("--batch", type=click.IntRange(min=1), default=None, help="Cases per task (default: automatic, at most 8).")
     @click.option("--quiet", is_flag=True, help="No progress bar.")
+    @max_samples_option(MAX_CASES, "cases (points of the study's grid)")
     @functools.wraps(func)
     def wrapper(*args, **kwargs):
         return func(*args, **kwargs)
@@ -74,16 +77,16 @@ def study() -> None:
 @click.option("--x", "x", default="-0.2:0.2:9", show_default=True, help="Grid of x, " + RANGE_HELP)
 @click.option("--y", "y", default="-0.2:0.2:9", show_default=True, help="Grid of y, " + RANGE_HELP)
 @click.option("--z", "z", default="-0.95:-0.65:4", show_default=True, help="Grid of z, " + RANGE_HELP)
-@click.option("--width", type=float, default=0.1, show_default=True,
+@click.option("--width", type=Finite(min=0, min_open=True), default=0.1, show_default=True,
               help="Width of the gate-shaped move at each point (m, along x).")
-@click.option("--height", type=float, default=0.025, show_default=True, help="Height of the move (m).")
+@click.option("--height", type=Finite(min=0), default=0.025, show_default=True, help="Height of the move (m).")
 @_common
-def workspace(x, y, z, width, height, out, params_spec, executor, scheduler, workers, batch, quiet) -> None:
+def workspace(x, y, z, width, height, out, params_spec, executor, scheduler, workers, batch, quiet, max_samples) -> None:
     """Over a grid of platform positions: at each point a short gate-shaped move (0.1 s up, 0.4 s across,
     0.1 s down), centred there. Unreachable points are kept, marked."""
     from . import studies
 
-    st = studies.workspace(params_spec, x, y, z, width, height)
+    st = studies.workspace(params_spec, x, y, z, width, height, max_samples=max_samples)
     _execute(st, out, executor, scheduler, workers, batch, quiet)
 
 
@@ -92,11 +95,11 @@ def workspace(x, y, z, width, height, out, params_spec, executor, scheduler, wor
 @click.option("--factors", default="0.5,0.75,1,1.25,1.5,2", show_default=True,
               help="Time-scale factors, comma-separated (f > 1 slower; speed = 1/f); each segment must stay whole ms.")
 @_common
-def speed(traj, factors, out, params_spec, executor, scheduler, workers, batch, quiet) -> None:
+def speed(traj, factors, out, params_spec, executor, scheduler, workers, batch, quiet, max_samples) -> None:
     """The same trajectory time-scaled: how each term's error grows with speed."""
     from . import studies
 
-    st = studies.speed(params_spec, traj, factors)
+    st = studies.speed(params_spec, traj, factors, max_samples=max_samples)
     _execute(st, out, executor, scheduler, workers, batch, quiet)
 
 
@@ -105,11 +108,11 @@ def speed(traj, factors, out, params_spec, executor, scheduler, workers, batch, 
               help="A parameter to vary (any parameter key but alpha_deg, SPEC units); repeat for a second one.")
 @click.option("--trajectory", "traj", default="gate", show_default=True, help="A standard trajectory: gate, line, line-axis.")
 @_common
-def sweep(changes, traj, out, params_spec, executor, scheduler, workers, batch, quiet) -> None:
+def sweep(changes, traj, out, params_spec, executor, scheduler, workers, batch, quiet, max_samples) -> None:
     """One or two parameters varied: the error of every rung of the ladder against them."""
     from . import studies
 
-    st = studies.sweep(params_spec, list(changes), traj)
+    st = studies.sweep(params_spec, list(changes), traj, max_samples=max_samples)
     _execute(st, out, executor, scheduler, workers, batch, quiet)
 
 

@@ -19,14 +19,15 @@ Feedforward timing (``hold``): a held torque acts over [t_k, t_k + T].
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
 from . import closed_loop as CL
-from . import kinematics, reference
-from .errors import DeltarodError
+from . import kinematics, limits, reference
+from .errors import DeltarodError, shown
 from .params import Params
 from .trajectories import Trajectory
 
@@ -195,14 +196,26 @@ def discrete_feedforward(params: Params, traj: Trajectory, theta_d: np.ndarray, 
 def simulate(plant: Plant, traj: Trajectory, ff_kind: str = "exact", ff_params: Params | None = None,
              fix: frozenset[str] = frozenset(), gains: Gains = Gains(), servo_rate: float = 1000.0,
              plant_dt: float = 1e-3, saturation: float | None = None, noise: tuple[float, float] = (0.0, 0.0),
-             seed: int = 0, progress: bool = False, hold: str = "midpoint", ff_substeps: int = 1) -> SimResult:
+             seed: int = 0, progress: bool = False, hold: str = "midpoint", ff_substeps: int = 1,
+             max_samples: int = limits.MAX_SAMPLES) -> SimResult:
     """Closed-loop simulation along ``traj``: PD + feedforward at ``servo_rate`` Hz, RK4 plant steps of at most
     ``plant_dt`` s inside each servo period; ``noise`` = (angle std rad, rate std rad/s) on the measurements;
-    ``hold``: how the feedforward accounts for the zero-order hold (module docstring)."""
+    ``hold``: how the feedforward accounts for the zero-order hold (module docstring). More than ``max_samples``
+    servo samples are refused (:class:`~deltarod.errors.SizeError`) before any is computed."""
     if hold not in HOLDS:
         raise DeltarodError(f"unknown hold {hold!r}; expected one of {', '.join(HOLDS)}")
     if hold == "discrete" and ff_kind != "exact":
         raise DeltarodError("the discrete hold compensation needs the model's forward dynamics: use it with the exact feedforward")
+    for what, x, lo in (("servo rate (Hz)", servo_rate, 0.0), ("plant step (s)", plant_dt, 0.0)):
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) or not x > lo:
+            raise DeltarodError(f"the {what} must be a positive finite number, got {shown(x)}")
+    for what, x in (("angle noise (rad)", noise[0]), ("rate noise (rad/s)", noise[1])):
+        if not (math.isfinite(x) and x >= 0):
+            raise DeltarodError(f"the {what} must be a non-negative standard deviation, got {shown(x)}")
+    if saturation is not None and not (math.isfinite(saturation) and saturation >= 0):
+        raise DeltarodError(f"the torque saturation must be a non-negative number of N·m, got {shown(saturation)}")
+    limits.check_size(f"a {traj.duration:.6g} s simulation at {servo_rate:.6g} Hz", traj.duration * servo_rate + 1,
+                      max_samples, "servo samples", 3000.0)
     T = 1.0 / servo_rate
     sub = max(1, int(round(T / plant_dt)))
     h = T / sub

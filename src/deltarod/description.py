@@ -204,13 +204,11 @@ def write(params: Params, out_dir: str | Path) -> tuple[Path, Path]:
 
 def read_sidecar(path: str | Path) -> tuple[tuple[Closure, ...], tuple[str, ...], dict[str, tuple[str, ...]]]:
     """Read a closures file; errors name the file and the entry that is wrong."""
+    from .files import read_text
+    from .params import MAX_FILE_BYTES, parse_yaml
+
     path = Path(path)
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise DeltarodError(f"cannot read closures file {path}: {exc.strerror}") from None
-    except yaml.YAMLError as exc:
-        raise DeltarodError(f"{path}: not valid YAML ({exc})") from None
+    doc = parse_yaml(read_text(path, "closures file", MAX_FILE_BYTES), str(path))
     if not isinstance(doc, dict) or "closures" not in doc or "actuated" not in doc:
         raise DeltarodError(f"{path}: expected a mapping with keys 'actuated' and 'closures'")
     closures = []
@@ -233,9 +231,8 @@ def load(urdf_path: str | Path, sidecar_path: str | Path | None = None) -> Descr
     urdf_path = Path(urdf_path)
     if sidecar_path is None:
         sidecar_path = urdf_path.with_name(urdf_path.stem + "_closures.yaml")
-    try:
-        text = urdf_path.read_text()
-    except OSError as exc:
-        raise DeltarodError(f"cannot read URDF {urdf_path}: {exc.strerror}") from None
+    from .files import read_text
+
+    text = read_text(urdf_path, "URDF")
     closures, actuated, groups = read_sidecar(sidecar_path)
     return Description(text, closures, actuated, groups, str(urdf_path))

@@ -41,8 +41,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.optimize
 
-from . import identification, kinematics
-from .errors import DeltarodError, UnreachableError
+from . import identification, kinematics, limits as limits_mod
+from .errors import DeltarodError, UnreachableError, shown
 from .params import Params
 from .trajectories import RATE_HZ, Trajectory
 
@@ -63,11 +63,11 @@ class Limits:
         for key in ("max_speed", "max_acceleration"):
             x = getattr(self, key)
             if not (isinstance(x, (int, float)) and math.isfinite(x) and x > 0):
-                raise DeltarodError(f"{key} must be a positive number, got {x!r}")
+                raise DeltarodError(f"{key} must be a positive number, got {shown(x)}")
         if not (isinstance(self.margin, (int, float)) and 0 <= self.margin < 1):
-            raise DeltarodError(f"margin must be in [0, 1), got {self.margin!r}")
+            raise DeltarodError(f"margin must be in [0, 1), got {shown(self.margin)}")
         if not (isinstance(self.rod_margin, (int, float)) and self.rod_margin >= 0):
-            raise DeltarodError(f"rod_margin must be >= 0 m, got {self.rod_margin!r}")
+            raise DeltarodError(f"rod_margin must be >= 0 m, got {shown(self.rod_margin)}")
 
 
 @dataclass(frozen=True)
@@ -125,7 +125,7 @@ class FourierSeries:
         if samples is None:
             n = round(self.period * rate_hz)
             if abs(n - self.period * rate_hz) > 1e-9 * max(1, n):
-                raise DeltarodError(f"the period {self.period!r} s is not a whole number of samples at {rate_hz} Hz")
+                raise DeltarodError(f"the period {shown(self.period)} s is not a whole number of samples at {rate_hz} Hz")
             t = np.arange(n + 1) / rate_hz
         else:
             t = np.linspace(0.0, self.period, samples)
@@ -245,23 +245,23 @@ class Design:
 def _period(period: float | None, base_frequency: float | None) -> float:
     if base_frequency is not None:
         if not (isinstance(base_frequency, (int, float)) and base_frequency > 0 and math.isfinite(base_frequency)):
-            raise DeltarodError(f"base frequency must be positive (Hz), got {base_frequency!r}")
+            raise DeltarodError(f"base frequency must be positive (Hz), got {shown(base_frequency)}")
         T = 1.0 / base_frequency
         if period is not None and abs(period - T) > 1e-9 * T:
-            raise DeltarodError(f"period {period!r} s and base frequency {base_frequency!r} Hz disagree (the period is 1/f)")
+            raise DeltarodError(f"period {shown(period)} s and base frequency {shown(base_frequency)} Hz disagree (the period is 1/f)")
         period = T
     if period is None or not (isinstance(period, (int, float)) and period > 0 and math.isfinite(period)):
-        raise DeltarodError(f"the period must be a positive number of seconds, got {period!r}")
+        raise DeltarodError(f"the period must be a positive number of seconds, got {shown(period)}")
     n = round(period * RATE_HZ)
     if n < 10 or abs(n - period * RATE_HZ) > 1e-6:
-        raise DeltarodError(f"the period {period!r} s must be a whole number of milliseconds (at least 10 ms)")
+        raise DeltarodError(f"the period {shown(period)} s must be a whole number of milliseconds (at least 10 ms)")
     return n / RATE_HZ
 
 
 def design(params: Params, harmonics: int = 5, period: float | None = 10.0, *, base_frequency: float | None = None,
            optimize: bool = True, seed: int = 0, limits: Limits = Limits(), fix="all",
            start=DEFAULT_START, bound: float = 0.3, restarts: int = 3, max_evaluations: int = 1500,
-           samples: int | None = None, name: str = "fourier") -> Design:
+           samples: int | None = None, name: str = "fourier", max_samples: int = limits_mod.MAX_SAMPLES) -> Design:
     """An excitation trajectory (see the module). ``harmonics`` H >= 2; ``period`` T s (or ``base_frequency``
     1/T Hz), a whole number of ms; ``start`` the pose it starts and ends at, at rest; ``bound`` m the largest
     |coefficient|; ``fix`` the model whose regressor is conditioned (``"all"``: exact, ``""``: the paper's);
@@ -271,13 +271,16 @@ def design(params: Params, harmonics: int = 5, period: float | None = 10.0, *, b
 
     if isinstance(harmonics, bool) or not isinstance(harmonics, (int, np.integer)) or harmonics < 2:
         raise DeltarodError(f"harmonics must be a whole number >= 2 (the first harmonic is fixed by the rest "
-                            f"conditions), got {harmonics!r}")
+                            f"conditions), got {shown(harmonics)}")
     for key, val in (("restarts", restarts), ("max_evaluations", max_evaluations)):
         if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < (1 if key == "restarts" else 0):
-            raise DeltarodError(f"{key} must be a whole number >= {1 if key == 'restarts' else 0}, got {val!r}")
-    if not (isinstance(bound, (int, float)) and bound > 0):
-        raise DeltarodError(f"bound must be a positive amplitude in m, got {bound!r}")
+            raise DeltarodError(f"{key} must be a whole number >= {1 if key == 'restarts' else 0}, got {shown(val)}")
+    if not (isinstance(bound, (int, float)) and math.isfinite(bound) and bound > 0):
+        raise DeltarodError(f"bound must be a positive amplitude in m, got {shown(bound)}")
     T = _period(period, base_frequency)
+    limits_mod.check_size(f"a {T:.6g} s excitation at {RATE_HZ} Hz", T * RATE_HZ + 1, max_samples, "trajectory samples", 3000.0)
+    limits_mod.check_size(f"the optimisation grid of {harmonics} harmonics", max(300, 60 * harmonics), max_samples,
+                          "trajectory samples", 3000.0)
     fix = paper_model._as_fix(fix)
     start = tuple(float(x) for x in np.asarray(start, dtype=float).reshape(3))
     H = int(harmonics)

@@ -29,6 +29,27 @@ def write_bytes_atomic(path: str | Path, data: bytes) -> None:
         tmp.write_bytes(data)
 
 
+def read_text(path: str | Path, what: str = "file", max_bytes: int | None = None) -> str:
+    """The UTF-8 text of an input file (a leading byte-order mark is dropped). One-line errors, naming the file,
+    for a missing or unreadable file, one larger than ``max_bytes``, or one that is not UTF-8 text (binary,
+    Latin-1): the line and byte where decoding fails."""
+    path = Path(path)
+    try:
+        if max_bytes is not None:
+            size = path.stat().st_size
+            if size > max_bytes:
+                raise DeltarodError(f"{what} {path}: {size} bytes, more than the {max_bytes} a {what} may have")
+        data = path.read_bytes()
+    except OSError as exc:
+        raise DeltarodError(f"cannot read {what} {path}: {exc.strerror or exc}") from None
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise DeltarodError(f"{path} line {line}: not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start}); "
+                            f"expected a text {what}") from None
+
+
 def format_csv(header: Sequence[str], data: np.ndarray) -> str:
     """CSV text of ``data`` (N, K) under ``header`` (K,), numbers at 17 significant digits."""
     data = np.asarray(data, dtype=float)
@@ -52,11 +73,7 @@ def read_csv(path: str | Path, required: Sequence[str], *, time_column: str | No
     Errors name the file, the line (1-based, the header is line 1) and the column.
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise DeltarodError(f"cannot read {path}: {exc.strerror}") from None
-    lines = text.splitlines()
+    lines = read_text(path, "CSV file").splitlines()
     if not lines or not lines[0].strip():
         raise DeltarodError(f"{path}: empty file; expected a header line {','.join(required)}")
     header = [h.strip() for h in lines[0].split(",")]

@@ -41,8 +41,8 @@ from typing import Iterable, Mapping, Sequence
 import numpy as np
 import scipy.linalg
 
-from . import files, kinematics, paper_model, rod as rodkin
-from .errors import DeltarodError
+from . import files, kinematics, limits, paper_model, rod as rodkin
+from .errors import DeltarodError, shown
 from .params import preset, DESCRIPTIONS as _PARAM_DESCRIPTIONS
 from .params import UNITS as _PARAM_UNITS
 from .params import Params
@@ -427,7 +427,9 @@ def measure(params: Params, traj: Trajectory, *, rod: bool = True, noise: float 
     from . import reference
 
     if not (isinstance(noise, (int, float)) and math.isfinite(noise) and noise >= 0):
-        raise DeltarodError(f"noise must be a finite standard deviation >= 0 N·m, got {noise!r}")
+        raise DeltarodError(f"noise must be a finite standard deviation >= 0 N·m, got {shown(noise)}")
+    if noise > limits.MAX_TORQUE:
+        raise DeltarodError(f"noise {shown(noise)} N·m is more than {limits.MAX_TORQUE:g} N·m: noise that large leaves no signal")
     robot = virtual_robot(params, rod)
     ref = reference.build(robot)
     st = ref.states(traj)
@@ -451,13 +453,13 @@ def quantize(t: np.ndarray, theta: np.ndarray, counts: int, cutoff_hz: float = 2
     import scipy.signal
 
     if isinstance(counts, bool) or not isinstance(counts, (int, np.integer)) or counts < 1:
-        raise DeltarodError(f"quantization must be a whole number of encoder counts per revolution >= 1, got {counts!r}")
+        raise DeltarodError(f"quantization must be a whole number of encoder counts per revolution >= 1, got {shown(counts)}")
     dt = np.diff(t)
     if not np.allclose(dt, dt[0], rtol=1e-6, atol=1e-12):
         raise DeltarodError("quantization needs uniformly sampled time (the rates are estimated by filtering)")
     fs = 1.0 / dt[0]
     if not (isinstance(cutoff_hz, (int, float)) and 0 < cutoff_hz < fs / 2):
-        raise DeltarodError(f"cutoff must be between 0 and the Nyquist frequency {fs / 2:g} Hz, got {cutoff_hz!r}")
+        raise DeltarodError(f"cutoff must be between 0 and the Nyquist frequency {fs / 2:g} Hz, got {shown(cutoff_hz)}")
     q = 2.0 * math.pi / counts
     th_q = np.round(theta / q) * q
     b, a = scipy.signal.butter(4, cutoff_hz / (fs / 2))
@@ -494,8 +496,8 @@ def read_measurement(path: str | Path, params: Params | None = None, window: flo
 
 def _has_columns(path: str | Path, names: Sequence[str]) -> bool:
     try:
-        with open(path) as fh:
-            header = [h.strip().split("[")[0].strip() for h in fh.readline().split(",")]
+        with open(path, encoding="utf-8-sig", errors="replace") as fh:  # the reader reports bad bytes
+            header = [h.strip().split("[")[0].strip() for h in fh.readline(65536).split(",")]
     except OSError:
         return False
     return all(k in header for k in names)
@@ -519,8 +521,8 @@ def _from_log(path, params, window, order, deg, torque_constants) -> Measurement
 def is_measurement_file(path: str | Path) -> bool:
     """Whether a CSV's header has the measurement's torque columns."""
     try:
-        with open(path) as fh:
-            header = [h.strip() for h in fh.readline().split(",")]
+        with open(path, encoding="utf-8-sig", errors="replace") as fh:  # the reader reports bad bytes
+            header = [h.strip() for h in fh.readline(65536).split(",")]
     except OSError:
         return False
     return all(k in header for k in ("tau1", "tau2", "tau3"))

@@ -11,7 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import DeltarodError, UnreachableError
+from . import limits
+from .errors import DeltarodError, UnreachableError, require_finite
 from .params import Params
 
 EZ = np.array([0.0, 0.0, 1.0])
@@ -192,8 +193,11 @@ def platform_motion(params: Params, theta: np.ndarray, dtheta: np.ndarray, ddthe
 
 def trajectory_joints(params: Params, traj) -> JointMotion:
     """:func:`joint_motion` along a :class:`~deltarod.trajectories.Trajectory` (errors name sample and time)."""
+    limits.check_motion(traj)  # times, speeds, accelerations, below the base: as the paper model
     check_rod_reach(params, traj.p, traj.t)
-    return joint_motion(params, traj.p, traj.v, traj.a, traj.t)
+    jm = joint_motion(params, traj.p, traj.v, traj.a, traj.t)
+    require_finite("joint motion", {"theta": jm.theta, "dtheta": jm.dtheta, "ddtheta": jm.ddtheta}, traj.t, traj.sample_text)
+    return jm
 
 
 def check_rod_reach(params: Params, p: np.ndarray, t: np.ndarray | None = None) -> None:

@@ -46,8 +46,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import kinematics
-from .errors import DeltarodError, UnreachableError
+from . import kinematics, limits
+from .errors import DeltarodError, UnreachableError, shown
 from .params import Params
 from .trajectories import Trajectory
 
@@ -88,11 +88,10 @@ class JointLog:
 def read_log(path: str | Path, deg: bool = False, torque_constants: tuple[float, float, float] | None = None,
              gap_factor: float = 5.0) -> JointLog:
     """Read a joint log; errors name the file, the line and the column."""
+    from .files import read_text
+
     path = Path(path)
-    try:
-        lines = path.read_text().splitlines()
-    except OSError as exc:
-        raise DeltarodError(f"cannot read log {path}: {exc.strerror}") from None
+    lines = read_text(path, "log").splitlines()
     if not lines:
         raise DeltarodError(f"{path}: empty log; expected a header with t,theta1,theta2,theta3")
     names, scales = [], []
@@ -123,12 +122,16 @@ def read_log(path: str | Path, deg: bool = False, torque_constants: tuple[float,
             raise DeltarodError(f"{path} line 1, columns current1..current3: the log has motor currents: give the torque "
                                 "constants (N·m/A, one per motor) to turn them into torques")
         if len(torque_constants) != 3 or not all(math.isfinite(k) and k > 0 for k in torque_constants):
-            raise DeltarodError(f"torque constants must be three positive numbers (N·m/A), got {tuple(torque_constants)!r}")
+            raise DeltarodError(f"torque constants must be three positive numbers (N·m/A), got {shown(tuple(torque_constants))}")
     tmp = "\n".join([",".join(names)] + lines[1:])
     cols = _read_renamed(path, tmp, names)
     cols = {k: v * scales[names.index(k)] for k, v in cols.items()}
     line_of = np.array([i + 1 for i, ln in enumerate(lines) if i > 0 and ln.strip()])
     t = cols["t"]
+    bad_t = limits.time_problem(t)
+    if bad_t is not None:
+        k, why = bad_t
+        raise DeltarodError(f"{path} line {line_of[k]}, column t: {why}: not a time stamp deltarod computes with")
     dt = np.diff(t)
     if dt.size and np.any(dt > gap_factor * np.median(dt)):
         k = int(np.argmax(dt > gap_factor * np.median(dt))) + 1
@@ -141,6 +144,14 @@ def read_log(path: str | Path, deg: bool = False, torque_constants: tuple[float,
         tau = np.column_stack([cols[f"tau{i}"] for i in (1, 2, 3)])
     elif "current1" in cols:
         tau = np.column_stack([cols[f"current{i}"] * torque_constants[i - 1] for i in (1, 2, 3)])  # type: ignore[index]
+    if tau is not None:
+        with np.errstate(over="ignore", invalid="ignore"):
+            bad = ~(np.abs(tau) <= limits.MAX_TORQUE)
+        if bad.any():
+            k, leg = (int(x) for x in np.argwhere(bad)[0])
+            col = f"tau{leg + 1}" if "tau1" in cols else f"current{leg + 1} (times its torque constant)"
+            raise DeltarodError(f"{path} line {line_of[k]}, column {col}: torque {tau[k, leg]:.6g} N·m is more than "
+                                f"{limits.MAX_TORQUE:g} N·m in size, beyond any motor")
     return JointLog(t, theta, dtheta, tau, str(path), line_of)
 
 
@@ -164,9 +175,9 @@ def _read_renamed(path: Path, text: str, names: list[str]) -> dict[str, np.ndarr
 def window_samples(dt: float, window: float = 0.025, order: int = 5) -> int:
     """The odd number of samples :func:`savgol` uses for a ``window`` s at step ``dt`` s (at least order + 2)."""
     if not (window > 0 and math.isfinite(window)):
-        raise DeltarodError(f"the smoothing window must be a positive time in s, got {window!r}")
+        raise DeltarodError(f"the smoothing window must be a positive time in s, got {shown(window)}")
     if not (isinstance(order, (int, np.integer)) and not isinstance(order, bool) and 2 <= order <= 12):
-        raise DeltarodError(f"the filter's polynomial order must be an integer from 2 to 12 (accelerations need 2), got {order!r}")
+        raise DeltarodError(f"the filter's polynomial order must be an integer from 2 to 12 (accelerations need 2), got {shown(order)}")
     n = int(round(window / dt)) | 1
     return max(n, order + 2 + (order % 2 == 0))
 
@@ -264,12 +275,27 @@ def recover(params: Params, log: JointLog, window: float = 0.025, order: int = 5
 
 def synthetic(params: Params, traj: Trajectory, rate_hz: float = 1000.0, torque_noise: float = 0.0,
               angle_noise: float = 0.0, counts_per_rev: int | None = None, time_offset: float = 0.0,
-              seed: int = 0) -> JointLog:
+              seed: int = 0, max_samples: int = limits.MAX_SAMPLES) -> JointLog:
     """A "measured" log whose truth is known: the reference's motion and torques along ``traj`` sampled at
-    ``rate_hz``, with Gaussian torque and angle noise, encoder quantisation and a time offset."""
+    ``rate_hz``, with Gaussian torque and angle noise, encoder quantisation and a time offset. More than
+    ``max_samples`` samples are refused (:class:`~deltarod.errors.SizeError`) before any is computed; so is a time
+    offset so large that the time stamps could not be told apart in double precision."""
     from . import reference
     from .control import at_times
 
+    if isinstance(rate_hz, bool) or not isinstance(rate_hz, (int, float)) or not (math.isfinite(rate_hz) and rate_hz > 0):
+        raise DeltarodError(f"the sampling rate must be a positive number of Hz, got {shown(rate_hz)}")
+    if not math.isfinite(time_offset):
+        raise DeltarodError(f"the time offset must be a finite time in s, got {shown(time_offset)}")
+    limits.check_size(f"a {traj.duration:.6g} s log at {rate_hz:.6g} Hz", traj.duration * rate_hz + 1, max_samples,
+                      "log samples", 3000.0)
+    end = max(abs(traj.t[0] + time_offset), abs(traj.t[-1] + time_offset))
+    if end > limits.MAX_TIME or np.spacing(end) > 1e-3 / rate_hz:  # jitter below 0.1 % of a step
+        raise DeltarodError(
+            f"time offset {shown(time_offset)} s: time stamps near {end:.3g} s are "
+            + (f"beyond ±{limits.MAX_TIME:g} s" if end > limits.MAX_TIME else
+               f"{float(np.spacing(end)):.3g} s apart in double precision, too coarse for samples {1 / rate_hz:.3g} s apart "
+               "(they would repeat or jitter)"))
     n = int(round(traj.duration * rate_hz)) + 1
     tt = traj.t[0] + np.arange(n) / rate_hz
     sampled = at_times(traj, tt)

@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import description, mjcf, reference
-from .errors import DeltarodError
+from .errors import DeltarodError, require_finite
 from .params import Params
 from .terms import GROUPS, TorqueTerms
 from .trajectories import Trajectory
@@ -220,7 +220,9 @@ class MujocoReference:
         """Actuator torques (N, 3) N·m along ``traj`` (SPEC sign), from MuJoCo."""
         ms = self.states(traj) if states is None else states
         tree, Jc = self._run(self._tree_model(), ms, jacobians=True, friction=True)
-        return np.einsum("nvk,nv->nk", self.velocity_map(Jc), tree)
+        tau = np.einsum("nvk,nv->nk", self.velocity_map(Jc), tree)
+        require_finite("MuJoCo torques", tau, traj.t, traj.sample_text)
+        return tau
 
     def terms(self, traj: Trajectory, states: MujocoStates | None = None) -> TorqueTerms:
         """The SPEC's torque terms (each (N, 3) N·m), from MuJoCo, one body group at a time."""
@@ -243,6 +245,7 @@ class MujocoReference:
         act = list(self.motor_dofs)
         motors[:, act] = damp[:, act] + self.model.dof_frictionloss[act] * np.sign(ms.qvel[:, act])
         out["friction"] = project(motors)
+        require_finite("MuJoCo torques", out, traj.t, traj.sample_text)
         return TorqueTerms(traj.t, out)
 
     def inverse_with_equalities(self, traj: Trajectory, states: MujocoStates | None = None) -> np.ndarray:

@@ -78,8 +78,8 @@ from typing import Iterable
 
 import numpy as np
 
-from . import kinematics, rod as rodkin
-from .errors import DeltarodError
+from . import kinematics, limits, rod as rodkin
+from .errors import DeltarodError, require_finite, shown
 from .params import Params
 from .terms import TERM_NAMES, TorqueTerms
 from .trajectories import Trajectory
@@ -350,7 +350,7 @@ def _explain(params: Params, traj: Trajectory) -> None:
     bad = ~(traj.p[:, 2] < 0)
     if bad.any():
         n = int(np.argmax(bad))
-        raise DeltarodError(f"the paper's rod coordinates (system 2) need the platform below the base: z = {traj.p[n, 2]!r} m "
+        raise DeltarodError(f"the paper's rod coordinates (system 2) need the platform below the base: z = {shown(traj.p[n, 2])} m "
                             f"at sample {n} (t = {traj.t[n]:.6g} s)")
     raise DeltarodError("the paper model cannot evaluate this trajectory")  # pragma: no cover
 
@@ -364,6 +364,7 @@ def _evaluate(params: Params, traj: Trajectory, fix, rod: bool, want_rod: bool =
     """The terms as {name: (leg 1, leg 2, leg 3)} (floats for one sample, else (N,) arrays) and the rod's parts."""
     k = _consts(params)
     fix = _as_fix(fix)
+    limits.check_motion(traj)  # the reference refuses the same (kinematics.trajectory_joints)
     try:
         if traj.t.shape[0] == 1 and not want_rod:
             args = traj.p[0].tolist() + traj.v[0].tolist() + traj.a[0].tolist()
@@ -392,14 +393,18 @@ def terms(params: Params, traj: Trajectory, fix: Iterable[str] | str = frozenset
     Raises :class:`~deltarod.errors.UnreachableError` naming the first sample out of reach."""
     T, _ = _evaluate(params, traj, fix, rod)
     n = traj.t.shape[0]
-    return TorqueTerms(traj.t, {name: _stack(n, cols) for name, cols in T.items()})
+    out = {name: _stack(n, cols) for name, cols in T.items()}
+    require_finite("paper model torques", out, traj.t, traj.sample_text)
+    return TorqueTerms(traj.t, out)
 
 
 def torques(params: Params, traj: Trajectory, fix: Iterable[str] | str = frozenset(), rod: bool = True) -> np.ndarray:
     """Actuator torques (N, 3) N·m of the paper's model (eq. 40 with the SPEC's repairs); see :func:`terms`."""
     T, _ = _evaluate(params, traj, fix, rod)
     cols = [sum(T[name][i] for name in TERM_NAMES) for i in range(3)]
-    return _stack(traj.t.shape[0], cols)
+    tau = _stack(traj.t.shape[0], cols)
+    require_finite("paper model torques", tau, traj.t, traj.sample_text)
+    return tau
 
 
 @dataclass(frozen=True)
@@ -440,6 +445,7 @@ def rod_state(params: Params, traj: Trajectory, fix: Iterable[str] | str = froze
     P = {key: _stack(n, val) for key, val in parts.items()}
     out = {name: _stack(n, T[name]) for name in ("rod_gravity", "rod_inertia", "rod_damping")}
     phi1, dphi1, ddphi1 = rodkin.rates_1(traj.p, traj.v, traj.a)
+    require_finite("paper model rod state", {**P, **out}, traj.t, traj.sample_text)  # system 1 is NaN on its axis
     return RodState(fix, phi1, dphi1, ddphi1, P["phi2"], P["dphi2"], P["ddphi2"],
                     P["xi_gravity"] + P["xi_inertia"] + P["xi_damping"], P["xi_gravity"], P["xi_inertia"],
                     P["xi_damping"], P["F_gravity"] + P["F_inertia"] + P["F_damping"], P["F_gravity"],

@@ -7,13 +7,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
 import yaml
 
-from .errors import DeltarodError
+from . import limits
+from .errors import DeltarodError, number, shown
 
 #: Parameter keys in SPEC order, with their units (for tables and error messages).
 UNITS: dict[str, str] = {
@@ -76,18 +78,27 @@ class Params:
     def __post_init__(self) -> None:
         alpha = self.alpha_deg
         if isinstance(alpha, (str, bytes)) or not hasattr(alpha, "__len__") or len(alpha) != 3:
-            raise DeltarodError(f"alpha_deg must be a list of three angles in degrees, got {alpha!r}")
+            raise DeltarodError(f"alpha_deg must be a list of three angles in degrees, got {shown(alpha)}")
         object.__setattr__(self, "alpha_deg", tuple(_number("alpha_deg", x) for x in alpha))
         for key in UNITS:
             if key != "alpha_deg":
                 object.__setattr__(self, key, _number(key, getattr(self, key)))
         for key in LENGTHS + MASSES_POSITIVE:
             if not getattr(self, key) > 0:
-                raise DeltarodError(f"{key} must be positive ({DESCRIPTIONS[key]}, {UNITS[key]}), got {getattr(self, key)!r}")
+                raise DeltarodError(f"{key} must be positive ({DESCRIPTIONS[key]}, {UNITS[key]}), got {number(getattr(self, key))}")
         for key in MASSES_NONNEGATIVE + NONNEGATIVE:
             if getattr(self, key) < 0:
                 what = "inertia" if key == "I_m" else "value"
-                raise DeltarodError(f"{key} must not be negative ({DESCRIPTIONS[key]}, {UNITS[key]}): {what} {getattr(self, key)!r}")
+                raise DeltarodError(f"{key} must not be negative ({DESCRIPTIONS[key]}, {UNITS[key]}): {what} {number(getattr(self, key))}")
+        for key in UNITS:
+            if key != "alpha_deg":
+                why = _out_of_range(key, getattr(self, key))
+                if why:
+                    raise DeltarodError(f"{key} {why} ({DESCRIPTIONS[key]}), got {number(getattr(self, key))}: "
+                                        "outside the physical range deltarod computes with (docs/robustness.md)")
+        why = limits.check_alpha(self.alpha_deg)
+        if why:
+            raise DeltarodError(f"alpha_deg {shown(list(self.alpha_deg))}: {why}")
         reach = standard_reach()
         if self.l1 + self.l2 < reach:
             raise DeltarodError(
@@ -120,11 +131,27 @@ class Params:
 
 def _number(key: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise DeltarodError(f"{key} must be a number ({UNITS.get(key, '')}), got {value!r}")
-    value = float(value)
+        raise DeltarodError(f"{key} must be a number ({UNITS.get(key, 'kg·m²' if key == 'I_u' else '')}), got {shown(value)}")
+    try:
+        value = float(value)
+    except OverflowError:
+        raise DeltarodError(f"{key} must be finite, got {shown(value)}, too large for a double") from None
     if not math.isfinite(value):
-        raise DeltarodError(f"{key} must be finite, got {value!r}")
+        raise DeltarodError(f"{key} must be finite, got {number(value)}")
     return value
+
+
+def _out_of_range(key: str, value: float) -> str | None:
+    """Why a (finite, sign-checked) value is outside the physical range of :mod:`deltarod.limits`."""
+    if key in LENGTHS:
+        return limits.check_length(key, value)
+    if key == "g":
+        return limits.check_at_most(value, limits.MAX_GRAVITY, UNITS[key])
+    if key == "I_m":
+        return limits.check_at_most(value, limits.MAX_INERTIA, UNITS[key])
+    if key in ("c_d", "f_v", "f_c"):
+        return limits.check_at_most(value, limits.MAX_DISSIPATION, UNITS[key])
+    return limits.check_at_most(value, limits.MAX_MASS, UNITS[key])
 
 
 def standard_reach() -> float:
@@ -154,7 +181,7 @@ def preset(name: str) -> Params:
     try:
         values = PRESETS[name]
     except KeyError:
-        raise DeltarodError(f"unknown parameter preset {name!r}; expected one of {', '.join(PRESETS)}") from None
+        raise DeltarodError(f"unknown parameter preset {shown(name)}; expected one of {', '.join(PRESETS)}") from None
     return Params(**values, assumed=_ASSUMED)
 
 
@@ -169,15 +196,17 @@ def from_mapping(data: Mapping[str, Any], source: str = "parameters") -> Params:
     data = dict(data)
     base_name = data.pop("base", None)
     allowed = set(UNITS) | {"I_u"}
-    unknown = sorted(set(data) - allowed)
+    unknown = sorted((k for k in data if not (isinstance(k, str) and k in allowed)), key=str)
     if unknown:
-        raise DeltarodError(f"{source}: unknown key(s) {', '.join(unknown)}; expected keys: {', '.join(UNITS)} (or I_u instead of I_m), and optionally base")
+        names = ", ".join(k if isinstance(k, str) else shown(k) for k in unknown[:10]) + (", ..." if len(unknown) > 10 else "")
+        names = names if len(names) <= 200 else names[:199] + "…"
+        raise DeltarodError(f"{source}: unknown key(s) {names}; expected keys: {', '.join(UNITS)} (or I_u instead of I_m), and optionally base")
     if "I_u" in data and "I_m" in data:
         raise DeltarodError(f"{source}: give I_m or I_u, not both")
     values: dict[str, Any] = {}
     assumed: tuple[str, ...] = ()
     if base_name is not None:
-        base = preset(str(base_name))
+        base = preset(base_name if isinstance(base_name, str) else shown(base_name))
         values = base.to_dict()
         assumed = tuple(k for k in base.assumed if k not in data)
     I_u = data.pop("I_u", None)
@@ -187,35 +216,84 @@ def from_mapping(data: Mapping[str, Any], source: str = "parameters") -> Params:
     needed = [k for k in UNITS if k not in values and not (k == "I_m" and I_u is not None)]
     if needed:
         raise DeltarodError(f"{source}: missing key(s) {', '.join(needed)} (add them, or add 'base: paper' to take missing values from a preset)")
-    if I_u is not None:
-        I_u = _number("I_u", I_u)
-        for k in ("m_a", "m_b", "a"):
-            values[k] = _number(k, values[k])
-        I_m = I_u - values["m_a"] * values["a"] ** 2 / 3 - values["m_b"] * values["a"] ** 2  # eq. (36)
-        if I_m < 0:
-            raise DeltarodError(
-                f"{source}: I_u = {I_u:.6g} kg·m² is smaller than the arm and bars' own m_a a²/3 + m_b a² = "
-                f"{I_u - I_m:.6g} kg·m²: it leaves a negative rotor inertia I_m = {I_m:.6g} kg·m²")
-        values["I_m"] = I_m
     try:
+        if I_u is not None:
+            I_u = _number("I_u", I_u)
+            for k in ("m_a", "m_b", "a"):
+                values[k] = _number(k, values[k])
+            I_m = I_u - values["m_a"] * values["a"] ** 2 / 3 - values["m_b"] * values["a"] ** 2  # eq. (36)
+            if I_m < 0:
+                raise DeltarodError(
+                    f"I_u = {I_u:.6g} kg·m² is smaller than the arm and bars' own m_a a²/3 + m_b a² = "
+                    f"{I_u - I_m:.6g} kg·m²: it leaves a negative rotor inertia I_m = {I_m:.6g} kg·m²")
+            values["I_m"] = I_m
         return Params(**values, assumed=assumed)
     except DeltarodError as exc:
         raise DeltarodError(f"{source}: {exc}") from None
 
 
-def load(path: str | Path) -> Params:
-    """Read a YAML parameter file (the SPEC's key names)."""
-    path = Path(path)
+#: Largest parameter file read, bytes (a parameter file is about 1 kB).
+MAX_FILE_BYTES = 1_000_000
+#: Largest number of YAML nodes a parameter file may expand to, aliases followed (a parameter file has ~25).
+MAX_YAML_NODES = 10_000
+# YAML 1.2 floats: PyYAML's YAML 1.1 resolver reads "1e-3" (no dot) as a string; plain scalars in this form
+# are read as floats here (quoted ones stay strings).
+_FLOAT_12 = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)(?:[eE][-+]?[0-9]+)?$")
+
+
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader, reading YAML 1.2 floats such as ``1e-3`` as numbers."""
+
+
+_Loader.yaml_implicit_resolvers = {k: list(v) for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+_Loader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_12, list("-+0123456789."))
+
+
+def _expanded_size(node: yaml.Node, limit: int) -> int:
+    """The number of nodes ``node`` stands for with every alias expanded (counting stops past ``limit``)."""
+    memo: dict[int, int] = {}
+    stack: list[tuple[yaml.Node, bool]] = [(node, False)]
+    while stack:
+        n, done = stack.pop()
+        if id(n) in memo:
+            continue
+        kids = [] if isinstance(n, yaml.ScalarNode) else (
+            [x for kv in n.value for x in kv] if isinstance(n, yaml.MappingNode) else list(n.value))
+        if done or not kids:
+            memo[id(n)] = min(limit + 1, 1 + sum(memo.get(id(k), 0) for k in kids))
+            continue
+        stack.append((n, True))
+        stack.extend((k, False) for k in kids if id(k) not in memo)
+    return memo[id(node)]
+
+
+def parse_yaml(text: str, source: str) -> Any:
+    """YAML text as Python data, for a parameter or campaign file: YAML 1.2 floats, aliases that expand to
+    at most :data:`MAX_YAML_NODES` nodes; one-line errors naming ``source`` (and the line)."""
+    loader = _Loader(text)
     try:
-        text = path.read_text()
-    except OSError as exc:
-        raise DeltarodError(f"cannot read parameter file {path}: {exc.strerror}") from None
-    try:
-        data = yaml.safe_load(text)
+        node = loader.get_single_node()
+        if node is not None and _expanded_size(node, MAX_YAML_NODES) > MAX_YAML_NODES:
+            raise DeltarodError(f"{source}: YAML aliases expand to more than {MAX_YAML_NODES} values; a parameter file "
+                                "has a few dozen (aliases are refused beyond that)")
+        return loader.construct_document(node) if node is not None else None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" line {mark.line + 1}" if mark is not None else ""
-        raise DeltarodError(f"{path}{where}: not valid YAML ({getattr(exc, 'problem', exc)})") from None
+        raise DeltarodError(f"{source}{where}: not valid YAML ({shown(getattr(exc, 'problem', None) or exc, 120)})") from None
+    except RecursionError:
+        raise DeltarodError(f"{source}: nested too deeply to read (a parameter file is a flat mapping)") from None
+    finally:
+        loader.dispose()
+
+
+def load(path: str | Path) -> Params:
+    """Read a YAML parameter file (the SPEC's key names)."""
+    path = Path(path)
+    from .files import read_text
+
+    text = read_text(path, "parameter file", MAX_FILE_BYTES)
+    data = parse_yaml(text, str(path))
     return from_mapping(data if data is not None else {}, source=str(path))
 
 

@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import closed_loop, description, kinematics
-from .errors import DeltarodError
+from .errors import DeltarodError, UnreachableError, require_finite
 from .params import Params
 from .terms import GROUPS, TorqueTerms
 from .trajectories import Trajectory
@@ -91,7 +91,12 @@ class Reference:
         q = np.zeros((N, self.model.nq))
         q[:, self.iq["platform_free"] + 6] = 1.0  # identity quaternion: the platform never rotates
         v, a = self._motion(geo, traj.v, dth, traj.a, ddth, q)
-        Jinv = np.linalg.inv(jm.J)  # v_P = J^-1 dtheta
+        try:
+            Jinv = np.linalg.inv(jm.J)  # v_P = J^-1 dtheta
+        except np.linalg.LinAlgError:
+            n = int(np.argmax(np.abs(np.linalg.det(jm.J)) == 0))
+            raise UnreachableError(f"the platform is at a singular pose at sample {n} (t = {traj.t[n]:.6g} s): the legs' "
+                                   "Jacobian cannot be inverted", n, float(traj.t[n])) from None
         G = np.stack([self._motion(geo, Jinv[:, :, k], np.broadcast_to(np.eye(3)[k], (N, 3)))[0] for k in range(3)],
                      axis=-1)
         return States(q, v, a, G, jm)
@@ -174,7 +179,9 @@ class Reference:
         """Actuator torques (N, 3) N·m along ``traj`` (SPEC sign: positive towards positive theta)."""
         st = self.states(traj) if states is None else states
         tau_tree = self._rnea(self.model, st) + closed_loop.generalized_loads(self.model, st.v)
-        return self._project(st, tau_tree)
+        tau = self._project(st, tau_tree)
+        require_finite("reference torques", tau, traj.t, traj.sample_text)
+        return tau
 
     def terms(self, traj: Trajectory, states: States | None = None) -> TorqueTerms:
         """The SPEC's torque terms (each (N, 3) N·m), from the reference itself: each body group's inertia alone
@@ -191,6 +198,7 @@ class Reference:
         out["rod_damping"] = self._project(st, damping)
         dth = st.joints.dtheta
         out["friction"] = self.params.f_v * dth + self.params.f_c * np.sign(dth)
+        require_finite("reference torques", out, traj.t, traj.sample_text)
         return TorqueTerms(traj.t, out)
 
 

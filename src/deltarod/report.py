@@ -33,7 +33,7 @@ ERRATA = PACKAGE_DIR / "paper-errata.md"  # docs/paper-errata.md, shipped with t
 #: The modules whose code makes a report (the import closure of this module, lazy imports included: a test
 #: checks the list against the source). A committed report is stale when their hash changes.
 REPORT_MODULES = ("report", "campaign", "checks", "closed_loop", "compare", "description", "errors", "files", "output",
-                  "kinematics", "mjcf", "mujoco_reference", "paper_model", "params", "plots", "reference", "rod",
+                  "kinematics", "limits", "mjcf", "mujoco_reference", "paper_model", "params", "plots", "reference", "rod",
                   "terms", "trajectories", "viz", "__init__")
 
 

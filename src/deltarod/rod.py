@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import DeltarodError
+from .errors import DeltarodError, shown
 
 
 def _rows(x: np.ndarray, what: str = "points") -> np.ndarray:
@@ -45,7 +45,7 @@ def _rows(x: np.ndarray, what: str = "points") -> np.ndarray:
 def _below(p: np.ndarray) -> None:
     if not np.all(p[:, 2] < 0):
         n = int(np.argmax(~(p[:, 2] < 0)))
-        raise DeltarodError(f"system 2 of the rod needs the platform below the base (z < 0); z = {p[n, 2]!r} m at sample {n}")
+        raise DeltarodError(f"system 2 of the rod needs the platform below the base (z < 0); z = {shown(p[n, 2])} m at sample {n}")
 
 
 # ---------------------------------------------------------------------------------------------------- system 1

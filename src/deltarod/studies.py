@@ -59,8 +59,8 @@ from typing import Any, Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 
-from . import files, paper_model, params as params_mod, reference, trajectories
-from .errors import DeltarodError, UnreachableError
+from . import files, limits, paper_model, params as params_mod, reference, trajectories
+from .errors import DeltarodError, UnreachableError, shown
 from .params import Params
 from .report import ladder_rungs
 from .terms import TERM_NAMES
@@ -75,6 +75,8 @@ RESULT_TERMS = TERM_NAMES + ("total",)
 RUNGS: tuple[tuple[str, frozenset[str]], ...] = tuple(ladder_rungs())
 RUNG_LABELS = tuple(label for label, _ in RUNGS)
 STATUSES = ("ok", "unreachable", "error")
+#: Memory a case takes in a study's list of cases, bytes (for the size a refused grid would need).
+CASE_BYTES = 1000
 
 #: Workspace defaults: axes (m) covering the gate's workspace, and the move at each point.
 DEFAULT_X = "-0.2:0.2:9"
@@ -102,10 +104,10 @@ class Axis:
         for what in ("start", "stop"):
             v = getattr(self, what)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise DeltarodError(f"{self.name}: {what} must be a finite number, got {v!r}")
+                raise DeltarodError(f"{self.name}: {what} must be a finite number, got {shown(v)}")
             object.__setattr__(self, what, float(v))
         if isinstance(self.count, bool) or not isinstance(self.count, int) or self.count < 1:
-            raise DeltarodError(f"{self.name}: COUNT must be a whole number >= 1, got {self.count!r}")
+            raise DeltarodError(f"{self.name}: COUNT must be a whole number >= 1, got {shown(self.count)}")
         if self.count == 1 and self.start != self.stop:
             raise DeltarodError(f"{self.name}: COUNT 1 needs START = STOP (or give one value), got {self.text}")
 
@@ -136,15 +138,16 @@ def parse_axis(name: str, spec: "str | Axis | float | Sequence") -> Axis:
             if len(parts) == 3:
                 start, stop = float(parts[0]), float(parts[1])
                 count = float(parts[2])
-                if count != int(count):
+                if not math.isfinite(count) or count != int(count):
                     raise ValueError
                 return Axis(name, start, stop, int(count))
-        except ValueError:
+        except (ValueError, OverflowError):
             pass
-        raise DeltarodError(f"{name}: expected START:STOP:COUNT (e.g. -0.2:0.2:9) or one number, got {spec!r}")
+        raise DeltarodError(f"{name}: expected START:STOP:COUNT (e.g. -0.2:0.2:9) with a whole COUNT, or one finite number, "
+                            f"got {shown(spec)}")
     if isinstance(spec, Sequence) and len(spec) == 3:
         return Axis(name, spec[0], spec[1], spec[2])
-    raise DeltarodError(f"{name}: expected START:STOP:COUNT or one number, got {spec!r}")
+    raise DeltarodError(f"{name}: expected START:STOP:COUNT or one number, got {shown(spec)}")
 
 
 def parse_param_axis(spec: "str | Axis") -> Axis:
@@ -296,7 +299,7 @@ def run_case(case: Case) -> CaseResult:
 
 
 #: The modules whose code makes a case's numbers (what :func:`code_hash` covers).
-NUMERIC_MODULES = ("studies", "reference", "paper_model", "kinematics", "trajectories", "params", "terms",
+NUMERIC_MODULES = ("studies", "reference", "paper_model", "kinematics", "trajectories", "params", "terms", "limits",
                    "description", "closed_loop", "rod", "errors")
 
 
@@ -368,17 +371,20 @@ def _standard_motion(name: str) -> tuple[tuple, tuple[int, ...]]:
 
 
 def workspace(params: "str | Path | Params" = "paper", x=DEFAULT_X, y=DEFAULT_Y, z=DEFAULT_Z,
-              width: float = DEFAULT_WIDTH, height: float = DEFAULT_HEIGHT) -> Study:
+              width: float = DEFAULT_WIDTH, height: float = DEFAULT_HEIGHT, max_samples: int = limits.MAX_CASES) -> Study:
     """The workspace study: the short gate-shaped move (``width`` m across in x, ``height`` m up; 0.1 s up,
     0.4 s across, 0.1 s down) centred at each point of the grid ``x`` x ``y`` x ``z`` (m; axes as for
-    :func:`parse_axis`). Cases are ordered z, then y, then x."""
+    :func:`parse_axis`). Cases are ordered z, then y, then x. A grid of more than ``max_samples`` cases is refused
+    (:class:`~deltarod.errors.SizeError`) before any is made."""
     prm, pname = _params(params)
     ax, ay, az = parse_axis("x", x), parse_axis("y", y), parse_axis("z", z)
+    limits.check_size(f"the workspace study's grid of {ax.count:.6g} x {ay.count:.6g} x {az.count:.6g} points",
+                      ax.count * ay.count * az.count, max_samples, "cases", CASE_BYTES)
     for what, v in (("width", width), ("height", height)):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-            raise DeltarodError(f"workspace move {what} must be a finite number >= 0 m, got {v!r}")
+            raise DeltarodError(f"workspace move {what} must be a finite number >= 0 m, got {shown(v)}")
     if not width > 0:
-        raise DeltarodError(f"workspace move width must be positive, got {width!r} m")
+        raise DeltarodError(f"workspace move width must be positive, got {shown(width)} m")
     top = max(az.values) + height
     if not top < 0:
         raise DeltarodError(f"workspace: the platform hangs below the base (z < 0), but z up to {max(az.values):g} m "
@@ -402,11 +408,11 @@ def _factor_list(factors) -> tuple[float, ...]:
         try:
             factors = [float(f) for f in factors.split(",") if f.strip()]
         except ValueError:
-            raise DeltarodError(f"time-scale factors: expected comma-separated numbers (e.g. 0.5,1,2), got {factors!r}") from None
+            raise DeltarodError(f"time-scale factors: expected comma-separated numbers (e.g. 0.5,1,2), got {shown(factors)}") from None
     out = []
     for f in factors:
         if isinstance(f, bool) or not isinstance(f, (int, float)) or not math.isfinite(f) or not f > 0:
-            raise DeltarodError(f"time-scale factor {f!r}: must be a positive number (f > 1 slower, speed = 1/f)")
+            raise DeltarodError(f"time-scale factor {shown(f)}: must be a positive number (f > 1 slower, speed = 1/f)")
         out.append(float(f))
     if not out:
         raise DeltarodError("speed study: give at least one time-scale factor")
@@ -415,11 +421,13 @@ def _factor_list(factors) -> tuple[float, ...]:
     return tuple(out)
 
 
-def speed(params: "str | Path | Params" = "paper", trajectory: str = "gate", factors=DEFAULT_FACTORS) -> Study:
+def speed(params: "str | Path | Params" = "paper", trajectory: str = "gate", factors=DEFAULT_FACTORS,
+          max_samples: int = limits.MAX_CASES) -> Study:
     """The speed study: ``trajectory`` (a standard name) at each time-scale factor ``f`` (speed ``1/f``),
     evaluated at the path points of its 1 kHz samples. Every segment must last ``f x duration`` = whole ms."""
     prm, pname = _params(params)
     fs = _factor_list(factors)
+    limits.check_size("the speed study", len(fs), max_samples, "cases", CASE_BYTES)
     waypoints, ms = _standard_motion(trajectory)
     if all(a == b for a, b in zip(waypoints, waypoints[1:])):
         raise DeltarodError(f"speed study: trajectory {trajectory!r} does not move")
@@ -431,15 +439,21 @@ def speed(params: "str | Path | Params" = "paper", trajectory: str = "gate", fac
                     f"stay on whole milliseconds (1 kHz), so f x {n} must be a whole number")
     pairs = _pairs(prm)
     cases = tuple(Case("speed", (("time_scale", f), ("speed", 1.0 / f)), pairs, trajectory, waypoints, ms, f) for f in fs)
+    for f, case in zip(fs, cases):
+        try:
+            limits.check_motion(case.make_trajectory())  # speeds and accelerations no motor reaches
+        except DeltarodError as exc:
+            raise DeltarodError(f"time-scale factor {f:g}: {exc}") from None
     settings = (("params", pname), ("trajectory", trajectory), ("factors", list(fs)), ("durations_ms", list(ms)))
     return Study("speed", ("time_scale", "speed"), cases, settings)
 
 
 def sweep(params: "str | Path | Params" = "paper", changes: "Sequence[str | Axis] | str" = ("m_p=0:0.4:5",),
-          trajectory: str = "gate") -> Study:
+          trajectory: str = "gate", max_samples: int = limits.MAX_CASES) -> Study:
     """The parameter sweep: one or two parameters (``"NAME=START:STOP:COUNT"`` or :class:`Axis` named by a
     Params key) over their grid (the first one outer), on ``trajectory``. Every parameter set is validated here:
-    an invalid value raises :class:`DeltarodError` naming it before any case runs."""
+    an invalid value raises :class:`DeltarodError` naming it before any case runs; a grid of more than
+    ``max_samples`` cases is refused (:class:`~deltarod.errors.SizeError`) before any is made."""
     prm, pname = _params(params)
     if isinstance(changes, (str, Axis)):
         changes = [changes]
@@ -449,6 +463,8 @@ def sweep(params: "str | Path | Params" = "paper", changes: "Sequence[str | Axis
     names = [a.name for a in axes]
     if len(set(names)) != len(names):
         raise DeltarodError(f"sweep: parameter {names[0]!r} given twice")
+    limits.check_size("the sweep's grid of " + " x ".join(f"{a.count:.6g} {a.name}" for a in axes) + " values",
+                      math.prod(a.count for a in axes), max_samples, "cases", CASE_BYTES)
     waypoints, ms = _standard_motion(trajectory)
     cases = []
     for combo in itertools.product(*(a.values for a in axes)):
@@ -628,9 +644,22 @@ def _case_path(out: Path, key: str) -> Path:
 
 
 def _read_case_file(path: Path) -> dict | None:
+    """A stored JSON object, or None when the file is missing, unreadable, not JSON or not a JSON object."""
     try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):
+        d = json.loads(path.read_bytes().decode("utf-8"))
+    except (OSError, ValueError, RecursionError):
+        return None
+    return d if isinstance(d, dict) else None
+
+
+def _stored_result(d: dict | None, key: str) -> "CaseResult | None":
+    """The result of a stored case file, or None if it is not a whole case of this code's shape (stale or
+    corrupt: it is computed again)."""
+    if d is None or d.get("key") != key or d.get("status") not in STATUSES:
+        return None
+    try:
+        return CaseResult.from_dict(d)
+    except (KeyError, TypeError, ValueError, AttributeError):
         return None
 
 
@@ -646,10 +675,15 @@ def collect(study: Study, out: str | Path) -> Collected:
     cache: dict[str, CaseResult] = {}
     for i, case in enumerate(study.cases):
         if case.key not in cache:
-            d = _read_case_file(_case_path(out, case.key))
+            path = _case_path(out, case.key)
+            d = _read_case_file(path)
             if d is None:
                 raise DeltarodError(f"case {case.key} of the study is not stored in {out / 'cases'} (run the study first)")
-            cache[case.key] = CaseResult.from_dict(d)
+            r = _stored_result(d, case.key)
+            if r is None:
+                raise DeltarodError(f"{path}: not a case file of this study's shape (stale or corrupt: run the study again "
+                                    "to compute it anew)")
+            cache[case.key] = r
         r = cache[case.key]
         status[i], message[i] = r.status, r.message
         refp[i], mp[i], ep[i], er[i] = r.reference_peak, r.model_peak, r.error_peak, r.error_rms
@@ -664,7 +698,7 @@ def open_executor(kind: str = "process", workers: int | None = None, scheduler: 
     ``dask`` (Dask's distributed scheduler at ``scheduler``, e.g. ``tcp://host:8786``; without an address a
     local Dask cluster of ``workers`` processes). Dask is optional: ``pip install 'deltarod[distributed]'``."""
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-        raise DeltarodError(f"workers must be a whole number >= 1, got {workers!r}")
+        raise DeltarodError(f"workers must be a whole number >= 1, got {shown(workers)}")
     if kind == "process":
         if scheduler:
             raise DeltarodError("a scheduler address is for the dask executor (--executor dask)")
@@ -707,7 +741,7 @@ def process_pool(workers: int | None = None) -> cf.ProcessPoolExecutor:
     import multiprocessing as mp
 
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-        raise DeltarodError(f"workers must be a whole number >= 1, got {workers!r}")
+        raise DeltarodError(f"workers must be a whole number >= 1, got {shown(workers)}")
     with _environ(_ONE_THREAD):  # inherited by the fork server, hence by every worker
         try:
             ctx = mp.get_context("forkserver")
@@ -778,8 +812,7 @@ def pending(study: Study, out: str | Path) -> list[Case]:
             continue
         seen.add(case.key)
         d = _read_case_file(_case_path(out, case.key))
-        if (d is None or d.get("code") != code or d.get("status") not in STATUSES or d.get("key") != case.key
-                or d.get("rungs") != list(RUNG_LABELS) or d.get("terms") != list(RESULT_TERMS)):
+        if d is None or d.get("code") != code or _stored_result(d, case.key) is None:
             todo.append(case)
     return todo
 
@@ -788,7 +821,8 @@ def _store(out: Path, case: Case, res: dict, run_id: str) -> None:
     """Write one finished case atomically; ``compute_count`` counts how often this case file was written."""
     path = _case_path(out, case.key)
     old = _read_case_file(path) if path.exists() else None
-    count = int(old.get("compute_count", 0)) + 1 if old else 1
+    previous = old.get("compute_count", 0) if old else 0
+    count = (previous if isinstance(previous, int) and not isinstance(previous, bool) and previous >= 0 else 0) + 1
     doc = {"schema": CASE_SCHEMA, **res, "case": case.to_dict(), "compute_count": count, "run_id": run_id,
            "computed_at": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="microseconds")}
     files.write_cached(path, json.dumps(doc) + "\n")
@@ -819,7 +853,7 @@ def run(study: Study, out: str | Path, executor: cf.Executor | None = None, *, w
         if batch is None:
             batch = max(1, min(8, len(todo) // (4 * size)))
         if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
-            raise DeltarodError(f"batch must be a whole number >= 1, got {batch!r}")
+            raise DeltarodError(f"batch must be a whole number >= 1, got {shown(batch)}")
         by_key = {c.key: c for c in todo}
         chunks = [todo[i:i + batch] for i in range(0, len(todo), batch)]
         bar = tqdm(total=n_unique, initial=reused, desc=f"{study.kind} study", unit="case", disable=not progress,

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import DeltarodError
+from .errors import DeltarodError, number
 
 RATE_HZ = 1000
 #: Way-points of the standard trajectories, m (base frame).
@@ -82,6 +82,9 @@ class Trajectory:
             object.__setattr__(self, key, arr)
         if n < 1:
             raise DeltarodError(f"trajectory {self.name!r}: needs at least one sample with a 1-D time vector")
+        if not np.all(np.isfinite(t)):
+            i = int(np.argmax(~np.isfinite(t)))
+            raise DeltarodError(f"trajectory {self.name!r}: t is not finite at sample {i}")
         if n > 1 and np.any(np.diff(t) <= 0):
             i = int(np.argmax(np.diff(t) <= 0)) + 1
             raise DeltarodError(f"trajectory {self.name!r}: time is not strictly increasing at sample {i} (t = {float(t[i])!r} s)")
@@ -89,6 +92,11 @@ class Trajectory:
 
     def __len__(self) -> int:
         return self.t.shape[0]
+
+    def sample_text(self, i: int) -> str:
+        """The motion at sample ``i`` in words (for messages): the platform's position, velocity, acceleration."""
+        vec = lambda x: "(" + ", ".join(number(c) for c in x) + ")"  # noqa: E731
+        return f"P = {vec(self.p[i])} m, v = {vec(self.v[i])} m/s, a = {vec(self.a[i])} m/s² of trajectory {self.name!r}"
 
     @property
     def duration(self) -> float:

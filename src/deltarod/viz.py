@@ -42,6 +42,7 @@ import atexit
 import contextlib
 import functools
 import io
+import math
 import os
 import signal
 import subprocess
@@ -56,11 +57,14 @@ from urllib.parse import urlparse
 import numpy as np
 import pinocchio as pin
 
-from .errors import DeltarodError
+from . import limits
+from .errors import DeltarodError, shown
 
 #: Host every server of this module binds to. Not configurable on purpose.
 HOST = "127.0.0.1"
 DEFAULT_FPS = 60.0
+#: Memory a frame takes while the page is built, bytes (measured: 30 kB; 4 kB in the written page).
+FRAME_BYTES = 30_000.0
 #: Number of torque colour levels (odd, so that zero torque has its own level).
 COLOR_LEVELS = 33
 COLORMAP = "coolwarm"
@@ -230,21 +234,27 @@ def closure_points(model, q: np.ndarray) -> dict[str, np.ndarray]:
 
 
 # ---------------------------------------------------------------------------------------------- frames
-def frame_indices(t: np.ndarray, fps: float = DEFAULT_FPS, speed: float = 1.0) -> np.ndarray:
+def frame_indices(t: np.ndarray, fps: float = DEFAULT_FPS, speed: float = 1.0,
+                  max_samples: int = limits.MAX_FRAMES) -> np.ndarray:
     """The sample shown by each frame: frame k shows the sample nearest to ``t0 + min(k speed / fps, T)``,
     k = 0 .. ceil(T fps / speed). So the first and last frames show the first and last samples, and a
-    trajectory of one sample gives one frame."""
+    trajectory of one sample gives one frame. More than ``max_samples`` frames are refused
+    (:class:`~deltarod.errors.SizeError`) before any is made."""
     t = np.asarray(t, dtype=float)
     if not (np.isfinite(fps) and fps > 0):
-        raise DeltarodError(f"frame rate must be positive, got {fps!r}")
+        raise DeltarodError(f"frame rate must be positive (frames per second), got {shown(fps)}")
     if not (np.isfinite(speed) and speed > 0):
-        raise DeltarodError(f"speed factor must be positive, got {speed!r}")
+        raise DeltarodError(f"speed factor must be positive, got {shown(speed)}")
     if t.ndim != 1 or t.size == 0:
         raise DeltarodError("need a 1-D time vector with at least one sample")
     T = float(t[-1] - t[0])
     if T <= 0:
         return np.zeros(1, dtype=int)
     dt = speed / fps
+    with np.errstate(over="ignore"):
+        needed = T / dt + 1 if dt > 0 else math.inf
+    limits.check_size(f"a {T:.6g} s animation at {fps:.6g} fps and speed x{speed:.6g}", needed, max_samples, "frames",
+                      FRAME_BYTES)
     n = int(np.ceil(T / dt - 1e-9))
     times = np.minimum(t[0] + np.arange(n + 1) * dt, t[-1])
     i = np.clip(np.searchsorted(t, times), 1, t.size - 1)
@@ -261,7 +271,7 @@ def torque_levels(torque: np.ndarray, tau_max: float | None = None) -> tuple[np.
         tau_max = float(np.max(np.abs(torque))) if torque.size else 0.0
         tau_max = tau_max if tau_max > 0 else 1.0
     elif not (np.isfinite(tau_max) and tau_max > 0):
-        raise DeltarodError(f"torque colour range must be positive, got {tau_max!r}")
+        raise DeltarodError(f"torque colour range must be positive, got {shown(tau_max)}")
     x = (np.clip(torque / tau_max, -1.0, 1.0) + 1.0) / 2.0
     return np.rint(x * (COLOR_LEVELS - 1)).astype(int), float(tau_max)
 
@@ -309,15 +319,15 @@ def _rot_y_to(d: np.ndarray) -> np.ndarray:
 
 def frames(model, q: np.ndarray, t: np.ndarray, *, fps: float = DEFAULT_FPS, speed: float = 1.0,
            torque: np.ndarray | None = None, tau_max: float | None = None, rod_force: np.ndarray | None = None,
-           force_scale: float = FORCE_SCALE) -> Frames:
+           force_scale: float = FORCE_SCALE, max_samples: int = limits.MAX_FRAMES) -> Frames:
     """The frames shown for the closed-loop configurations ``q`` (N, nq) at times ``t`` (N,) s, with optional
-    arm torques (N, 3) N·m and rod force on the platform (N, 3) N."""
+    arm torques (N, 3) N·m and rod force on the platform (N, 3) N; at most ``max_samples`` frames."""
     sc = _as_scene(model)
     q = np.asarray(q, dtype=float)
     t = np.asarray(t, dtype=float)
     if q.ndim != 2 or q.shape[1] != sc.model.nq or q.shape[0] != t.shape[0]:
         raise DeltarodError(f"q must have shape ({t.shape[0]}, {sc.model.nq}), got {q.shape}")
-    idx = frame_indices(t, fps, speed)
+    idx = frame_indices(t, fps, speed, max_samples)
     for name, arr in (("torque", torque), ("rod force", rod_force)):
         if arr is not None and np.shape(arr) != (t.shape[0], 3):
             raise DeltarodError(f"{name} must have shape ({t.shape[0]}, 3), got {np.shape(arr)}")
@@ -341,7 +351,7 @@ def frames(model, q: np.ndarray, t: np.ndarray, *, fps: float = DEFAULT_FPS, spe
     arrow = length = None
     if rod_force is not None:
         if not (np.isfinite(force_scale) and force_scale > 0):
-            raise DeltarodError(f"force scale must be positive (m/N), got {force_scale!r}")
+            raise DeltarodError(f"force scale must be positive (m/N), got {shown(force_scale)}")
         if platform is None:
             raise DeltarodError("the rod-force arrow needs a link named 'platform'")
         F = np.asarray(rod_force, dtype=float)[idx]
@@ -527,7 +537,7 @@ def show_frame(vis, fr: Frames, k: int = 0) -> None:
 
 def animate(viewer_or_vis, model, q: np.ndarray, t: np.ndarray, *, fps: float = DEFAULT_FPS, speed: float = 1.0,
             torque: np.ndarray | None = None, tau_max: float | None = None, rod_force: np.ndarray | None = None,
-            force_scale: float = FORCE_SCALE, draw_scene: bool = True):
+            force_scale: float = FORCE_SCALE, draw_scene: bool = True, max_samples: int = limits.MAX_FRAMES):
     """Draw the scene (unless ``draw_scene`` is False), put it at the first frame, and return a
     ``meshcat.animation.Animation`` with one frame per displayed sample (:func:`frame_indices`) at ``fps``.
 
@@ -536,7 +546,7 @@ def animate(viewer_or_vis, model, q: np.ndarray, t: np.ndarray, *, fps: float = 
     (N, 3) N draws the arrow, ``force_scale`` m/N long. Give it to the viewer with
     ``vis.set_animation(anim, play=False)``."""
     fr = frames(model, q, t, fps=fps, speed=speed, torque=torque, tau_max=tau_max, rod_force=rod_force,
-                force_scale=force_scale)
+                force_scale=force_scale, max_samples=max_samples)
     return animation(viewer_or_vis, fr, draw_scene=draw_scene)
 
 
@@ -695,14 +705,14 @@ def _talking_to(server: Server):
 def live(model, q: np.ndarray, t: np.ndarray, *, speed: float = 1.0, loop: bool = False, fps: float = DEFAULT_FPS,
          torque: np.ndarray | None = None, tau_max: float | None = None, rod_force: np.ndarray | None = None,
          force_scale: float = FORCE_SCALE, wait_for_browser: bool = True,
-         out: Callable[[str], Any] = lambda s: print(s, flush=True)) -> bool:
+         out: Callable[[str], Any] = lambda s: print(s, flush=True), max_samples: int = limits.MAX_FRAMES) -> bool:
     """Serve the scene on 127.0.0.1, print the URL (through ``out``), wait for a browser (unless told not to),
     then play the frames in real time (``speed`` times real time; forever with ``loop``).
 
     Ctrl-C (SIGINT) or SIGTERM stops it; the server process is always stopped and reaped before returning.
     Returns True if interrupted, False if the playback ended."""
     fr = frames(model, q, t, fps=fps, speed=speed, torque=torque, tau_max=tau_max, rod_force=rod_force,
-                force_scale=force_scale)
+                force_scale=force_scale, max_samples=max_samples)
     from .output import raising
 
     with raising():  # SIGINT, SIGTERM raise (a KeyboardInterrupt), so that clean-up runs
@@ -788,14 +798,14 @@ class HtmlResult:
 def static_html(path: str | Path, model, q: np.ndarray, t: np.ndarray, *, fps: float = DEFAULT_FPS,
                 speed: float = 1.0, torque: np.ndarray | None = None, tau_max: float | None = None,
                 rod_force: np.ndarray | None = None, force_scale: float = FORCE_SCALE,
-                title: str | None = None, legend: bool = True) -> HtmlResult:
+                title: str | None = None, legend: bool = True, max_samples: int = limits.MAX_FRAMES) -> HtmlResult:
     """Write a self-contained HTML page (three.js inside, works offline) with the animation, paused at the
     first frame (play it from Open Controls ▸ Animations). Written atomically; the temporary meshcat server
     is stopped before this returns. Arguments as :func:`animate`."""
     from .files import write_text_atomic
 
     fr = frames(model, q, t, fps=fps, speed=speed, torque=torque, tau_max=tau_max, rod_force=rod_force,
-                force_scale=force_scale)
+                force_scale=force_scale, max_samples=max_samples)
     with Server() as server, _talking_to(server):
         vis = server.visualizer()
         decorate(vis)
