@@ -105,6 +105,8 @@ def measure(traj, params_spec, no_rod, noise, seed, quantization, cutoff, out) -
     accelerations an encoder would give (CSV: t, theta1..3, dtheta1..3, ddtheta1..3, tau1..3)."""
     from . import identification as I, params as P
 
+    if quantization is None and click.get_current_context().get_parameter_source("cutoff") is click.core.ParameterSource.COMMANDLINE:
+        raise DeltarodError("--cutoff applies with --quantization only (the rate estimator of quantised angles)")
     prm = P.resolve(params_spec)
     m = I.measure(prm, _trajectory(traj), rod=not no_rod, noise=noise, seed=seed, quantization=quantization,
                   cutoff_hz=cutoff)

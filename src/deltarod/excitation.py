@@ -275,8 +275,8 @@ def design(params: Params, harmonics: int = 5, period: float | None = 10.0, *, b
     for key, val in (("restarts", restarts), ("max_evaluations", max_evaluations)):
         if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < (1 if key == "restarts" else 0):
             raise DeltarodError(f"{key} must be a whole number >= {1 if key == 'restarts' else 0}, got {shown(val)}")
-    if not (isinstance(bound, (int, float)) and math.isfinite(bound) and bound > 0):
-        raise DeltarodError(f"bound must be a positive amplitude in m, got {shown(bound)}")
+    if not (isinstance(bound, (int, float)) and math.isfinite(bound) and 0 < bound <= limits_mod.LENGTH_RANGE[1]):
+        raise DeltarodError(f"bound must be a positive amplitude in m, at most {limits_mod.LENGTH_RANGE[1]:g} m, got {shown(bound)}")
     T = _period(period, base_frequency)
     limits_mod.check_size(f"a {T:.6g} s excitation at {RATE_HZ} Hz", T * RATE_HZ + 1, max_samples, "trajectory samples", 3000.0)
     limits_mod.check_size(f"the optimisation grid of {harmonics} harmonics", max(300, 60 * harmonics), max_samples,

@@ -9,7 +9,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .errors import DeltarodError
+from .errors import DeltarodError, cut, shown
 from .output import (  # noqa: F401  (the one way outputs are written)
     MANIFEST, atomic_dir, atomic_path, claim_dir, output_set, remove_stale_temporaries, write_cached)
 
@@ -82,7 +82,7 @@ def read_csv(path: str | Path, required: Sequence[str], *, time_column: str | No
         raise DeltarodError(f"{path} line 1: missing column(s) {', '.join(missing)}; expected a header with {','.join(required)}")
     dup = sorted({h for h in header if header.count(h) > 1})
     if dup:
-        raise DeltarodError(f"{path} line 1: duplicate column(s) {', '.join(dup)}")
+        raise DeltarodError(f"{path} line 1: duplicate column(s) {cut(', '.join(dup))}")
     body = [(i + 1, ln) for i, ln in enumerate(lines) if i > 0 and ln.strip()]
     if not body:
         raise DeltarodError(f"{path}: no data rows under the header")
@@ -109,14 +109,16 @@ def _raise_first_bad(path: Path, header: list[str], body: list[tuple[int, str]])
     for lineno, line in body:
         cells = line.split(",")
         if len(cells) != len(header):
-            raise DeltarodError(f"{path} line {lineno}: {len(cells)} values, expected {len(header)} (header: {','.join(header)})")
+            raise DeltarodError(f"{path} line {lineno}: {len(cells)} values, expected {len(header)} (header: {cut(','.join(header))})")
         for name, cell in zip(header, cells):
             try:
+                if "_" in cell:  # Python's float() reads 1_000, numpy's reader does not
+                    raise ValueError
                 value = float(cell)
             except ValueError:
-                raise DeltarodError(f"{path} line {lineno}, column {name}: {cell.strip()!r} is not a number") from None
+                raise DeltarodError(f"{path} line {lineno}, column {cut(name)}: {shown(cell.strip())} is not a number") from None
             if not np.isfinite(value):
-                raise DeltarodError(f"{path} line {lineno}, column {name}: {cell.strip()!r} is not a finite number")
+                raise DeltarodError(f"{path} line {lineno}, column {cut(name)}: {shown(cell.strip())} is not a finite number")
     raise DeltarodError(f"{path}: could not be read as CSV numbers")
 
 

@@ -47,7 +47,7 @@ from pathlib import Path
 import numpy as np
 
 from . import kinematics, limits
-from .errors import DeltarodError, UnreachableError, shown
+from .errors import DeltarodError, UnreachableError, cut, shown
 from .params import Params
 from .trajectories import Trajectory
 
@@ -98,12 +98,12 @@ def read_log(path: str | Path, deg: bool = False, torque_constants: tuple[float,
     for raw in lines[0].split(","):
         m = _COL.match(raw)
         if not m:
-            raise DeltarodError(f"{path} line 1: cannot read column name {raw.strip()!r}")
+            raise DeltarodError(f"{path} line 1: cannot read column name {shown(raw.strip())}")
         base, leg, unit = m.group(1), m.group(2) or "", m.group(3)
         if unit is not None and unit not in _UNITS:
-            raise DeltarodError(f"{path} line 1, column {raw.strip()}: unknown unit {unit!r}; known: {', '.join(_UNITS)}")
+            raise DeltarodError(f"{path} line 1, column {cut(raw.strip())}: unknown unit {shown(unit)}; known: {', '.join(_UNITS)}")
         if unit is not None and base in _UNITS_OF and unit not in _UNITS_OF[base]:
-            raise DeltarodError(f"{path} line 1, column {raw.strip()}: unit {unit!r} does not fit a {base} column; "
+            raise DeltarodError(f"{path} line 1, column {cut(raw.strip())}: unit {shown(unit)} does not fit a {base} column; "
                                 f"expected one of {', '.join(_UNITS_OF[base])}")
         scale = _UNITS[unit] if unit is not None else (math.pi / 180 if deg and base in ("theta", "dtheta") else 1.0)
         names.append(base + leg)
@@ -117,6 +117,9 @@ def read_log(path: str | Path, deg: bool = False, torque_constants: tuple[float,
         if have and len(have) < 3:
             lack = [f"{base}{i}" for i in (1, 2, 3) if f"{base}{i}" not in names]
             raise DeltarodError(f"{path} line 1: column(s) {', '.join(have)} without {', '.join(lack)}; give all three legs")
+    if torque_constants is not None and "current1" not in names:
+        raise DeltarodError(f"{path} line 1: torque constants were given, but the log has no current columns "
+                            "(current1..current3) for them to convert" + (" (it has torques tau1..tau3)" if "tau1" in names else ""))
     if "tau1" not in names and "current1" in names:
         if torque_constants is None:
             raise DeltarodError(f"{path} line 1, columns current1..current3: the log has motor currents: give the torque "
@@ -297,6 +300,8 @@ def synthetic(params: Params, traj: Trajectory, rate_hz: float = 1000.0, torque_
                f"{float(np.spacing(end)):.3g} s apart in double precision, too coarse for samples {1 / rate_hz:.3g} s apart "
                "(they would repeat or jitter)"))
     n = int(round(traj.duration * rate_hz)) + 1
+    if n < 2:
+        raise DeltarodError(f"a {traj.duration:.6g} s log at {rate_hz:.6g} Hz has {n} sample: a log needs at least two")
     tt = traj.t[0] + np.arange(n) / rate_hz
     sampled = at_times(traj, tt)
     jm = kinematics.trajectory_joints(params, sampled)

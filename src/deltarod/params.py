@@ -209,6 +209,8 @@ def from_mapping(data: Mapping[str, Any], source: str = "parameters") -> Params:
         base = preset(base_name if isinstance(base_name, str) else shown(base_name))
         values = base.to_dict()
         assumed = tuple(k for k in base.assumed if k not in data)
+    if "I_u" in data and data["I_u"] is None:
+        raise DeltarodError(f"{source}: I_u must be a number (kg·m²), got None (leave the key out to take I_m instead)")
     I_u = data.pop("I_u", None)
     values.update(data)
     if I_u is not None:

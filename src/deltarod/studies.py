@@ -325,7 +325,8 @@ def _run_batch(case_dicts: list[dict]) -> list[dict]:
     """Worker task: compute a batch of cases (given as :meth:`Case.to_dict`), return their results as dicts."""
     out = []
     for d in case_dicts:
-        res = run_case(Case.from_dict(d)).to_dict()
+        with np.errstate(all="ignore"):  # a worker's stderr is the user's terminal: a bad case says so in its status
+            res = run_case(Case.from_dict(d)).to_dict()
         res["code"] = code_hash()
         res["worker"] = f"{socket.gethostname()}:{os.getpid()}"
         out.append(res)

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import DeltarodError, number
+from .errors import DeltarodError
 
 RATE_HZ = 1000
 #: Way-points of the standard trajectories, m (base frame).
@@ -95,7 +95,7 @@ class Trajectory:
 
     def sample_text(self, i: int) -> str:
         """The motion at sample ``i`` in words (for messages): the platform's position, velocity, acceleration."""
-        vec = lambda x: "(" + ", ".join(number(c) for c in x) + ")"  # noqa: E731
+        vec = lambda x: "(" + ", ".join(f"{c:.6g}" for c in x) + ")"  # noqa: E731
         return f"P = {vec(self.p[i])} m, v = {vec(self.v[i])} m/s, a = {vec(self.a[i])} m/s² of trajectory {self.name!r}"
 
     @property
