@@ -268,6 +268,27 @@ ROWS = [
                                                            "--out", o / "t.csv"], "m_p must be a number (kg), got 'xxxx"),
     Row("parameter file of 2 MB", lambda d, o: ["torques", "--trajectory", "gate", "--params", _bytes(d, "big.yaml", b"#" * 2_000_000),
                                                 "--out", o / "t.csv"], "big.yaml: 2000000 bytes, more than"),
+    Row("I_u: null", lambda d, o: ["torques", "--trajectory", "gate", "--params", P("I_u: null\n")(d), "--out", o / "t.csv"],
+        "p.yaml: I_u must be a number (kg·m²), got None"),
+    Row("1_000 in a CSV", lambda d, o: ["torques", "--trajectory", _text(d, "u.csv", TRAJ_HEADER + "\n0,0,0,-0_8,0,0,0,0,0,0\n"),
+                                        "--out", o / "t.csv"], "u.csv line 2, column z: '-0_8' is not a number"),
+    Row("a CSV cell of 1 MB is cut", lambda d, o: ["torques", "--trajectory", _text(d, "w.csv", TRAJ_HEADER + "\n0,0,0,-0.8,0,0,0,0,0,"
+                                                                                   + "x" * 10**6 + "\n"), "--out", o / "t.csv"],
+        "w.csv line 2, column az: 'xxxx"),
+    Row("--kt for a log with torques", lambda d, o: ["validate-measured", "--measured", synthetic_log(d), "--kt", "0.1", "--out", o / "vm"],
+        "torque constants were given, but the log has no current columns"),
+    Row("measure --cutoff without --quantization", lambda d, o: ["measure", "--trajectory", "gate", "--cutoff", "1e300", "--out", o / "m.csv"],
+        "--cutoff applies with --quantization only"),
+    Row("excite --bound 1e3", lambda d, o: ["excite", "--bound", "1e3", "--out", o / "e.csv"], "at most 100 m, got 1000"),
+    Row("synthetic-log of one sample", lambda d, o: ["synthetic-log", "--trajectory", "gate", "--rate", "1e-3", "--out", o / "s.csv"],
+        "has 1 sample: a log needs at least two"),
+    Row("campaign run with a mapping as trajectory", lambda d, o: ["validate", "--campaign", yaml_file(d, "c.yaml", "runs:\n  - trajectory: {a: 1}\n"),
+                                                                   "--quiet", "--out", o / "v"], "c.yaml: run 0: each trajectory must be a name"),
+    Row("campaign of 22500 runs", lambda d, o: ["validate", "--campaign", _text(d, "c.yaml", "runs:\n  - trajectory: [" + ", ".join(["gate"] * 150)
+                                                                                  + "]\n    params: [" + ", ".join(["paper"] * 150) + "]\n"),
+                                                     "--quiet", "--out", o / "v"], "more than 10000 runs"),
+    Row("unknown trajectory name of 1 MB is cut", lambda d, o: ["torques", "--trajectory", "z" * 10**6, "--out", o / "t.csv"],
+        "trajectory 'zzzz"),
     Row("study case COUNT 1.5", lambda d, o: ["study", "workspace", "--y=0:1:1.5", "--quiet", "--out", o / "st"], "with a whole COUNT"),
     # ---- click's usage errors are one line too
     Row("missing --out", lambda d, o: ["torques", "--trajectory", "gate"], "Missing option '--out'"),
@@ -281,6 +302,11 @@ ROWS = [
 
 def _bytes(d: Path, name: str, data: bytes) -> Path:
     (d / name).write_bytes(data)
+    return d / name
+
+
+def _text(d: Path, name: str, text: str) -> Path:
+    (d / name).write_text(text)
     return d / name
 
 
@@ -335,7 +361,7 @@ def test_the_table_covers_every_command(tmp_path):
     expected = {"trajectory", "joints", "torques", "validate", "viz", "rod", "control", "validate-measured", "synthetic-log",
                 "excite", "measure", "study workspace", "study speed", "study sweep"}
     assert expected <= used, expected - used
-    assert len(ROWS) >= 80, len(ROWS)
+    assert len(ROWS) >= 95, len(ROWS)
 
 
 # ------------------------------------------------------------------------------------------ real processes

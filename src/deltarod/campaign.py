@@ -11,7 +11,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from . import files, params as params_mod, report
-from .errors import DeltarodError
+from .errors import DeltarodError, shown
 from .trajectories import STANDARD_NAMES
 
 
@@ -58,6 +58,10 @@ def slugs(specs: list[RunSpec]) -> list[str]:
     return out
 
 
+#: Most runs a campaign file may ask for (each run is a whole validation report).
+MAX_RUNS = 10_000
+
+
 def load(path: str | Path) -> tuple[list[RunSpec], str]:
     """Runs of a campaign file and its text (part of the reports' input hash)."""
     from .params import MAX_FILE_BYTES, parse_yaml
@@ -74,7 +78,14 @@ def load(path: str | Path) -> tuple[list[RunSpec], str]:
         trajs = entry["trajectory"] if isinstance(entry["trajectory"], list) else [entry["trajectory"]]
         psets = entry.get("params", "paper")
         psets = psets if isinstance(psets, list) else [psets]
-        runs += [RunSpec(str(t), str(p)) for t in trajs for p in psets]
+        for what, names in (("trajectory", trajs), ("params", psets)):
+            bad = [x for x in names if not isinstance(x, str) or not x]
+            if bad or not names:
+                raise DeltarodError(f"{path}: run {k}: each {what} must be a name or a file path, got "
+                                    f"{shown(bad[0]) if bad else 'an empty list'}")
+        if len(runs) + len(trajs) * len(psets) > MAX_RUNS:
+            raise DeltarodError(f"{path}: more than {MAX_RUNS} runs (trajectories x parameter sets); split the campaign")
+        runs += [RunSpec(t, p) for t in trajs for p in psets]
     return runs, text
 
 

@@ -9,7 +9,7 @@ import click
 import numpy as np
 
 from .cli_options import Finite, max_samples_option
-from .errors import DeltarodError, SizeError, cut
+from .errors import DeltarodError, SizeError, cut, shown
 from .limits import MAX_FRAMES
 
 
@@ -176,7 +176,7 @@ def trajectory(ctx: click.Context, name: str, out: str | None) -> None:
     if name == "fourier":
         return ctx.invoke(main.commands["excite"], **_excite.make_context("fourier", list(ctx.args) + (["--out", out] if out else [])).params)
     if ctx.args:
-        raise DeltarodError(f"unexpected option(s) {' '.join(ctx.args)} for trajectory {name!r}")
+        raise DeltarodError(f"unexpected option(s) {cut(' '.join(ctx.args))} for trajectory {shown(name)}")
     if out is None:
         raise DeltarodError("missing option --out FILE.csv")
     files.write_trajectory(out, trajectories.standard(name))

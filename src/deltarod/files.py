@@ -29,6 +29,14 @@ def write_bytes_atomic(path: str | Path, data: bytes) -> None:
         tmp.write_bytes(data)
 
 
+def exists(path: str | Path) -> bool:
+    """Whether ``path`` exists; False (not an exception) for a name the file system cannot hold (too long, NUL)."""
+    try:
+        return Path(path).exists()
+    except (OSError, ValueError):
+        return False
+
+
 def read_text(path: str | Path, what: str = "file", max_bytes: int | None = None) -> str:
     """The UTF-8 text of an input file (a leading byte-order mark is dropped). One-line errors, naming the file,
     for a missing or unreadable file, one larger than ``max_bytes``, or one that is not UTF-8 text (binary,

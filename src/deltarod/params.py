@@ -236,7 +236,7 @@ def from_mapping(data: Mapping[str, Any], source: str = "parameters") -> Params:
 
 #: Largest parameter file read, bytes (a parameter file is about 1 kB).
 MAX_FILE_BYTES = 1_000_000
-#: Largest number of YAML nodes a parameter file may expand to, aliases followed (a parameter file has ~25).
+#: Most YAML values that aliases may add to a file's own when expanded (a parameter file has about 25 values).
 MAX_YAML_NODES = 10_000
 # YAML 1.2 floats: PyYAML's YAML 1.1 resolver reads "1e-3" (no dot) as a string; plain scalars in this form
 # are read as floats here (quoted ones stay strings).
@@ -251,8 +251,9 @@ _Loader.yaml_implicit_resolvers = {k: list(v) for k, v in yaml.SafeLoader.yaml_i
 _Loader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_12, list("-+0123456789."))
 
 
-def _expanded_size(node: yaml.Node, limit: int) -> int:
-    """The number of nodes ``node`` stands for with every alias expanded (counting stops past ``limit``)."""
+def _expanded_size(node: yaml.Node, limit: int) -> tuple[int, int]:
+    """The number of nodes ``node`` stands for with every alias expanded (counting stops past ``limit``), and the
+    number of distinct nodes (what the text itself holds)."""
     memo: dict[int, int] = {}
     stack: list[tuple[yaml.Node, bool]] = [(node, False)]
     while stack:
@@ -266,7 +267,7 @@ def _expanded_size(node: yaml.Node, limit: int) -> int:
             continue
         stack.append((n, True))
         stack.extend((k, False) for k in kids if id(k) not in memo)
-    return memo[id(node)]
+    return memo[id(node)], len(memo)
 
 
 def parse_yaml(text: str, source: str) -> Any:
@@ -275,9 +276,11 @@ def parse_yaml(text: str, source: str) -> Any:
     loader = _Loader(text)
     try:
         node = loader.get_single_node()
-        if node is not None and _expanded_size(node, MAX_YAML_NODES) > MAX_YAML_NODES:
-            raise DeltarodError(f"{source}: YAML aliases expand to more than {MAX_YAML_NODES} values; a parameter file "
-                                "has a few dozen (aliases are refused beyond that)")
+        if node is not None:
+            expanded, distinct = _expanded_size(node, MAX_YAML_NODES + 1_000_000)
+            if expanded - distinct > MAX_YAML_NODES:
+                raise DeltarodError(f"{source}: YAML aliases expand to more than {MAX_YAML_NODES} values beyond the file's own; "
+                                    "they are refused (a parameter or campaign file needs none of that size)")
         return loader.construct_document(node) if node is not None else None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
@@ -305,9 +308,11 @@ def resolve(spec: "str | Path | Params") -> Params:
         return spec
     if str(spec) in PRESETS:
         return preset(str(spec))
+    from .files import exists
+
     path = Path(spec)
-    if not path.exists():
-        raise DeltarodError(f"parameters {str(spec)!r}: neither a preset ({', '.join(PRESETS)}) nor an existing file")
+    if not exists(path):
+        raise DeltarodError(f"parameters {shown(str(spec))}: neither a preset ({', '.join(PRESETS)}) nor an existing file")
     return load(path)
 
 

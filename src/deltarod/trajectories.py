@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import DeltarodError
+from .errors import DeltarodError, shown
 
 RATE_HZ = 1000
 #: Way-points of the standard trajectories, m (base frame).
@@ -151,7 +151,7 @@ def standard(name: str) -> Trajectory:
     if name.startswith("static:"):
         return static(_parse_point(name[len("static:"):], name))
     if name not in STANDARD_WAYPOINTS:
-        raise DeltarodError(f"unknown trajectory {name!r}; expected one of {', '.join(STANDARD_NAMES)}, static:X,Y,Z, or a CSV file")
+        raise DeltarodError(f"unknown trajectory {shown(name)}; expected one of {', '.join(STANDARD_NAMES)}, static:X,Y,Z, or a CSV file")
     durations = [n / RATE_HZ for n in _STANDARD_SAMPLES[name]]
     return from_segments(name, STANDARD_WAYPOINTS[name], durations)
 
@@ -174,7 +174,7 @@ def _parse_point(text: str, name: str) -> tuple[float, float, float]:
     except ValueError:
         values = ()
     if len(values) != 3 or not all(np.isfinite(values)):
-        raise DeltarodError(f"static pose {name!r}: expected static:X,Y,Z with three finite numbers in m")
+        raise DeltarodError(f"static pose {shown(name)}: expected static:X,Y,Z with three finite numbers in m")
     return values  # type: ignore[return-value]
 
 
@@ -184,9 +184,11 @@ def resolve(spec: str) -> Trajectory:
 
     if spec in STANDARD_NAMES or spec.startswith("static:"):
         return standard(spec)
+    from .files import exists
+
     path = Path(spec)
-    if not path.exists():
-        raise DeltarodError(f"trajectory {spec!r}: not a standard trajectory ({', '.join(STANDARD_NAMES)}, static:X,Y,Z) "
+    if not exists(path):
+        raise DeltarodError(f"trajectory {shown(spec)}: not a standard trajectory ({', '.join(STANDARD_NAMES)}, static:X,Y,Z) "
                             "nor an existing file")
     from .files import read_trajectory
 
