@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+import safety
 from deltarod import files, params, trajectories
 from deltarod.cli import main
 
@@ -30,14 +31,6 @@ TRAJ_HEADER = ",".join(files.TRAJECTORY_COLUMNS)
 
 
 # ------------------------------------------------------------------------------------------ helpers
-def snapshot(root: Path) -> dict[str, bytes | None]:
-    """Every file (with its bytes) and directory (None) under ``root``, by relative path."""
-    out: dict[str, bytes | None] = {}
-    for p in sorted(root.rglob("*")):
-        out[p.relative_to(root).as_posix()] = None if p.is_dir() else p.read_bytes()
-    return out
-
-
 def one_line_failure(code: int, stdout: str, stderr: str, fragment: str) -> str:
     """Assert the one-line failure contract; return the line."""
     assert code != 0, (stdout, stderr)
@@ -341,12 +334,13 @@ def _setup(tmp_path: Path, row: Row) -> tuple[list[str], Path]:
 @pytest.mark.parametrize("row", ROWS, ids=[r.id for r in ROWS])
 def test_bad_input_is_one_line_and_leaves_everything_as_it_was(tmp_path, row):
     args, root = _setup(tmp_path, row)
-    before = snapshot(root)
+    before = safety.snapshot(root)
     r = CliRunner().invoke(main, args)
     if r.exception is not None and not isinstance(r.exception, SystemExit):
         raise AssertionError(f"{row.id}: {type(r.exception).__name__}: {r.exception}")
     one_line_failure(r.exit_code, r.stdout, r.stderr, row.fragment)
-    assert snapshot(root) == before
+    safety.assert_unchanged(before, root)
+    assert safety.temporaries(root) == []
 
 
 def test_the_table_covers_every_command(tmp_path):
@@ -394,10 +388,11 @@ WALL_S, PEAK_MB = 5.0, 500.0
 @pytest.mark.parametrize("row", RESOURCE_ROWS, ids=[r.id for r in RESOURCE_ROWS])
 def test_resource_refusals_are_quick_and_small_in_a_real_process(tmp_path, row):
     args, root = _setup(tmp_path, row)
-    before = snapshot(root)
+    before = safety.snapshot(root)
     r, wall, peak = _run(args, root)
     one_line_failure(r.returncode, r.stdout, r.stderr, row.fragment)
-    assert snapshot(root) == before
+    safety.assert_unchanged(before, root)
+    assert safety.temporaries(root) == []
     assert wall < WALL_S, f"{row.id}: {wall:.2f} s"
     assert peak < PEAK_MB, f"{row.id}: {peak:.0f} MB"
 
@@ -419,11 +414,12 @@ def test_the_rss_measure_sees_a_big_allocation(tmp_path):
                          ids=lambda r: r.id)
 def test_a_real_process_gives_the_same_one_line(tmp_path, row):
     args, root = _setup(tmp_path, row)
-    before = snapshot(root)
+    before = safety.snapshot(root)
     r, _, _ = _run(args, root)
     line = one_line_failure(r.returncode, r.stdout, r.stderr, row.fragment)
     assert r.returncode == 2, line  # input errors exit 2 (1 is kept for internal errors)
-    assert snapshot(root) == before
+    safety.assert_unchanged(before, root)
+    assert safety.temporaries(root) == []
 
 
 # ------------------------------------------------------------------------------------------ accepted now
