@@ -138,7 +138,8 @@ FAILURES = {
     # name: (extra arguments given the input directory, fragments the one-line message must hold)
     "unreachable static": (lambda d: ["--trajectory", "static:0,0,-2"], ["sample 0", "rod cannot reach"]),
     # 0.2 m below the base: within the rod's range, but the legs (b = 0.9 m) cannot fold that short
-    "unreachable leg": (lambda d: ["--trajectory", "static:0,0,-0.2"], ["sample 0", "out of reach of leg 1"]),
+    # legs 1 and 2 cannot reach it (leg 1 by 0.0558 m), the rod can follow it (|P| = 1.07 m)
+    "unreachable leg": (lambda d: ["--trajectory", "static:-0.5,-0.9,-0.3"], ["sample 0", "out of reach of leg 1 by 0.0558 m"]),
     "bad params file": (lambda d: ["--trajectory", "gate", "--params", _bad_params(d)], ["bad.yaml", "mass_a"]),
     "params YAML syntax": (lambda d: ["--trajectory", "gate", "--params", _bad_yaml(d)], ["broken.yaml line 2", "YAML"]),
     "missing params": (lambda d: ["--trajectory", "gate", "--params", d / "none.yaml"], ["neither a preset"]),

@@ -25,7 +25,7 @@ def test_torques_reference_files(tmp_path):
 
 def test_torques_unreachable_leaves_nothing(tmp_path):
     out = tmp_path / "tau.csv"
-    res = CliRunner().invoke(main, ["torques", "--trajectory", "static:0,0,-0.1", "--out", str(out),
+    res = CliRunner().invoke(main, ["torques", "--trajectory", "static:-0.5,-0.9,-0.3", "--out", str(out),
                                     "--terms", str(tmp_path / "terms.csv")])
     assert res.exit_code != 0
     assert "sample 0" in res.output and "out of reach of leg" in res.output

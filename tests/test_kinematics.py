@@ -233,8 +233,9 @@ def test_unreachable_pose_names_sample_time_and_leg(paper):
     assert (err.index, err.time, err.leg) == (3, t[3], 2)
     assert isinstance(err, DeltarodError)
     assert "(0.44, -0.762102, -0.8) m" in str(err)  # plain numbers, not numpy reprs
-    # also through a trajectory (with a rod long enough not to be the first complaint)
-    long_rod = paper.replace(l2=1.0)
+    # also through a trajectory (with a rod long enough not to be the first complaint, and short enough to
+    # follow the other samples: |P| in [max(l1, l2), l1 + l2] = [0.6, 1.2] m)
+    long_rod = paper.replace(l2=0.6)
     tr = trajectories.Trajectory(t, p, np.zeros_like(p), np.zeros_like(p))
     with pytest.raises(UnreachableError, match=r"leg 2") as info:
         K.trajectory_joints(long_rod, tr)

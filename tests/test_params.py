@@ -7,8 +7,8 @@ import re
 
 import pytest
 
-from deltarod import params
-from deltarod.errors import DeltarodError
+from deltarod import kinematics, params, trajectories
+from deltarod.errors import DeltarodError, UnreachableError
 
 # The SPEC's table, typed in from SPEC.md (not read from the library).
 SPEC_PAPER = {
@@ -174,22 +174,18 @@ def test_not_a_mapping():
         params.from_mapping([1, 2, 3], source="src.yaml")
 
 
-def test_rod_that_cannot_reach():
-    # The farthest standard point is the gate's start/end (+-0.1525, 0, -0.8): the gate's other points are
-    # higher and no farther out, and the line's farthest point is (0.1, +-0.1, -0.8), |.| = sqrt(0.66).
-    reach = math.sqrt(0.1525**2 + 0.8**2)
-    assert 0.8144 < reach < 0.8145
-    assert math.sqrt(0.66) < reach
-    with pytest.raises(DeltarodError, match=r"telescopic rod cannot reach.*0\.814"):
-        params.from_mapping({"base": "paper", "l1": 0.3, "l2": 0.51})  # 0.81 m
-    with pytest.raises(DeltarodError, match=r"cannot reach"):
-        params.from_mapping({"base": "paper", "l1": 0.3, "l2": reach - 0.3 - 1e-6})
-    ok = params.from_mapping({"base": "paper", "l1": 0.3, "l2": reach - 0.3 + 1e-6})
-    assert ok.l1 + ok.l2 > reach
-
-
-def test_standard_reach_is_the_gate_corner():
-    assert params.standard_reach() == pytest.approx(math.sqrt(0.1525**2 + 0.8**2), rel=1e-15)
+def test_a_short_rod_makes_valid_parameters_and_the_motion_is_checked():
+    # Reach is not a property of the parameters: the paper's gate corner (+-0.1525, 0, -0.8) is 0.8145 m from
+    # O, beyond this rod's l1 + l2 = 0.81 m, yet the parameter set is valid; the gate's way-points as printed
+    # are refused when they meet the robot, naming the first sample beyond the rod and by how much.
+    short = params.from_mapping({"base": "paper", "l1": 0.3, "l2": 0.51})
+    assert short.l1 + short.l2 == pytest.approx(0.81)
+    gate = trajectories.standard("gate")
+    with pytest.raises(UnreachableError, match=r"telescopic rod cannot reach the platform at sample 0 \(t = 0 s\).*"
+                                               r"l1 \+ l2 = 0\.81 m, by 0\.00441 m") as info:
+        kinematics.check_reach(short, gate.p, gate.t)
+    assert (info.value.index, info.value.part) == (0, "rod")
+    assert info.value.distance == pytest.approx(math.hypot(0.1525, 0.8) - 0.81, rel=1e-12)
 
 
 def test_replace_validates_again(paper):

@@ -200,7 +200,7 @@ def test_planar_four_bar_by_hand():
 
 
 def test_unreachable_names_sample(refs):
-    p = np.array([[0.0, 0.0, -0.8], [0.0, 0.0, -0.8], [0.0, 0.0, -0.1]])  # rod reaches, legs cannot fold that far
+    p = np.array([[0.0, 0.0, -0.8], [0.0, 0.0, -0.8], [-0.5, -0.9, -0.3]])  # the rod follows, legs 1 and 2 cannot reach
     traj = Trajectory(np.array([0.0, 0.001, 0.002]), p, np.zeros_like(p), np.zeros_like(p), name="bad")
     with pytest.raises(UnreachableError, match="sample 2") as info:
         refs["paper"].torques(traj)

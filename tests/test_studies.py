@@ -22,7 +22,8 @@ from deltarod.errors import DeltarodError
 from deltarod.terms import TERM_NAMES
 
 # x in {-0.5, 0, 0.5}, y = 0; z = -1.15: beyond the rod (l1 + l2 = 1.123 m); z = -0.75: reachable;
-# z = -0.35: out of reach of the legs.
+# z = -0.35: out of reach of the legs, and on the axis nearer O than the rod's shortest length (max(l1, l2) =
+# 0.6 m), which is farther out of reach there.
 WS = dict(x="-0.5:0.5:3", y="0", z="-1.15:-0.35:3")
 WS_ARGS = ["--x", WS["x"], "--y", WS["y"], "--z", WS["z"]]
 COLUMNS = ["case", "kind", "x", "y", "z", "status", "message", "rung", "term", "leg",
@@ -97,7 +98,10 @@ def test_unreachable_points_are_kept_and_named(ws):
             assert np.all(np.isfinite(rows["error_peak"]))
         else:
             assert status == "unreachable"
-            assert ("rod" in message) if z == -1.15 else ("leg" in message), message
+            if z == -1.15:
+                assert "rod cannot reach" in message, message
+            else:
+                assert ("rod cannot follow" in message) if case.coordinates["x"] == 0 else ("leg" in message), message
             assert np.all(np.isnan(rows["error_peak"]))
 
 

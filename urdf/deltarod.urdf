@@ -17,7 +17,7 @@
     <inertial>
       <origin xyz="0.1925 0.0 0.0" rpy="0 0 0"/>
       <mass value="0.34"/>
-      <inertia ixx="0.00375" ixy="0" ixz="0" iyy="0.011699708333333333" iyz="0" izz="0.007949708333333333"/>
+      <inertia ixx="0.0075" ixy="0" ixz="0" iyy="0.011699708333333333" iyz="0" izz="0.011699708333333333"/>
     </inertial>
     <visual>
       <origin xyz="0.1925 0.0 0.0" rpy="0.0 1.5707963267948966 0.0"/>
@@ -118,7 +118,7 @@
     <inertial>
       <origin xyz="0.1925 0.0 0.0" rpy="0 0 0"/>
       <mass value="0.34"/>
-      <inertia ixx="0.00375" ixy="0" ixz="0" iyy="0.011699708333333333" iyz="0" izz="0.007949708333333333"/>
+      <inertia ixx="0.0075" ixy="0" ixz="0" iyy="0.011699708333333333" iyz="0" izz="0.011699708333333333"/>
     </inertial>
     <visual>
       <origin xyz="0.1925 0.0 0.0" rpy="0.0 1.5707963267948966 0.0"/>
@@ -219,7 +219,7 @@
     <inertial>
       <origin xyz="0.1925 0.0 0.0" rpy="0 0 0"/>
       <mass value="0.34"/>
-      <inertia ixx="0.00375" ixy="0" ixz="0" iyy="0.011699708333333333" iyz="0" izz="0.007949708333333333"/>
+      <inertia ixx="0.0075" ixy="0" ixz="0" iyy="0.011699708333333333" iyz="0" izz="0.011699708333333333"/>
     </inertial>
     <visual>
       <origin xyz="0.1925 0.0 0.0" rpy="0.0 1.5707963267948966 0.0"/>
@@ -378,7 +378,7 @@
     <child link="lower_rod"/>
     <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
     <axis xyz="0.0 0.0 -1.0"/>
-    <limit lower="0.0" upper="1.123" effort="1000" velocity="100"/>
+    <limit lower="0.6" upper="1.123" effort="1000" velocity="100"/>
     <dynamics damping="0.0" friction="0.0"/>
   </joint>
 </robot>

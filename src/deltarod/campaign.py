@@ -89,7 +89,7 @@ def run_many(specs: list[RunSpec], out_dir: str | Path, command: str = "", extra
     output in ``out_dir`` then left as it was (:func:`deltarod.output.atomic_dir`)."""
     from .trajectories import resolve
 
-    load_trajectory = load_trajectory or resolve
+    load_trajectory = load_trajectory or resolve  # (spec, params): a standard trajectory placed for the robot
     names = slugs(specs)
     results = []
     with files.atomic_dir(out_dir) as tmp:
@@ -97,7 +97,7 @@ def run_many(specs: list[RunSpec], out_dir: str | Path, command: str = "", extra
         for spec, slug in bar:
             bar.set_postfix_str(slug)
             prm = params_mod.resolve(spec.params)
-            traj = load_trajectory(spec.trajectory)
+            traj = load_trajectory(spec.trajectory, prm)
             r = report.run(prm, spec.params, traj, command=command, extra_hash=extra_hash)
             report.write(r, tmp / slug, links={"index of this campaign": "../index.html"})
             results.append(r.metrics)

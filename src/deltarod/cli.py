@@ -8,6 +8,7 @@ import sys
 import click
 import numpy as np
 
+from .cli_options import placement_options
 from .errors import DeltarodError
 
 
@@ -93,11 +94,17 @@ class _Main(click.Group):
                 raise click.exceptions.Exit(128 + signum) from None
 
 
-def load_trajectory(spec: str):
-    """A standard trajectory name, ``static:X,Y,Z``, or a trajectory CSV file."""
+def load_trajectory(spec: str, prm=None, centre_z: float | None = None, scale: float | None = None):
+    """A standard trajectory name, ``static:X,Y,Z``, or a trajectory CSV file; with the robot's parameters
+    ``prm``, a standard one is placed in its workspace (``centre_z``, ``scale`` override the rule) and any one is
+    checked against it. Says where a standard trajectory was placed when that is not the paper's way-points."""
     from .trajectories import resolve
 
-    return resolve(spec)
+    tr = resolve(spec, prm, centre_z, scale)
+    if tr.placement is not None and not tr.placement.is_paper:
+        click.echo(f"{tr.name}: placed with its centre at z = {tr.placement.centre_z:.6g} m, scale {tr.placement.scale:g} "
+                   f"({'as given' if tr.placement.height_rule == 'given' and tr.placement.scale_rule == 'given' else 'the workspace rule, docs/workspace.md'})", err=True)
+    return tr
 
 
 TRAJ_HELP = "gate, line, line-axis, static:X,Y,Z, or a trajectory CSV file"
@@ -114,21 +121,35 @@ def main(debug: bool) -> None:
 @main.command(context_settings={"ignore_unknown_options": True, "allow_extra_args": True})
 @click.argument("name")
 @click.option("--out", "out", default=None, type=click.Path(dir_okay=False), help="Output CSV.")
+@click.option("--params", "params_spec", default=None,
+              help=PARAMS_HELP + ": place the standard trajectory in this robot's workspace (default paper: the paper's way-points).")
+@placement_options
 @click.pass_context
 @_friendly
-def trajectory(ctx: click.Context, name: str, out: str | None) -> None:
+def trajectory(ctx: click.Context, name: str, out: str | None, params_spec: str | None, centre_z: float | None,
+               scale: float | None) -> None:
     """Write a standard trajectory NAME (gate, line, line-axis, static:X,Y,Z) as CSV; `trajectory fourier
     [OPTIONS]` writes a Fourier excitation trajectory (the options of `deltarod excite --help`)."""
-    from . import files, trajectories
+    from . import files, params as P, trajectories
 
     if name == "fourier":
+        if params_spec is not None:
+            ctx.args = ["--params", params_spec] + list(ctx.args)
+        if centre_z is not None or scale is not None:
+            raise DeltarodError("--centre-z and --scale place a standard trajectory (gate, line, line-axis), not fourier")
         return ctx.invoke(main.commands["excite"], **_excite.make_context("fourier", list(ctx.args) + (["--out", out] if out else [])).params)
     if ctx.args:
         raise DeltarodError(f"unexpected option(s) {' '.join(ctx.args)} for trajectory {name!r}")
     if out is None:
         raise DeltarodError("missing option --out FILE.csv")
-    files.write_trajectory(out, trajectories.standard(name))
-    click.echo(f"wrote {out}")
+    if name not in trajectories.STANDARD_NAMES and not name.startswith("static:"):
+        trajectories.standard(name)  # the error for an unknown name
+    if params_spec is None and centre_z is None and scale is None:
+        tr = trajectories.standard(name)  # the paper's way-points, no robot to check against
+    else:
+        tr = load_trajectory(name, P.resolve(params_spec or "paper"), centre_z, scale)
+    files.write_trajectory(out, tr)
+    click.echo(f"wrote {out}" + (f" ({tr.placement.reason})" if tr.placement is not None and not tr.placement.is_paper else ""))
 
 
 @main.command()
@@ -147,13 +168,14 @@ def params(name: str, out: str) -> None:
 @click.option("--trajectory", "traj", required=True, help=TRAJ_HELP)
 @click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP)
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Output joint CSV.")
+@placement_options
 @_friendly
-def joints(traj: str, params_spec: str, out: str) -> None:
+def joints(traj: str, params_spec: str, out: str, centre_z: float | None, scale: float | None) -> None:
     """Write the joint trajectory (angles, rates, accelerations) of a platform trajectory."""
     from . import files, kinematics, params as P
 
     prm = P.resolve(params_spec)
-    tr = load_trajectory(traj)
+    tr = load_trajectory(traj, prm, centre_z, scale)
     jm = kinematics.trajectory_joints(prm, tr)
     files.write_joints(out, tr.t, jm.theta, jm.dtheta, jm.ddtheta)
     click.echo(f"wrote {out} ({len(tr)} samples)")
@@ -201,13 +223,15 @@ def model_terms(model: str, prm, tr, fix: str | None):
               "(rod-inertia, rod-metric, platform-mass, exact-bars) or 'all'.")
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Output torque CSV (t,tau1,tau2,tau3).")
 @click.option("--terms", "terms_out", default=None, type=click.Path(dir_okay=False), help="Also write the torque terms CSV.")
+@placement_options
 @_friendly
-def torques(traj: str, params_spec: str, model: str, fix: str | None, out: str, terms_out: str | None) -> None:
+def torques(traj: str, params_spec: str, model: str, fix: str | None, out: str, terms_out: str | None,
+            centre_z: float | None, scale: float | None) -> None:
     """Actuator torques along a trajectory, from the reference or the paper's model."""
     from . import files, params as P
 
     prm = P.resolve(params_spec)
-    tr = load_trajectory(traj)
+    tr = load_trajectory(traj, prm, centre_z, scale)
     if model in ("reference", "mujoco") and terms_out is None and not fix:
         if model == "mujoco":
             from . import mujoco_reference
@@ -243,18 +267,22 @@ def torques(traj: str, params_spec: str, model: str, fix: str | None, out: str, 
 @click.option("--order", default=5, show_default=True, type=int, help="with --measured: Savitzky-Golay order.")
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="Output directory.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
+@placement_options
 @_friendly
 def validate(trajs: tuple[str, ...], params_spec: str, campaign_file: str | None, measured: str | None,
              measured_without_rod: str | None, deg: bool, kt: str | None, window: float, order: int, out: str,
-             quiet: bool) -> None:
+             quiet: bool, centre_z: float | None, scale: float | None) -> None:
     """Validation report(s): the paper's model against the reference, term by term, with the reference's checks;
     or, with --measured, every model against a measured joint log."""
     from . import campaign, report
 
     command = "deltarod " + " ".join(sys.argv[1:]) if sys.argv and "deltarod" in sys.argv[0] else "deltarod validate"
+    placing = centre_z is not None or scale is not None
     if measured is not None:
         if trajs or campaign_file:
             raise DeltarodError("give --measured, or --trajectory/--campaign, not both")
+        if placing:
+            raise DeltarodError("--centre-z and --scale place a standard trajectory; a measured log is used as it is")
         from .cli_measured import run_validate_measured
 
         run_validate_measured(measured, measured_without_rod, params_spec, deg, kt, window, order, out, command)
@@ -262,17 +290,21 @@ def validate(trajs: tuple[str, ...], params_spec: str, campaign_file: str | None
     if campaign_file is not None:
         if trajs:
             raise DeltarodError("give --campaign or --trajectory, not both")
+        if placing:
+            raise DeltarodError("--centre-z and --scale apply to --trajectory, not to a campaign (its runs use the workspace rule)")
         specs, text = campaign.load(campaign_file)
         results = campaign.run_many(specs, out, command=command, extra_hash=text, progress=not quiet)
         where = f"{out}/index.html"
     elif len(trajs) > 1:
         specs = [campaign.RunSpec(t, params_spec) for t in trajs]
-        results = campaign.run_many(specs, out, command=command, progress=not quiet)
+        results = campaign.run_many(specs, out, command=command, progress=not quiet,
+                                    load_trajectory=lambda spec, prm: load_trajectory(spec, prm, centre_z, scale))
         where = f"{out}/index.html"
     else:
         from . import params as P
 
-        r = report.run(P.resolve(params_spec), params_spec, load_trajectory(trajs[0] if trajs else "gate"), command=command)
+        prm = P.resolve(params_spec)
+        r = report.run(prm, params_spec, load_trajectory(trajs[0] if trajs else "gate", prm, centre_z, scale), command=command)
         report.write(r, out)
         results, where = [r.metrics], f"{out}/report.html"
     click.echo(report.summary_table(results))
@@ -294,14 +326,15 @@ def validate(trajs: tuple[str, ...], params_spec: str, campaign_file: str | None
 @click.option("--fps", type=float, default=60.0, show_default=True, help="Frames per second shown.")
 @click.option("--html", "html", default=None, type=click.Path(dir_okay=False),
               help="Write a self-contained HTML page instead of serving a live viewer.")
+@placement_options
 @_friendly
 def viz(traj: str, params_spec: str, speed: float, loop: bool, color_by: str, show_force: bool, fps: float,
-        html: str | None) -> None:
+        html: str | None, centre_z: float | None, scale: float | None) -> None:
     """3D view of the robot along a trajectory: a live meshcat viewer on 127.0.0.1, or an HTML page."""
     from . import params as P, reference, viz as V
 
     prm = P.resolve(params_spec)
-    tr = load_trajectory(traj)
+    tr = load_trajectory(traj, prm, centre_z, scale)
     ref = reference.build(prm)
     q = ref.states(tr).q
     torque = V.arm_torques(color_by, prm, tr, ref)
@@ -326,15 +359,16 @@ def viz(traj: str, params_spec: str, speed: float, loop: bool, color_by: str, sh
 @click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP)
 @click.option("--fix", default=None, help="ladder switches (rod-inertia, rod-metric change xi) or 'all'.")
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Output CSV.")
+@placement_options
 @_friendly
-def rod(traj: str, params_spec: str, fix: str | None, out: str) -> None:
+def rod(traj: str, params_spec: str, fix: str | None, out: str, centre_z: float | None, scale: float | None) -> None:
     """The rod's axis variables in coordinate systems 1 and 2, their rates and accelerations, xi and F (eqs. 3-33).
 
     System 1's rates are NaN where it is singular (the rod vertical, on the z axis)."""
     from . import files, paper_model, params as P
 
     prm = P.resolve(params_spec)
-    tr = load_trajectory(traj)
+    tr = load_trajectory(traj, prm, centre_z, scale)
     rs = paper_model.rod_state(prm, tr, paper_model.parse_fix(fix or ""))
     header, cols = ["t"], [tr.t]
     for sysname, arrs in (("s1", (rs.phi1, rs.dphi1, rs.ddphi1)), ("s2", (rs.phi2, rs.dphi2, rs.ddphi2))):
@@ -372,6 +406,24 @@ from .cli_studies import study as _study  # noqa: E402
 
 for _cmd in (_control, _study, _validate_measured, _synthetic_log, _excite, _measure, _identify):
     _register(_cmd)
+
+
+@main.command("workspace")
+@click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP)
+@click.option("--out", "out", default=None, type=click.Path(file_okay=False),
+              help="Output directory: workspace.png, workspace.md, workspace.json, discs.csv (default: the table only).")
+@_friendly
+def workspace_command(params_spec: str, out: str | None) -> None:
+    """The robot's reachable workspace: z range, the largest horizontal disc at each height, the rod's limits, and
+    where the standard trajectories are placed (docs/workspace.md)."""
+    from . import params as P, workspace as W
+
+    prm = P.resolve(params_spec)
+    ws = W.analyse(prm, params_spec)
+    click.echo(W.table(ws), nl=False)
+    if out is not None:
+        W.write(ws, prm, out)
+        click.echo(f"wrote {out}/workspace.png, workspace.md, workspace.json, discs.csv")
 
 
 @main.command()

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import click
 
+from .cli_options import placement_options
 from .errors import DeltarodError
 
 PARAMS_HELP = "preset (paper, paper-identified) or a YAML parameter file"
@@ -40,8 +41,9 @@ def _floats3(text: str | None, name: str, default: tuple[float, float, float]) -
 @click.option("--compare", "compare_mode", is_flag=True, help="run the paper's comparison: traditional against paper, same gains and plant.")
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="output directory")
 @click.option("--quiet", is_flag=True)
+@placement_options
 def control(traj, plant_spec, ff, fix, ff_spec, kp, kd, cycles, servo_rate, plant_step, hold, ff_substeps, saturation,
-            noise, seed, compare_mode, out, quiet):
+            noise, seed, compare_mode, out, quiet, centre_z, scale):
     """Closed-loop simulation: PD + torque feedforward on the reference robot (the paper's Section 5.3)."""
     from . import control as C
     from . import files, paper_model, params as P, plots
@@ -49,7 +51,7 @@ def control(traj, plant_spec, ff, fix, ff_spec, kp, kd, cycles, servo_rate, plan
 
     plant_prm = P.resolve(plant_spec)
     ff_prm = P.resolve(ff_spec) if ff_spec else plant_prm
-    tr = load_trajectory(traj)
+    tr = load_trajectory(traj, plant_prm, centre_z, scale)  # placed in the plant's workspace
     if cycles > 1:
         tr = C.cycles(tr, cycles)
     gains = C.Gains(_floats3(kp, "kp", C.Gains().kp), _floats3(kd, "kd", C.Gains().kd))

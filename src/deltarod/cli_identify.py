@@ -12,15 +12,16 @@ import sys
 
 import click
 
+from .cli_options import placement_options
 from .errors import DeltarodError
 
 PARAMS_HELP = "preset (paper, paper-identified) or a YAML parameter file"
 
 
-def _trajectory(spec: str):
+def _trajectory(spec: str, prm=None, centre_z=None, scale=None):
     from .cli import load_trajectory  # at call time: the main CLI module is loaded by then
 
-    return load_trajectory(spec)
+    return load_trajectory(spec, prm, centre_z, scale)
 
 
 def _point(text: str, what: str) -> tuple[float, float, float]:
@@ -59,7 +60,8 @@ def _fix(model: str, fix: str | None):
 @click.option("--margin", default=0.3, show_default=True, type=float,
               help="Smallest leg margin |s_i·t_i|/b (1: bar along the elbow's motion, 0: leg stretched or folded).")
 @click.option("--rod-margin", default=0.05, show_default=True, type=float, help="Rod length kept below l1 + l2, m.")
-@click.option("--start", default="0,0,-0.8", show_default=True, help="Start and end pose X,Y,Z (m), at rest.")
+@click.option("--start", default=None, help="Start and end pose X,Y,Z (m), at rest (default 0,0,Z: the placement "
+              "centre of the standard trajectories in this robot's workspace, docs/workspace.md; 0,0,-0.8 for paper).")
 @click.option("--bound", default=0.3, show_default=True, type=float, help="Largest |coefficient| of the series, m.")
 @click.option("--restarts", default=3, show_default=True, type=int, help="Optimisation runs (seeded starts).")
 @click.option("--evaluations", default=1500, show_default=True, type=int, help="Objective evaluations per run.")
@@ -75,7 +77,7 @@ def excite(harmonics, period, base_frequency, optimize, seed, params_spec, model
     prm = P.resolve(params_spec)
     limits = X.Limits(max_speed, max_acceleration, margin, rod_margin)
     d = X.design(prm, harmonics, period, base_frequency=base_frequency, optimize=optimize, seed=seed, limits=limits,
-                 fix=_fix(model, fix), start=_point(start, "--start"), bound=bound, restarts=restarts,
+                 fix=_fix(model, fix), start=_point(start, "--start") if start is not None else None, bound=bound, restarts=restarts,
                  max_evaluations=evaluations)
     files.write_trajectory(out, d.trajectory)
     f = d.feasibility
@@ -97,13 +99,14 @@ def excite(harmonics, period, base_frequency, optimize, seed, params_spec, model
 @click.option("--cutoff", default=20.0, show_default=True, type=float,
               help="With --quantization: low-pass cutoff (Hz) of the rate estimator.")
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Output measurement CSV.")
-def measure(traj, params_spec, no_rod, noise, seed, quantization, cutoff, out) -> None:
+@placement_options
+def measure(traj, params_spec, no_rod, noise, seed, quantization, cutoff, out, centre_z, scale) -> None:
     """A virtual measurement: the reference's motor torques along a trajectory, with the angles, rates and
     accelerations an encoder would give (CSV: t, theta1..3, dtheta1..3, ddtheta1..3, tau1..3)."""
     from . import identification as I, params as P
 
     prm = P.resolve(params_spec)
-    m = I.measure(prm, _trajectory(traj), rod=not no_rod, noise=noise, seed=seed, quantization=quantization,
+    m = I.measure(prm, _trajectory(traj, prm, centre_z, scale), rod=not no_rod, noise=noise, seed=seed, quantization=quantization,
                   cutoff_hz=cutoff)
     I.write_measurement(out, m)
     click.echo(f"wrote {out} ({len(m)} samples, {'without' if no_rod else 'with'} the rod, noise {noise:g} N·m"
@@ -135,8 +138,9 @@ def measure(traj, params_spec, no_rod, noise, seed, quantization, cutoff, out) -
 @click.option("--deg", is_flag=True, help="For joint logs: unbracketed angles and rates are in degrees.")
 @click.option("--kt", default=None, help="For joint logs with currents: torque constants K1,K2,K3 (N·m/A).")
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="Output directory.")
+@placement_options
 def identify(measured, without, no_rod, model, fix, params_spec, truth_spec, verify_spec, rod_space, clamp, window, order,
-             deg, kt, out) -> None:
+             deg, kt, out, centre_z, scale) -> None:
     """Identify the model's parameters (the paper's Section 5.2) from measurements; write the parameter YAML,
     a report (Markdown + figures) and its numbers (JSON)."""
     from . import identification as I, params as P
@@ -146,6 +150,8 @@ def identify(measured, without, no_rod, model, fix, params_spec, truth_spec, ver
     base = P.resolve(params_spec)
     truth = P.resolve(truth_spec) if truth_spec is not None else None
     fixset = _fix(model, fix)
+    if (centre_z is not None or scale is not None) and (verify_spec is None or I.is_measurement_file(verify_spec)):
+        raise DeltarodError("--centre-z and --scale place the --verify trajectory (a standard one, measured on --truth)")
     from .cli_measured import parse_kt
 
     read = lambda f: I.read_measurement(f, base, window, order, deg, parse_kt(kt))  # noqa: E731
@@ -158,7 +164,7 @@ def identify(measured, without, no_rod, model, fix, params_spec, truth_spec, ver
         else:
             if truth is None:
                 raise DeltarodError(f"--verify {verify_spec}: measuring a trajectory needs the virtual robot: give --truth PARAMS")
-            vm = I.measure(truth, _trajectory(verify_spec), rod=not no_rod)
+            vm = I.measure(truth, _trajectory(verify_spec, truth, centre_z, scale), rod=not no_rod)
     ident = I.identify(m, base, fixset, without_rod=m0, rod=not no_rod, rod_space=rod_space)
     ver = I.verify(ident, vm) if vm is not None else None
     prm, error = I.write_report(ident, out, truth=truth, truth_name=truth_spec or "", base_name=params_spec,

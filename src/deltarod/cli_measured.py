@@ -8,6 +8,7 @@ import sys
 
 import click
 
+from .cli_options import placement_options
 from .errors import DeltarodError
 
 PARAMS_HELP = "preset (paper, paper-identified) or a YAML parameter file"
@@ -74,7 +75,8 @@ def validate_measured(measured, measured_without_rod, params_spec, deg, kt, wind
 @click.option("--seed", default=0, show_default=True, type=int)
 @click.option("--no-rod", "no_rod", is_flag=True, help="the robot without its rod (rod masses and slide damping zero).")
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="output log CSV")
-def synthetic_log(traj, params_spec, rate, torque_noise, angle_noise, counts, time_offset, seed, no_rod, out):
+@placement_options
+def synthetic_log(traj, params_spec, rate, torque_noise, angle_noise, counts, time_offset, seed, no_rod, out, centre_z, scale):
     """A synthetic joint log whose truth is known: the reference's motion and torques, with noise and quantisation."""
     from . import logs, measured as M, params as P
     from .cli import load_trajectory
@@ -91,7 +93,7 @@ def synthetic_log(traj, params_spec, rate, torque_noise, angle_noise, counts, ti
     prm = P.resolve(params_spec)
     if no_rod:
         prm = M.no_rod(prm)
-    tr = load_trajectory(traj)
+    tr = load_trajectory(traj, prm, centre_z, scale)
     if tr.duration <= 0:
         raise DeltarodError(f"trajectory {traj!r} lasts 0 s: a log needs a motion of some duration")
     log = logs.synthetic(prm, tr, rate, torque_noise, angle_noise, counts, time_offset, seed)

@@ -20,3 +20,17 @@ def per_motor(text: str, option: str, what: str, positive: bool = False) -> tupl
         kind = "positive" if positive else "non-negative"
         raise DeltarodError(f"--{option} expects one or three {kind} {what} separated by commas, got {text!r}")
     return tuple(vals)  # type: ignore[return-value]
+
+
+#: Help of the placement options (the same on every command that takes a trajectory).
+CENTRE_Z_HELP = ("Place a standard trajectory (gate, line, line-axis) with its centre (the paper's (0, 0, -0.8) m) at "
+                 "height Z, m (default: the workspace rule, docs/workspace.md).")
+SCALE_HELP = "Scale a standard trajectory's shape about its centre by K (default: 1 if it fits the workspace, docs/workspace.md)."
+
+
+def placement_options(func):
+    """``--centre-z Z`` and ``--scale K``: where a standard trajectory is placed (one spelling on every command)."""
+    import click
+
+    func = click.option("--scale", "scale", type=float, default=None, metavar="K", help=SCALE_HELP)(func)
+    return click.option("--centre-z", "centre_z", type=float, default=None, metavar="Z", help=CENTRE_Z_HELP)(func)

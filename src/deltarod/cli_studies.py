@@ -10,6 +10,7 @@ import functools
 
 import click
 
+from .cli_options import placement_options
 from .errors import DeltarodError
 
 PARAMS_HELP = "preset (paper, paper-identified) or a YAML parameter file"
@@ -91,12 +92,13 @@ def workspace(x, y, z, width, height, out, params_spec, executor, scheduler, wor
 @click.option("--trajectory", "traj", default="gate", show_default=True, help="A standard trajectory: gate, line, line-axis.")
 @click.option("--factors", default="0.5,0.75,1,1.25,1.5,2", show_default=True,
               help="Time-scale factors, comma-separated (f > 1 slower; speed = 1/f); each segment must stay whole ms.")
+@placement_options
 @_common
-def speed(traj, factors, out, params_spec, executor, scheduler, workers, batch, quiet) -> None:
+def speed(traj, factors, out, params_spec, executor, scheduler, workers, batch, quiet, centre_z, scale) -> None:
     """The same trajectory time-scaled: how each term's error grows with speed."""
     from . import studies
 
-    st = studies.speed(params_spec, traj, factors)
+    st = studies.speed(params_spec, traj, factors, centre_z=centre_z, scale=scale)
     _execute(st, out, executor, scheduler, workers, batch, quiet)
 
 
@@ -104,12 +106,14 @@ def speed(traj, factors, out, params_spec, executor, scheduler, workers, batch, 
 @click.option("--param", "changes", multiple=True, required=True, metavar="NAME=START:STOP:COUNT",
               help="A parameter to vary (any parameter key but alpha_deg, SPEC units); repeat for a second one.")
 @click.option("--trajectory", "traj", default="gate", show_default=True, help="A standard trajectory: gate, line, line-axis.")
+@placement_options
 @_common
-def sweep(changes, traj, out, params_spec, executor, scheduler, workers, batch, quiet) -> None:
-    """One or two parameters varied: the error of every rung of the ladder against them."""
+def sweep(changes, traj, out, params_spec, executor, scheduler, workers, batch, quiet, centre_z, scale) -> None:
+    """One or two parameters varied: the error of every rung of the ladder against them (the trajectory placed
+    in the workspace of --params, the same motion for every value)."""
     from . import studies
 
-    st = studies.sweep(params_spec, list(changes), traj)
+    st = studies.sweep(params_spec, list(changes), traj, centre_z=centre_z, scale=scale)
     _execute(st, out, executor, scheduler, workers, batch, quiet)
 
 

@@ -120,6 +120,13 @@ def _sphere(radius: float) -> str:
     return f'<sphere radius="{_f(radius)}"/>'
 
 
+def arm_inertial(params: Params) -> tuple[float, float]:
+    """The upper arm's centre of mass on its line (m from the motor axis) and its inertia about it (kg·m², about
+    any axis across the arm): ``a_c`` and ``I_ac``, or the uniform slender rod's a/2 and m_a a²/12."""
+    p = params
+    return (p.a / 2 if p.a_c is None else p.a_c), (p.m_a * p.a**2 / 12.0 if p.I_ac is None else p.I_ac)
+
+
 def build(params: Params) -> Description:
     """The URDF and closures of the SPEC's robot for ``params`` (inertias exactly as the SPEC says)."""
     p = params
@@ -139,9 +146,13 @@ def build(params: Params) -> Description:
         ca, sa = math.cos(alpha), math.sin(alpha)
         arm = f"upper_arm_{i}"
         # upper arm: slender rod A->B (along the arm frame's x), axial inertia 0; rotor I_m about y (v_i).
-        # The rotor is given I_m/2 about x and z as a disc: the arm only turns about y, so these never act.
-        ia = p.m_a * p.a**2 / 12.0
-        body = _inertial(p.m_a, (p.a / 2, 0, 0), p.I_m / 2, ia + p.I_m, ia + p.I_m / 2)
+        # The rotor is given I_m about x and z too (a cylinder as long as it is wide, L = sqrt(3) r): the arm only
+        # turns about y, so these never act. Not a thin disc (I_m/2): that puts the arm's moments exactly on the
+        # triangle inequality's edge (A + B = C), where round-off decides whether MuJoCo accepts the body.
+        # Optional a_c, I_ac: the arm's centre of mass on its line and its inertia about it (default a/2 and
+        # m_a a²/12, a uniform rod); the rotor's inertia is a pure moment, the same about any parallel axis.
+        com, ia = arm_inertial(p)
+        body = _inertial(p.m_a, (com, 0, 0), p.I_m, ia + p.I_m, ia + p.I_m)
         body += _visual(_cyl(0.012, p.a), (p.a / 2, 0, 0), (0, half_pi, 0), "blue")
         body += _visual(_cyl(0.03, 0.05), (0, 0, 0), (half_pi, 0, 0), "dark")
         parts.append(_link(arm, body))
@@ -181,7 +192,7 @@ def build(params: Params) -> Description:
     body = _inertial(p.m_l2, (0, 0, p.l2 / 2), i2, i2, 0.0) + _visual(_cyl(0.009, p.l2), (0, 0, p.l2 / 2), color="grey")
     parts.append(_link("lower_rod", body))
     parts.append(_joint("rod_slide", "prismatic", "upper_rod", "lower_rod", axis=(0, 0, -1),
-                        limit=(0.0, p.l1 + p.l2), dynamics=(p.c_d, 0.0)))
+                        limit=(max(p.l1, p.l2), p.l1 + p.l2), dynamics=(p.c_d, 0.0)))  # the lengths the rod can take
     groups["rod"] += ["upper_rod", "lower_rod"]
     closures.append(Closure("rod_end", "lower_rod", (0.0, 0.0, 0.0), "platform", (0.0, 0.0, 0.0)))
     parts.append("</robot>\n")

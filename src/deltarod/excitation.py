@@ -21,7 +21,7 @@ motion is at rest at t = T as well. The free coefficients are A_kl, B_kl for l =
   leg singularity where ``J_r`` is infinite. It is also small when the bar is nearly along the motor axis.
   Off the reach ``mu_i`` is continued with a negative sign (``-sqrt(-disc) / (2 a b)``) so the optimiser sees
   how far out a pose is;
-* the rod: ``|P| <= l1 + l2 - rod_margin``;
+* the rod: ``max(l1, l2) + rod_margin <= |P| <= l1 + l2 - rod_margin`` (the lengths it can take, with a margin);
 * joint speed ``|dtheta_i| <= max_speed`` and acceleration ``|ddtheta_i| <= max_acceleration``.
 
 **The criterion** is the condition number of the regressor of :mod:`deltarod.identification` (all the model's
@@ -46,13 +46,14 @@ from .errors import DeltarodError, UnreachableError
 from .params import Params
 from .trajectories import RATE_HZ, Trajectory
 
-DEFAULT_START = (0.0, 0.0, -0.8)
+DEFAULT_START = (0.0, 0.0, -0.8)  # the paper robot's; other robots start at their placement centre (design)
 
 
 @dataclass(frozen=True)
 class Limits:
     """The excitation's constraints: ``max_speed`` rad/s and ``max_acceleration`` rad/s² of each motor,
-    ``margin`` the smallest leg margin mu (see the module), ``rod_margin`` m below the rod's full length."""
+    ``margin`` the smallest leg margin mu (see the module), ``rod_margin`` m within the rod's lengths (below its full
+    length l1 + l2, above its shortest max(l1, l2))."""
 
     max_speed: float = 3.0
     max_acceleration: float = 30.0
@@ -180,6 +181,10 @@ def check(params: Params, traj: Trajectory, limits: Limits = Limits()) -> Feasib
     lmax = float(np.linalg.norm(traj.p, axis=1).max())
     if lmax > params.l1 + params.l2 - limits.rod_margin:
         problems.append(f"rod length {lmax:.4g} m > l1 + l2 - {limits.rod_margin:g} m = {params.l1 + params.l2 - limits.rod_margin:.4g} m")
+    lmin = float(np.linalg.norm(traj.p, axis=1).min())
+    shortest = max(params.l1, params.l2) + limits.rod_margin
+    if lmin < shortest:
+        problems.append(f"rod length {lmin:.4g} m < max(l1, l2) + {limits.rod_margin:g} m = {shortest:.4g} m")
     speed = acc = math.inf
     try:
         jm = kinematics.trajectory_joints(params, traj)
@@ -202,6 +207,8 @@ def _violation(params: Params, traj: Trajectory, limits: Limits, safety: float) 
     viol = max(0.0, (limits.margin / safety - mu)) / max(limits.margin, 0.05)
     lmax = float(np.linalg.norm(traj.p, axis=1).max())
     viol += max(0.0, lmax - (params.l1 + params.l2 - limits.rod_margin / safety)) / 0.05
+    lmin = float(np.linalg.norm(traj.p, axis=1).min())
+    viol += max(0.0, max(params.l1, params.l2) + limits.rod_margin / safety - lmin) / 0.05
     if mu <= 0.0:
         return viol + 1.0, False
     try:
@@ -260,10 +267,12 @@ def _period(period: float | None, base_frequency: float | None) -> float:
 
 def design(params: Params, harmonics: int = 5, period: float | None = 10.0, *, base_frequency: float | None = None,
            optimize: bool = True, seed: int = 0, limits: Limits = Limits(), fix="all",
-           start=DEFAULT_START, bound: float = 0.3, restarts: int = 3, max_evaluations: int = 1500,
+           start=None, bound: float = 0.3, restarts: int = 3, max_evaluations: int = 1500,
            samples: int | None = None, name: str = "fourier") -> Design:
     """An excitation trajectory (see the module). ``harmonics`` H >= 2; ``period`` T s (or ``base_frequency``
-    1/T Hz), a whole number of ms; ``start`` the pose it starts and ends at, at rest; ``bound`` m the largest
+    1/T Hz), a whole number of ms; ``start`` the pose it starts and ends at, at rest (default: (0, 0, z_c), the
+    placement centre of the standard trajectories in this robot's workspace, :func:`deltarod.workspace.centre_height`:
+    (0, 0, -0.8) for the paper's robot); ``bound`` m the largest
     |coefficient|; ``fix`` the model whose regressor is conditioned (``"all"``: exact, ``""``: the paper's);
     ``samples`` the coarse grid of the optimisation (default max(300, 60 H)).
     With ``optimize=False`` the starting guess is returned. Deterministic for a given ``seed``."""
@@ -279,6 +288,10 @@ def design(params: Params, harmonics: int = 5, period: float | None = 10.0, *, b
         raise DeltarodError(f"bound must be a positive amplitude in m, got {bound!r}")
     T = _period(period, base_frequency)
     fix = paper_model._as_fix(fix)
+    if start is None:
+        from .workspace import centre_height
+
+        start = (0.0, 0.0, centre_height(params))
     start = tuple(float(x) for x in np.asarray(start, dtype=float).reshape(3))
     H = int(harmonics)
     samples = int(samples or max(300, 60 * H))

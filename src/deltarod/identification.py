@@ -45,7 +45,7 @@ from . import files, kinematics, paper_model, rod as rodkin
 from .errors import DeltarodError
 from .params import preset, DESCRIPTIONS as _PARAM_DESCRIPTIONS
 from .params import UNITS as _PARAM_UNITS
-from .params import Params
+from .params import Params, arm_inertia
 from .trajectories import Trajectory
 
 # --------------------------------------------------------------------------------------------- parameters
@@ -149,7 +149,8 @@ def regressor(base: Params, traj: Trajectory, fix: Iterable[str] | str = frozens
     one, two = _unit_sets(base)
     T1 = paper_model.terms(one, traj, fix)
     a2 = base.a**2
-    ddth = T1["arms_inertia"] * (3.0 / a2)
+    # arms_inertia at m_a = 1, I_m = 0 is the arm's own inertia per unit mass times ddθ (a²/3 for the uniform arm)
+    ddth = T1["arms_inertia"] * (3.0 / a2) if base.a_c is None and base.I_ac is None else T1["arms_inertia"] / one.arm_inertia
     cols = {"I_u": ddth, "m_a": T1["arms_gravity"], "m_b": T1["bars_gravity"] + T1["bars_inertia"] - a2 * ddth,
             "m_p": T1["platform_gravity"] + T1["platform_inertia"], "f_v": T1["friction"], "f_c": np.sign(T1["friction"]),
             "m_l1": T1["rod_gravity"] + T1["rod_inertia"], "c_d": T1["rod_damping"]}
@@ -647,6 +648,19 @@ def identify(measured: Measurement, base: Params, fix: Iterable[str] | str = fro
     return Identification(fix, base, all_names, values, std, tuple(steps), identified, tuple(data))
 
 
+def _rotor_inertia(base: Params, I_u: float, m_a: float, m_b: float) -> float:
+    """``I_m = I_u - (I_ac + m_a a_c²) - m_b a²`` (eq. 36) with the base set's arm (``m_a a²/3`` when uniform)."""
+    return I_u - arm_inertia(m_a, base.a, base.a_c, base.I_ac) - m_b * base.a**2
+
+
+def _arm_per_mass(base: Params) -> float:
+    """d(arm inertia)/d m_a, m²: a²/3 for the uniform arm; a²/12 + a_c² with a_c alone; a_c² with I_ac given
+    (then I_ac is the base set's, not scaled by the identified m_a)."""
+    if base.a_c is None and base.I_ac is None:
+        return base.a**2 / 3
+    return (base.a**2 / 12 if base.I_ac is None else 0.0) + base.arm_com**2
+
+
 def to_params(ident: Identification, clamp_sigmas: float = 3.0, clamp: bool = False) -> tuple[Params, list[str]]:
     """The base set with the identified values (``I_m = I_u - m_a a²/3 - m_b a²``, eq. 36).
 
@@ -659,8 +673,8 @@ def to_params(ident: Identification, clamp_sigmas: float = 3.0, clamp: bool = Fa
     s = dict(ident.std)
     base = ident.base
     a2 = base.a**2
-    I_m = v["I_u"] - v["m_a"] * a2 / 3 - v["m_b"] * a2
-    s["I_m"] = _combined_std(ident, {"I_u": 1.0, "m_a": -a2 / 3, "m_b": -a2})
+    I_m = _rotor_inertia(base, v["I_u"], v["m_a"], v["m_b"])
+    s["I_m"] = _combined_std(ident, {"I_u": 1.0, "m_a": -_arm_per_mass(base), "m_b": -a2})
     v["I_m"] = I_m
     notes: list[str] = []
     changes: dict[str, float] = {}
@@ -753,8 +767,8 @@ def estimate_table(ident: Identification, truth: Params | None = None) -> list[d
     a2 = ident.base.a**2
     vals = dict(ident.values)
     stds = dict(ident.std)
-    vals["I_m"] = vals["I_u"] - vals["m_a"] * a2 / 3 - vals["m_b"] * a2
-    stds["I_m"] = _combined_std(ident, {"I_u": 1.0, "m_a": -a2 / 3, "m_b": -a2}) if all(
+    vals["I_m"] = _rotor_inertia(ident.base, vals["I_u"], vals["m_a"], vals["m_b"])
+    stds["I_m"] = _combined_std(ident, {"I_u": 1.0, "m_a": -_arm_per_mass(ident.base), "m_b": -a2}) if all(
         k in ident.identified for k in ("I_u", "m_a", "m_b")) else math.nan
     if truth is not None:
         tv["I_m"] = truth.I_m

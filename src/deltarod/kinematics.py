@@ -7,6 +7,7 @@ Conventions (SPEC): ``A_i = R u_i``; ``B_i = A_i + a (cos theta_i u_i - sin thet
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -59,9 +60,7 @@ def inverse_kinematics(params: Params, p: np.ndarray, t: np.ndarray | None = Non
     bad = ~(disc >= 0.0)
     if bad.any():
         n, leg = (int(x) for x in np.argwhere(bad)[0])
-        raise UnreachableError(
-            f"platform position {tuple(np.round(p[n], 6).tolist())} m at sample {n}{_where(t, n)} is out of reach of leg {leg + 1}",
-            n, None if t is None else float(t[n]), leg + 1)
+        raise _leg_error(params, p, n, leg, t)
     # eq. (12) with h = tan(theta/2) (eq. 13): (G + E) h^2 - 2 F h + (G - E) = 0 ; its elbow-out root,
     # h = (F - sqrt(disc)) / (G + E), written in the rationalized form that never divides by 0 (eq. 14).
     return 2.0 * np.arctan2(G - E, F + np.sqrt(disc))
@@ -191,17 +190,111 @@ def platform_motion(params: Params, theta: np.ndarray, dtheta: np.ndarray, ddthe
 
 
 def trajectory_joints(params: Params, traj) -> JointMotion:
-    """:func:`joint_motion` along a :class:`~deltarod.trajectories.Trajectory` (errors name sample and time)."""
-    check_rod_reach(params, traj.p, traj.t)
+    """:func:`joint_motion` along a :class:`~deltarod.trajectories.Trajectory`, after :func:`check_reach` (errors
+    name the sample, its time, the leg or the rod, and how far out of reach)."""
+    check_reach(params, traj.p, traj.t)
     return joint_motion(params, traj.p, traj.v, traj.a, traj.t)
 
 
+# ------------------------------------------------------------------------------------------- reach
+def rod_limits(params: Params) -> tuple[float, float]:
+    """The rod lengths the telescopic rod can take, m: ``(max(l1, l2), l1 + l2)``.
+
+    The outer tube (l1) hangs from O, the inner one (l2) slides in it and ends at P, so along the rod the outer
+    tube spans [0, l1] and the inner one [l - l2, l]. They stay joined while l - l2 <= l1 (l <= l1 + l2); the
+    outer tube does not pass through the platform while l1 <= l, and the inner one does not come out above O
+    while l - l2 >= 0 (l >= l2)."""
+    return max(params.l1, params.l2), params.l1 + params.l2
+
+
+def leg_clearance(params: Params, p: np.ndarray) -> np.ndarray:
+    """Signed distance (N, 3 legs) m from platform positions ``p`` (N, 3) to the boundary of each leg's reach:
+    positive inside, negative outside (then how far the platform is out of that leg's reach).
+
+    The elbow B_i runs on the circle of radius a about A_i in the plane (u_i, e_z); the leg reaches P when the
+    platform joint C_i is at distance b from some point of it: ``d_min <= b <= d_max`` with
+    ``d_min, d_max = sqrt((rho -+ a)² + c_v²)`` (rho: C_i's distance from A_i in that plane, c_v: its offset
+    along v_i), the same condition as the inverse kinematics' discriminant ``>= 0``. Both are 1-Lipschitz in
+    C_i and grow or shrink at rate 1 along the right line, so ``min(b - d_min, d_max - b)`` is the exact
+    Euclidean distance to the boundary, where the leg is singular (arm in line with its bars)."""
+    p = _as_points(p)
+    u, v = leg_axes(params)
+    d = p[:, None, :] + (params.r - params.R) * u  # C_i - A_i
+    rho = np.hypot(np.einsum("nij,ij->ni", d, u), d[..., 2])
+    cv = np.einsum("nij,ij->ni", d, v)
+    return np.minimum(params.b - np.hypot(rho - params.a, cv), np.hypot(rho + params.a, cv) - params.b)
+
+
+def rod_clearance(params: Params, p: np.ndarray) -> np.ndarray:
+    """Signed distance (N,) m from |P| to the rod's limits :func:`rod_limits` (positive inside): the exact
+    Euclidean distance to the boundary of the spherical shell the rod can reach."""
+    lo, hi = rod_limits(params)
+    length = np.linalg.norm(_as_points(p), axis=1)
+    return np.minimum(length - lo, hi - length)
+
+
+def clearance(params: Params, p: np.ndarray) -> np.ndarray:
+    """Signed distance (N,) m of each platform position to the boundary of the robot's reachable set (every leg
+    and the rod; the smallest of :func:`leg_clearance` and :func:`rod_clearance`): negative out of reach."""
+    return np.minimum(leg_clearance(params, p).min(axis=1), rod_clearance(params, p))
+
+
+def _leg_error(params: Params, p: np.ndarray, n: int, leg: int, t: np.ndarray | None) -> UnreachableError:
+    """The error for sample ``n`` out of reach of leg ``leg`` (0-based), with how far and why."""
+    u, v = leg_axes(params)
+    d = p[n] + (params.r - params.R) * u[leg]
+    rho, cv = math.hypot(float(d @ u[leg]), float(d[2])), float(d @ v[leg])
+    near, far = math.hypot(rho - params.a, cv), math.hypot(rho + params.a, cv)
+    b = params.b
+    if near - b >= b - far:
+        dist = near - b
+        why = (f"out of reach of leg {leg + 1} by {dist:.3g} m: its platform joint is {near:.6g} m from the nearest "
+               f"elbow position, farther than the bars' length b = {b:.6g} m")
+    else:
+        dist = b - far
+        why = (f"out of reach of leg {leg + 1} by {dist:.3g} m: its platform joint is only {far:.6g} m from the "
+               f"farthest elbow position, nearer than the bars' length b = {b:.6g} m")
+    return UnreachableError(
+        f"platform position {tuple(np.round(p[n], 6).tolist())} m at sample {n}{_where(t, n)} is {why}",
+        n, None if t is None else float(t[n]), leg + 1, max(dist, 0.0), f"leg {leg + 1}", why)
+
+
+def _rod_error(params: Params, p: np.ndarray, n: int, t: np.ndarray | None) -> UnreachableError:
+    lo, hi = rod_limits(params)
+    length = float(np.linalg.norm(p[n]))
+    if length > hi:
+        dist = length - hi
+        why = (f"|P| = {length:.6g} m is longer than the rod fully extended, l1 + l2 = {hi:.6g} m, by {dist:.3g} m "
+               "(the two tubes would come apart)")
+        head = "the telescopic rod cannot reach the platform"
+    else:
+        dist = lo - length
+        tube = ("the outer tube (l1) would pass through the platform" if params.l1 >= params.l2
+                else "the inner tube (l2) would come out of the top of the outer one, above O")
+        why = f"|P| = {length:.6g} m is shorter than the longer tube, max(l1, l2) = {lo:.6g} m, by {dist:.3g} m ({tube})"
+        head = "the telescopic rod cannot follow the platform"
+    return UnreachableError(f"{head} at sample {n}{_where(t, n)}: {why}", n, None if t is None else float(t[n]),
+                            None, dist, "rod", f"{head}: {why}")
+
+
+def check_reach(params: Params, p: np.ndarray, t: np.ndarray | None = None) -> None:
+    """Raise :class:`UnreachableError` at the first platform position (N, 3) m that a leg or the rod cannot
+    reach (see :func:`leg_clearance`, :func:`rod_limits`), naming the sample (and its time, given ``t``), the
+    part farthest out of reach there, and by how much (m)."""
+    p = _as_points(p)
+    legs, rod = leg_clearance(params, p), rod_clearance(params, p)
+    bad = ~(np.minimum(legs.min(axis=1), rod) >= 0.0)
+    if not bad.any():
+        return
+    n = int(np.argmax(bad))
+    if rod[n] <= legs[n].min():
+        raise _rod_error(params, p, n, t)
+    raise _leg_error(params, p, n, int(np.argmin(legs[n])), t)
+
+
 def check_rod_reach(params: Params, p: np.ndarray, t: np.ndarray | None = None) -> None:
-    """Raise when the telescopic rod cannot reach P (|P| > l1 + l2, or P at O)."""
-    l = np.linalg.norm(_as_points(p), axis=1)
-    bad = (l > params.l1 + params.l2) | (l <= 0)
+    """Raise when the telescopic rod cannot follow P: |P| outside [max(l1, l2), l1 + l2] (:func:`rod_limits`)."""
+    p = _as_points(p)
+    bad = ~(rod_clearance(params, p) >= 0.0)
     if bad.any():
-        n = int(np.argmax(bad))
-        raise UnreachableError(
-            f"the telescopic rod cannot reach the platform at sample {n}{_where(t, n)}: |P| = {l[n]:.6g} m, "
-            f"rod range (0, {params.l1 + params.l2:.6g}] m", n, None if t is None else float(t[n]))
+        raise _rod_error(params, p, int(np.argmax(bad)), t)

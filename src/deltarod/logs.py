@@ -235,7 +235,7 @@ def check_reach(params: Params, log: JointLog) -> None:
     try:
         kinematics.check_rod_reach(params, p)
     except UnreachableError as exc:
-        fail(exc.index, f"the telescopic rod cannot reach the platform (|P| = {np.linalg.norm(p[exc.index]):.6g} m)")
+        fail(exc.index, exc.why or str(exc))
     above = ~(p[:, 2] < 0)
     if above.any():
         i = int(np.argmax(above))

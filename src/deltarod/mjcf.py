@@ -84,11 +84,13 @@ def inertials(params: Params) -> dict[str, Inertial]:
     """Every moving body's inertia from the SPEC (before :func:`floored_inertia`), by body name."""
     p = params
     out: dict[str, Inertial] = {}
-    ia = p.m_a * p.a**2 / 12.0
+    ac = p.a / 2 if p.a_c is None else p.a_c  # the arm's centre of mass and inertia about it (default: uniform rod)
+    ia = p.m_a * p.a**2 / 12.0 if p.I_ac is None else p.I_ac
     ib = p.m_b * p.b**2 / 12.0
     for i in (1, 2, 3):
-        # slender arm along its x; the rotor I_m about y (v_i), and I_m/2 about x and z as a disc (as the URDF)
-        out[f"upper_arm_{i}"] = Inertial(p.m_a, (p.a / 2, 0.0, 0.0), (p.I_m / 2, ia + p.I_m, ia + p.I_m / 2))
+        # slender arm along its x; the rotor I_m about y (v_i), and I_m about x and z (as the URDF: never acting,
+        # and strictly inside MuJoCo's A + B >= C, which a thin disc's I_m/2 meets only with equality)
+        out[f"upper_arm_{i}"] = Inertial(p.m_a, (ac, 0.0, 0.0), (p.I_m, ia + p.I_m, ia + p.I_m))
         for side, _ in SIDES:
             out[f"bar_{i}_{side}_cross"] = Inertial(0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
             out[f"bar_{i}_{side}"] = Inertial(p.m_b, (0.0, 0.0, -p.b / 2), (ib, ib, 0.0))
@@ -181,7 +183,7 @@ def build(params: Params) -> str:
     out.append(_inertial("          ", inert["upper_rod"]))
     out.append(_capsule("          ", (0, 0, 0), (0, 0, -p.l1), 0.015, DARK))
     out.append('          <body name="lower_rod">\n')
-    out.append(_joint("            ", "rod_slide", "slide", (0, 0, -1), 0.0, p.l1 + p.l2, p.c_d))
+    out.append(_joint("            ", "rod_slide", "slide", (0, 0, -1), max(p.l1, p.l2), p.l1 + p.l2, p.c_d))
     out.append(_inertial("            ", inert["lower_rod"]))
     out.append(_capsule("            ", (0, 0, 0), (0, 0, p.l2), 0.009, GREY))
     out.append('            <site name="closure_rod_end_a" pos="0 0 0" size="0.012"/>\n')

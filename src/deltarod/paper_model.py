@@ -7,9 +7,14 @@ paper's J_r of eq. 18, from :mod:`deltarod.kinematics`):
 
 Delta (Section 3.2, eqs. 35-39, repaired per SPEC)::
 
-    tau_a,i = I_u ddtheta_i - l_a g (m_a/2 + m_b) cos theta_i + [J^-T 3 m_b (a_p - g_vec)]_i
+    tau_a,i = I_u ddtheta_i - g (m_a a_c + m_b l_a) cos theta_i + [J^-T 3 m_b (a_p - g_vec)]_i
               + f_v dtheta_i + f_c sign(dtheta_i)
-    I_u = I_m + m_a a^2/3 + m_b a^2                                               (eq. 36)
+    I_u = I_m + (I_ac + m_a a_c^2) + m_b a^2                                     (eq. 36)
+
+The paper's arm is a uniform rod: ``a_c = a/2``, ``I_ac + m_a a_c^2 = m_a a^2/3`` (eq. 36), ``m_a g a/2``
+(eq. 38), which is what the parameters give unless their optional ``a_c``, ``I_ac`` say otherwise (then these
+exact rigid-body terms take the arm's own values: the paper's arm terms are exact, its I_u is a parameter it
+identifies, Table 2; docs/modelling.md).
 
 ``m_b`` is one bar's mass: a leg's two bars put m_b/2 each at the elbow (2 m_b/2 = m_b per leg: eq. 36's
 ``m_b a^2`` and eq. 38's ``l_a m_b g cos``) and m_b/2 each at the platform (3 legs x 2 bars x m_b/2 = 3 m_b:
@@ -130,11 +135,12 @@ class _Consts:
     G0: float          # a^2 + (r - R)^2 - b^2
     st_tol: float      # kinematics' singular-leg threshold 1e-9 a b
     reach: float       # l1 + l2
+    rod_min: float     # max(l1, l2): the rod can follow only max(l1, l2) <= |P| <= l1 + l2
     ux: tuple[float, float, float]
     uy: tuple[float, float, float]
     g: float
-    mag_a: float       # m_a g a / 2
-    I_arm: float       # I_m + m_a a^2/3
+    mag_a: float       # m_a g a_c (m_a g a / 2 for the uniform arm)
+    I_arm: float       # I_m + I_ac + m_a a_c^2 (I_m + m_a a^2/3 for the uniform arm)
     m_b: float
     mbga: float        # m_b g a
     mba2: float        # m_b a^2
@@ -154,8 +160,8 @@ def _consts(p: Params) -> _Consts:
     al = [math.radians(x) for x in p.alpha_deg]
     return _Consts(
         a=p.a, b=p.b, a2=p.a * p.a, rR=p.r - p.R, G0=p.a**2 + (p.r - p.R) ** 2 - p.b**2, st_tol=1e-9 * p.a * p.b,
-        reach=p.l1 + p.l2, ux=tuple(math.cos(x) for x in al), uy=tuple(math.sin(x) for x in al), g=p.g,
-        mag_a=p.m_a * p.g * p.a / 2, I_arm=p.I_m + p.m_a * p.a**2 / 3, m_b=p.m_b, mbga=p.m_b * p.g * p.a,
+        reach=p.l1 + p.l2, rod_min=max(p.l1, p.l2), ux=tuple(math.cos(x) for x in al), uy=tuple(math.sin(x) for x in al), g=p.g,
+        mag_a=p.arm_gravity_moment, I_arm=p.I_m + p.arm_inertia, m_b=p.m_b, mbga=p.m_b * p.g * p.a,
         mba2=p.m_b * p.a**2, m_p=p.m_p, m_l2=p.m_l2, l2=p.l2, I1=p.m_l1 * p.l1**2 / 3,
         K0=p.m_l1 * p.l1 / 2 - p.m_l2 * p.l2 / 2, I2c=p.m_l2 * p.l2**2 / 3, c_d=p.c_d, f_v=p.f_v, f_c=p.f_c)
 
@@ -251,7 +257,7 @@ def _core(k: _Consts, xp, x, y, z, vx, vy, vz, ax, ay, az, fix: frozenset, rod: 
     pa = x * ax + y * ay + z * az
     vv = vx * vx + vy * vy + vz * vz
     l = xp.sqrt(pp)
-    if not xp.all((l <= k.reach) & (z < 0)):
+    if not xp.all((l <= k.reach) & (l >= k.rod_min) & (z < 0)):
         raise _Bad
     T = {name: [None, None, None] for name in TERM_NAMES}
     rows, scale, dths = [], [], []

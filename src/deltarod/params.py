@@ -21,6 +21,7 @@ UNITS: dict[str, str] = {
     "m_a": "kg", "I_m": "kg·m²", "m_b": "kg", "m_p": "kg",
     "l1": "m", "m_l1": "kg", "l2": "m", "m_l2": "kg",
     "c_d": "N·s/m", "f_v": "N·m·s/rad", "f_c": "N·m", "g": "m/s²",
+    "a_c": "m", "I_ac": "kg·m²",
 }
 #: What each key is, in words.
 DESCRIPTIONS: dict[str, str] = {
@@ -39,7 +40,11 @@ DESCRIPTIONS: dict[str, str] = {
     "c_d": "rod slide viscous damping",
     "f_v": "actuator viscous friction", "f_c": "actuator Coulomb friction",
     "g": "gravity",
+    "a_c": "upper arm's centre of mass: distance from the motor axis along the arm (optional; default a/2, a uniform arm)",
+    "I_ac": "upper arm's inertia about its centre of mass, about the motor-axis direction (optional; default m_a a²/12, a uniform thin rod)",
 }
+#: Keys a parameter file may leave out: absent means the uniform upper arm of docs/modelling.md.
+OPTIONAL = ("a_c", "I_ac")
 LENGTHS = ("R", "r", "a", "b", "h", "l1", "l2")
 #: Masses a Delta cannot lack.
 MASSES_POSITIVE = ("m_a", "m_b")
@@ -72,6 +77,12 @@ class Params:
     g: float
     #: Keys whose value the SPEC marks "assumed" (shown in reports); not a physical parameter.
     assumed: tuple[str, ...] = field(default=(), compare=False)
+    #: Optional: the upper arm's centre of mass, m from the motor axis along the arm (None: a/2). It may be
+    #: negative (a counterweighted arm).
+    a_c: float | None = None
+    #: Optional: the upper arm's inertia about its centre of mass, about the motor-axis direction, kg·m²
+    #: (None: m_a a²/12, a uniform thin rod). Only this component acts: the arm turns about v_i alone.
+    I_ac: float | None = None
 
     def __post_init__(self) -> None:
         alpha = self.alpha_deg
@@ -79,7 +90,7 @@ class Params:
             raise DeltarodError(f"alpha_deg must be a list of three angles in degrees, got {alpha!r}")
         object.__setattr__(self, "alpha_deg", tuple(_number("alpha_deg", x) for x in alpha))
         for key in UNITS:
-            if key != "alpha_deg":
+            if key != "alpha_deg" and not (key in OPTIONAL and getattr(self, key) is None):
                 object.__setattr__(self, key, _number(key, getattr(self, key)))
         for key in LENGTHS + MASSES_POSITIVE:
             if not getattr(self, key) > 0:
@@ -88,11 +99,10 @@ class Params:
             if getattr(self, key) < 0:
                 what = "inertia" if key == "I_m" else "value"
                 raise DeltarodError(f"{key} must not be negative ({DESCRIPTIONS[key]}, {UNITS[key]}): {what} {getattr(self, key)!r}")
-        reach = standard_reach()
-        if self.l1 + self.l2 < reach:
-            raise DeltarodError(
-                f"the telescopic rod cannot reach the workspace: l1 + l2 = {self.l1 + self.l2:.6g} m "
-                f"is shorter than the farthest platform point of the standard trajectories, {reach:.6g} m")
+        if self.I_ac is not None and self.I_ac < 0:
+            raise DeltarodError(f"I_ac must not be negative ({DESCRIPTIONS['I_ac']}, {UNITS['I_ac']}): inertia {self.I_ac!r}")
+        # Reach is not a property of the parameters alone: a motion is checked against the robot it runs on
+        # (kinematics.check_reach), so any positive lengths make a valid robot.
 
     # ------------------------------------------------------------------ derived
     @property
@@ -101,9 +111,27 @@ class Params:
         return tuple(math.radians(x) for x in self.alpha_deg)  # type: ignore[return-value]
 
     @property
+    def arm_com(self) -> float:
+        """The upper arm's centre of mass, m from the motor axis along the arm: ``a_c``, or a/2 (uniform arm)."""
+        return self.a / 2 if self.a_c is None else self.a_c
+
+    @property
+    def arm_inertia(self) -> float:
+        """The upper arm's own inertia about the motor axis (rotor excluded), kg·m²: ``I_ac + m_a a_c²``; for the
+        uniform arm (neither key given) exactly the paper's ``m_a a²/3``."""
+        return arm_inertia(self.m_a, self.a, self.a_c, self.I_ac)
+
+    @property
+    def arm_gravity_moment(self) -> float:
+        """``m_a g a_c``, N·m: the arm's gravity moment about the motor axis when it is horizontal (the paper's
+        ``m_a g a/2`` for the uniform arm, computed as it always was)."""
+        return self.m_a * self.g * self.a / 2 if self.a_c is None else self.m_a * self.g * self.a_c
+
+    @property
     def I_u(self) -> float:
-        """Upper-arm inertia about the motor axis of the paper's eq. (36), kg·m²: I_m + m_a a²/3 + m_b a²."""
-        return self.I_m + self.m_a * self.a**2 / 3 + self.m_b * self.a**2  # eq. (36)
+        """Upper-arm inertia about the motor axis of the paper's eq. (36), kg·m²: I_m + m_a a²/3 + m_b a² (with
+        the arm's own inertia ``I_ac + m_a a_c²`` in place of m_a a²/3 when those keys are given)."""
+        return self.I_m + self.arm_inertia + self.m_b * self.a**2  # eq. (36)
 
     def replace(self, **changes: Any) -> "Params":
         """A copy with some values changed (validated again)."""
@@ -114,6 +142,8 @@ class Params:
         out: dict[str, Any] = {}
         for key in UNITS:
             value = getattr(self, key)
+            if key in OPTIONAL and value is None:
+                continue  # absent: the uniform arm
             out[key] = list(value) if key == "alpha_deg" else value
         return out
 
@@ -127,11 +157,15 @@ def _number(key: str, value: Any) -> float:
     return value
 
 
-def standard_reach() -> float:
-    """Farthest distance from O of any point of the standard trajectories, m."""
-    from .trajectories import STANDARD_WAYPOINTS  # local: trajectories does not depend on params
-
-    return max(math.dist((0.0, 0.0, 0.0), p) for pts in STANDARD_WAYPOINTS.values() for p in pts)
+def arm_inertia(m_a: float, a: float, a_c: float | None = None, I_ac: float | None = None) -> float:
+    """The upper arm's inertia about the motor axis (rotor excluded), kg·m²: ``I_ac + m_a a_c²`` with the
+    uniform thin rod's ``a_c = a/2``, ``I_ac = m_a a²/12`` for a key not given; exactly ``m_a a²/3`` (the
+    paper's eq. 36, computed as it always was) when neither is given."""
+    if a_c is None and I_ac is None:
+        return m_a * a**2 / 3
+    a_c = a / 2 if a_c is None else a_c
+    I_ac = m_a * a**2 / 12 if I_ac is None else I_ac
+    return I_ac + m_a * a_c**2
 
 
 _PAPER: dict[str, Any] = {
@@ -184,17 +218,19 @@ def from_mapping(data: Mapping[str, Any], source: str = "parameters") -> Params:
     values.update(data)
     if I_u is not None:
         values.pop("I_m", None)
-    needed = [k for k in UNITS if k not in values and not (k == "I_m" and I_u is not None)]
+    needed = [k for k in UNITS if k not in values and k not in OPTIONAL and not (k == "I_m" and I_u is not None)]
     if needed:
         raise DeltarodError(f"{source}: missing key(s) {', '.join(needed)} (add them, or add 'base: paper' to take missing values from a preset)")
     if I_u is not None:
         I_u = _number("I_u", I_u)
-        for k in ("m_a", "m_b", "a"):
+        for k in ("m_a", "m_b", "a") + tuple(k for k in OPTIONAL if values.get(k) is not None):
             values[k] = _number(k, values[k])
-        I_m = I_u - values["m_a"] * values["a"] ** 2 / 3 - values["m_b"] * values["a"] ** 2  # eq. (36)
+        arm = arm_inertia(values["m_a"], values["a"], values.get("a_c"), values.get("I_ac"))
+        I_m = I_u - arm - values["m_b"] * values["a"] ** 2  # eq. (36)
         if I_m < 0:
+            own = "m_a a²/3" if values.get("a_c") is None and values.get("I_ac") is None else "I_ac + m_a a_c²"
             raise DeltarodError(
-                f"{source}: I_u = {I_u:.6g} kg·m² is smaller than the arm and bars' own m_a a²/3 + m_b a² = "
+                f"{source}: I_u = {I_u:.6g} kg·m² is smaller than the arm and bars' own {own} + m_b a² = "
                 f"{I_u - I_m:.6g} kg·m²: it leaves a negative rotor inertia I_m = {I_m:.6g} kg·m²")
         values["I_m"] = I_m
     try:
@@ -233,11 +269,15 @@ def resolve(spec: "str | Path | Params") -> Params:
 
 def dumps(params: Params) -> str:
     """YAML text of a parameter set, with units as comments."""
-    lines = ["# deltarod parameters (SI units; see SPEC.md)"]
-    for key, value in params.to_dict().items():
+    lines = ["# deltarod parameters (SI units; every modelling assumption: docs/modelling.md)"]
+    given = params.to_dict()
+    for key, value in given.items():
         text = "[" + ", ".join(repr(float(v)) for v in value) + "]" if key == "alpha_deg" else repr(float(value))
         note = " (assumed)" if key in params.assumed else ""
         lines.append(f"{key}: {text}  # {UNITS[key]}, {DESCRIPTIONS[key]}{note}")
+    for key in OPTIONAL:
+        if key not in given:
+            lines.append(f"# {key}:  # {UNITS[key]}, {DESCRIPTIONS[key]}")
     return "\n".join(lines) + "\n"
 
 

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from . import checks as checks_mod
-from . import compare, files, paper_model, plots, reference, rod
+from . import compare, files, kinematics, paper_model, plots, reference, rod
 from .params import DESCRIPTIONS, UNITS, Params
 from .terms import TERM_NAMES, TorqueTerms
 from .trajectories import Trajectory
@@ -34,7 +34,7 @@ ERRATA = PACKAGE_DIR / "paper-errata.md"  # docs/paper-errata.md, shipped with t
 #: checks the list against the source). A committed report is stale when their hash changes.
 REPORT_MODULES = ("report", "campaign", "checks", "closed_loop", "compare", "description", "errors", "files", "output",
                   "kinematics", "mjcf", "mujoco_reference", "paper_model", "params", "plots", "reference", "rod",
-                  "terms", "trajectories", "viz", "__init__")
+                  "terms", "trajectories", "viz", "workspace", "__init__")
 
 
 def inputs_hash(extra: str = "") -> str:
@@ -138,6 +138,15 @@ def engine_check(params: Params, traj: Trajectory, ref_tau: np.ndarray) -> check
                             "Jacobians and mj_inverse (constraints off), projected like the reference (docs/mujoco.md)")
 
 
+def trajectory_note(traj: Trajectory, params: Params) -> str:
+    """Where the run's trajectory is and why: the placement of a standard one, or "as given" for a file or pose."""
+    if traj.placement is not None:
+        return traj.placement.reason
+    c = float(kinematics.clearance(params, traj.p).min())
+    return (f"{traj.name}: used as given (a file, a static pose or the paper's way-points unplaced); every sample is "
+            f"within the robot's reach, the closest {c:.3g} m from the workspace's boundary.")
+
+
 def _versions() -> dict[str, str]:
     import pinocchio
 
@@ -177,9 +186,15 @@ def metrics(r: Run, command: str, extra_hash: str) -> dict:
         "schema": SCHEMA,
         "run": {"trajectory": traj.name, "params": r.params_name, "samples": len(traj), "duration_s": traj.duration,
                 "command": command, "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-                "versions": _versions(), "inputs_hash": inputs_hash(extra_hash)},
-        "parameters": {k: {"value": (list(v) if isinstance(v, tuple) else v), "unit": UNITS[k],
-                           "assumed": k in prm.assumed} for k, v in prm.to_dict().items()},
+                "versions": _versions(), "inputs_hash": inputs_hash(extra_hash),
+                "placement": traj.placement.to_dict() if traj.placement is not None else None,
+                "clearance_min": float(kinematics.clearance(prm, traj.p).min()),
+                "trajectory_note": trajectory_note(traj, prm)},
+        "parameters": {**{k: {"value": (list(v) if isinstance(v, tuple) else v), "unit": UNITS[k],
+                              "assumed": k in prm.assumed} for k, v in prm.to_dict().items()},
+                       **{k: {"value": v, "unit": UNITS[k], "assumed": False, "default": True}
+                          for k, v in (("a_c", prm.arm_com), ("I_ac", prm.arm_inertia - prm.m_a * prm.arm_com**2))
+                          if getattr(prm, k) is None}},
         "checks_passed": r.passed,
         "checks": [{"name": c.name, "value": c.value, "tolerance": c.tolerance, "unit": c.unit, "passed": c.passed,
                     "how": c.how} for c in r.checks],
@@ -235,7 +250,7 @@ def _tables(r: Run) -> dict[str, tuple[list[str], list[list[str]]]]:
     out = {}
     out["params"] = (["key", "value", "unit", "meaning"],
                      [[k, (", ".join(_fmt(x) for x in v["value"]) if isinstance(v["value"], list) else _fmt(v["value"]))
-                       + (" (assumed)" if v["assumed"] else ""), v["unit"], DESCRIPTIONS[k]] for k, v in m["parameters"].items()])
+                       + (" (assumed)" if v["assumed"] else "") + (" (default: uniform arm)" if v.get("default") else ""), v["unit"], DESCRIPTIONS[k]] for k, v in m["parameters"].items()])
     out["checks"] = (["check", "value", "tolerance", "unit", "result", "how"],
                      [[c["name"], _fmt(c["value"]), _fmt(c["tolerance"]), c["unit"], "PASS" if c["passed"] else "FAIL", c["how"]]
                       for c in m["checks"]])
@@ -320,6 +335,7 @@ def write(r: Run, out_dir: str | Path, links: dict[str, str] | None = None, anim
 def _write_into(r: Run, d: Path, links: dict[str, str]) -> None:
     (d / "figures").mkdir()
     t = r.traj.t
+    files.write_trajectory(d / "trajectory.csv", r.traj)  # the motion as run (placed for this robot)
     files.write_torques(d / "torques_reference.csv", t, r.ref_tau)
     r.ref_terms.write(d / "terms_reference.csv")
     r.paper_terms.write(d / "terms_paper.csv")
@@ -338,13 +354,15 @@ def _write_into(r: Run, d: Path, links: dict[str, str]) -> None:
           f"{m['run']['samples']} samples over {m['run']['duration_s']:.3g} s; command: `{m['run']['command']}`", ""]
     for k, v in links.items():
         md.append(f"[{k}]({v})  ")
+    md += ["", f"**Trajectory.** {m['run']['trajectory_note']} (`trajectory.csv`; docs/workspace.md)"]
     fig_of = {"params": ["platform_motion"], "checks": [], "terms": ["reference_vs_paper", "terms_reference"],
               "ladder": ["ladder"], "rod_effect": ["torques_with_without_rod"], "rod": ["rod_axes"]}
     for title, key in SECTIONS:
         md += ["", f"## {title}", "", _md_table(*tables[key]), ""]
         md += [f"![{captions[f]}](figures/{f}.png)\n\n*{captions[f]}*\n" for f in fig_of[key]]
-    md += ["", "## 6. Files", "", "Torques behind every number: `torques_reference.csv`, `terms_reference.csv`, `terms_paper.csv`, "
-           "`torques_<rung>.csv` for each rung of the ladder; all numbers in `metrics.json` (schema: docs/metrics-schema.md).",
+    md += ["", "## 6. Files", "", "The motion as run: `trajectory.csv`. Torques behind every number: `torques_reference.csv`, "
+           "`terms_reference.csv`, `terms_paper.csv`, `torques_<rung>.csv` for each rung of the ladder; all numbers in "
+           "`metrics.json` (schema: docs/metrics-schema.md).",
            "", "## 7. Errata of the paper", "", errata]
     files.write_text_atomic(d / "report.md", "\n".join(md) + "\n")
     body = [f"<h1>Validation: <code>{html.escape(m['run']['trajectory'])}</code> with <code>{html.escape(m['run']['params'])}</code></h1>",
@@ -352,6 +370,7 @@ def _write_into(r: Run, d: Path, links: dict[str, str]) -> None:
             f"<p class='headline'>{html.escape(_headline(r))}</p>",
             f"<p class='meta'>{html.escape(md[6])}</p>"]
     body += [f"<p><a href='{html.escape(v)}'>{html.escape(k)}</a></p>" for k, v in links.items()]
+    body.append(f"<p><b>Trajectory.</b> {html.escape(m['run']['trajectory_note'])} (<code>trajectory.csv</code>; docs/workspace.md)</p>")
     for title, key in SECTIONS:
         body += [f"<h2>{html.escape(title)}</h2>", _html_table(*tables[key])]
         for f in fig_of[key]:

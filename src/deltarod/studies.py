@@ -59,7 +59,7 @@ from typing import Any, Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 
-from . import files, paper_model, params as params_mod, reference, trajectories
+from . import files, kinematics, paper_model, params as params_mod, reference, trajectories
 from .errors import DeltarodError, UnreachableError
 from .params import Params
 from .report import ladder_rungs
@@ -358,11 +358,13 @@ def _pairs(prm: Params) -> tuple[tuple[str, Any], ...]:
     return tuple((k, tuple(v) if isinstance(v, list) else v) for k, v in prm.to_dict().items())
 
 
-def _standard_motion(name: str) -> tuple[tuple, tuple[int, ...]]:
+def _standard_motion(name: str, prm: Params, centre_z: float | None = None,
+                     scale: float | None = None) -> tuple[tuple, tuple[int, ...]]:
+    """Way-points and durations (ms) of the standard trajectory ``name`` placed in ``prm``'s workspace."""
     if name not in trajectories.STANDARD_NAMES:
         names = ", ".join(trajectories.STANDARD_NAMES)
         raise DeltarodError(f"trajectory {name!r}: a study runs on a standard trajectory ({names})")
-    tr = trajectories.standard(name)
+    tr = trajectories.resolve(name, prm, centre_z, scale)
     waypoints = (tr.segments[0].start,) + tuple(s.end for s in tr.segments)
     return waypoints, tuple(round(s.duration * 1000) for s in tr.segments)
 
@@ -415,12 +417,14 @@ def _factor_list(factors) -> tuple[float, ...]:
     return tuple(out)
 
 
-def speed(params: "str | Path | Params" = "paper", trajectory: str = "gate", factors=DEFAULT_FACTORS) -> Study:
-    """The speed study: ``trajectory`` (a standard name) at each time-scale factor ``f`` (speed ``1/f``),
-    evaluated at the path points of its 1 kHz samples. Every segment must last ``f x duration`` = whole ms."""
+def speed(params: "str | Path | Params" = "paper", trajectory: str = "gate", factors=DEFAULT_FACTORS,
+          centre_z: float | None = None, scale: float | None = None) -> Study:
+    """The speed study: ``trajectory`` (a standard name, placed in the robot's workspace: ``centre_z``, ``scale``
+    as for :func:`deltarod.workspace.place`) at each time-scale factor ``f`` (speed ``1/f``), evaluated at the
+    path points of its 1 kHz samples. Every segment must last ``f x duration`` = whole ms."""
     prm, pname = _params(params)
     fs = _factor_list(factors)
-    waypoints, ms = _standard_motion(trajectory)
+    waypoints, ms = _standard_motion(trajectory, prm, centre_z, scale)
     if all(a == b for a, b in zip(waypoints, waypoints[1:])):
         raise DeltarodError(f"speed study: trajectory {trajectory!r} does not move")
     for f in fs:
@@ -436,10 +440,12 @@ def speed(params: "str | Path | Params" = "paper", trajectory: str = "gate", fac
 
 
 def sweep(params: "str | Path | Params" = "paper", changes: "Sequence[str | Axis] | str" = ("m_p=0:0.4:5",),
-          trajectory: str = "gate") -> Study:
+          trajectory: str = "gate", centre_z: float | None = None, scale: float | None = None) -> Study:
     """The parameter sweep: one or two parameters (``"NAME=START:STOP:COUNT"`` or :class:`Axis` named by a
-    Params key) over their grid (the first one outer), on ``trajectory``. Every parameter set is validated here:
-    an invalid value raises :class:`DeltarodError` naming it before any case runs."""
+    Params key) over their grid (the first one outer), on ``trajectory`` placed in the workspace of ``params``
+    (the same motion for every value). Every parameter set is validated here, and the motion checked against
+    it: an invalid value, or one that cannot follow the motion, raises :class:`DeltarodError` naming it before
+    any case runs."""
     prm, pname = _params(params)
     if isinstance(changes, (str, Axis)):
         changes = [changes]
@@ -449,15 +455,20 @@ def sweep(params: "str | Path | Params" = "paper", changes: "Sequence[str | Axis
     names = [a.name for a in axes]
     if len(set(names)) != len(names):
         raise DeltarodError(f"sweep: parameter {names[0]!r} given twice")
-    waypoints, ms = _standard_motion(trajectory)
+    waypoints, ms = _standard_motion(trajectory, prm, centre_z, scale)
+    motion = trajectories.from_segments(trajectory, waypoints, [n / 1000 for n in ms])
     cases = []
     for combo in itertools.product(*(a.values for a in axes)):
         change = dict(zip(names, combo))
+        where = ", ".join(f"{k}={v:g}" for k, v in change.items())
         try:
             p = prm.replace(**change)
         except DeltarodError as exc:
-            where = ", ".join(f"{k}={v:g}" for k, v in change.items())
             raise DeltarodError(f"sweep {where}: invalid parameters: {exc}") from None
+        try:
+            kinematics.check_reach(p, motion.p, motion.t)
+        except DeltarodError as exc:
+            raise DeltarodError(f"sweep {where}: this robot cannot follow {trajectory!r}: {exc}") from None
         cases.append(Case("sweep", tuple(change.items()), _pairs(p), trajectory, waypoints, ms))
     settings = (("params", pname), ("trajectory", trajectory), ("parameters", [[a.name, a.text] for a in axes]),
                 ("values", {a.name: list(a.values) for a in axes}), ("durations_ms", list(ms)))

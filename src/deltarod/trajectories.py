@@ -7,6 +7,7 @@ motion can be evaluated analytically between samples (used for exact derivatives
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -20,7 +21,7 @@ STANDARD_WAYPOINTS: dict[str, tuple[tuple[float, float, float], ...]] = {
     "line-axis": ((0.0, -0.100, -0.800), (0.0, 0.100, -0.800)),
 }
 #: Segment durations of the standard trajectories, in samples at 1 kHz.
-_STANDARD_SAMPLES: dict[str, tuple[int, ...]] = {"gate": (100, 400, 100), "line": (500,), "line-axis": (500,)}
+STANDARD_SAMPLES: dict[str, tuple[int, ...]] = {"gate": (100, 400, 100), "line": (500,), "line-axis": (500,)}
 STANDARD_NAMES = tuple(STANDARD_WAYPOINTS)
 
 
@@ -60,7 +61,10 @@ class Segment:
 
 @dataclass(frozen=True)
 class Trajectory:
-    """Platform centre P(t) and its derivatives: ``t`` (N,) s, ``p`` (N, 3) m, ``v`` (N, 3) m/s, ``a`` (N, 3) m/s²."""
+    """Platform centre P(t) and its derivatives: ``t`` (N,) s, ``p`` (N, 3) m, ``v`` (N, 3) m/s, ``a`` (N, 3) m/s².
+
+    ``placement``: for a standard trajectory placed in a robot's workspace, where and why
+    (:class:`deltarod.workspace.Placement`); None otherwise (the paper's way-points as they are, or a file)."""
 
     t: np.ndarray
     p: np.ndarray
@@ -68,6 +72,7 @@ class Trajectory:
     a: np.ndarray
     name: str = "trajectory"
     segments: tuple[Segment, ...] = field(default=(), compare=False)
+    placement: Any = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         t = np.asarray(self.t, dtype=float)
@@ -144,7 +149,7 @@ def standard(name: str) -> Trajectory:
         return static(_parse_point(name[len("static:"):], name))
     if name not in STANDARD_WAYPOINTS:
         raise DeltarodError(f"unknown trajectory {name!r}; expected one of {', '.join(STANDARD_NAMES)}, static:X,Y,Z, or a CSV file")
-    durations = [n / RATE_HZ for n in _STANDARD_SAMPLES[name]]
+    durations = [n / RATE_HZ for n in STANDARD_SAMPLES[name]]
     return from_segments(name, STANDARD_WAYPOINTS[name], durations)
 
 
@@ -170,16 +175,46 @@ def _parse_point(text: str, name: str) -> tuple[float, float, float]:
     return values  # type: ignore[return-value]
 
 
-def resolve(spec: str) -> Trajectory:
-    """A standard trajectory name, ``static:X,Y,Z``, or the path of a trajectory CSV file."""
+def resolve(spec: str, params=None, centre_z: float | None = None, scale: float | None = None) -> Trajectory:
+    """A standard trajectory name, ``static:X,Y,Z``, or the path of a trajectory CSV file.
+
+    With ``params`` (a :class:`~deltarod.params.Params`), a standard trajectory is placed in that robot's
+    workspace (:func:`deltarod.workspace.place`; ``centre_z`` m and ``scale`` replace the rule's values), and
+    any trajectory is checked against the robot (an unreachable sample raises, naming it). Without, the
+    paper's way-points are returned as they are. A static pose or a file is used as it is: placing one is an
+    error."""
     from pathlib import Path
 
+    placing = centre_z is not None or scale is not None
+    if spec in STANDARD_NAMES and params is not None:
+        from .workspace import place
+
+        return place(spec, params, centre_z, scale)
+    if placing:
+        if spec in STANDARD_NAMES:
+            raise DeltarodError(f"placing trajectory {spec!r} (centre height, scale) needs the robot's parameters")
+        raise DeltarodError(f"trajectory {spec!r}: only a standard trajectory ({', '.join(STANDARD_NAMES)}) is placed "
+                            "with a centre height or scale; a static pose or a file is used as it is")
     if spec in STANDARD_NAMES or spec.startswith("static:"):
-        return standard(spec)
+        return _checked(standard(spec), params)
     path = Path(spec)
     if not path.exists():
         raise DeltarodError(f"trajectory {spec!r}: not a standard trajectory ({', '.join(STANDARD_NAMES)}, static:X,Y,Z) "
                             "nor an existing file")
+    from .errors import UnreachableError
     from .files import read_trajectory
 
-    return read_trajectory(path)
+    traj = read_trajectory(path)
+    try:
+        return _checked(traj, params)
+    except UnreachableError as exc:  # name the file and its line (the header is line 1)
+        raise UnreachableError(f"{path} line {exc.index + 2}: {exc}", exc.index, exc.time, exc.leg, exc.distance,
+                               exc.part, exc.why) from None
+
+
+def _checked(traj: Trajectory, params) -> Trajectory:
+    if params is not None:
+        from .kinematics import check_reach
+
+        check_reach(params, traj.p, traj.t)
+    return traj
