@@ -3,3 +3,7 @@
 runs:
   - trajectory: [gate, line, line-axis]
     params: [paper, paper-identified]
+  # a small pick-and-place Delta, about half the paper's lengths (docs/own-robot.md): the standard trajectories
+  # placed in its workspace (docs/workspace.md)
+  - trajectory: [gate, line, line-axis]
+    params: [validation/small-delta.yaml]
