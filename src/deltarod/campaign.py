@@ -110,13 +110,17 @@ def write_index(out_dir: Path, slugs: list[str], results: list[dict], command: s
     rows = []
     for slug, m in zip(slugs, results):
         h = m["headline"]
+        pl = m["run"].get("placement")
+        where = ("as given" if pl is None else "the paper's way-points" if pl["paper_waypoints"]
+                 else f"centre z = {pl['centre_z']:.4g} m, scale {pl['scale']:g}")
         rows.append((slug, m["run"]["trajectory"], m["run"]["params"], "PASS" if m["checks_passed"] else "FAIL",
                      f"{h['paper_max_error']:.3f} N·m (leg {h['worst_leg']}, {100 * h['paper_max_error_relative']:.1f} %)",
-                     h["main_cause"], f"{h['all_switches_max_error']:.1e} N·m"))
-    head = ["trajectory", "params", "reference checks", "paper model's largest error", "main cause (ladder)", "all four switches"]
+                     h["main_cause"], f"{h['all_switches_max_error']:.1e} N·m", where))
+    head = ["trajectory", "params", "reference checks", "paper model's largest error", "main cause (ladder)", "all four switches",
+            "placed (docs/workspace.md)"]
     md = ["# deltarod validation campaign", "", f"Command: `{command}`", "",
           "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    md += [f"| [{r[1]}]({r[0]}/report.md) | {r[2]} | {r[3]} | {r[4]} | `{r[5]}` | {r[6]} |" for r in rows]
+    md += [f"| [{r[1]}]({r[0]}/report.md) | {r[2]} | {r[3]} | {r[4]} | `{r[5]}` | {r[6]} | {r[7]} |" for r in rows]
     files.write_text_atomic(out_dir / "index.md", "\n".join(md) + "\n")
     trs = "".join(f"<tr><td><a href='{r[0]}/report.html'>{r[1]}</a></td>" + "".join(f"<td>{c}</td>" for c in r[2:]) + "</tr>" for r in rows)
     page = ("<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>deltarod validation campaign</title>"

@@ -76,7 +76,7 @@ def control(traj, plant_spec, ff, fix, ff_spec, kp, kd, cycles, servo_rate, plan
         results[label] = r
         metrics[label] = C.metrics(r)
     out_dir = Path(out)
-    doc = {"trajectory": tr.name, "plant": plant_spec, "feedforward_params": ff_spec or plant_spec, "gains": {"kp": gains.kp, "kd": gains.kd},
+    doc = {"trajectory": tr.name, "placement": tr.placement.to_dict() if tr.placement is not None else None, "plant": plant_spec, "feedforward_params": ff_spec or plant_spec, "gains": {"kp": gains.kp, "kd": gains.kd},
            "servo_rate_hz": servo_rate, "plant_step_s": plant_step, "hold": hold, "saturation": saturation, "noise": nz, "results": metrics}
     if compare_mode:
         lab_t, lab_p = list(metrics)
