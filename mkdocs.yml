@@ -40,9 +40,12 @@ nav:
   - Home: index.md
   - Specification:
       - The specification: specification.md
+      - Modelling assumptions: modelling.md
       - Equations: equations.md
       - Paper errata: paper-errata.md
   - Workflows:
+      - Your own robot: own-robot.md
+      - Reach and workspace: workspace.md
       - Studies: studies.md
       - Identification: identification.md
       - Measured logs: measured.md

@@ -130,6 +130,9 @@ def test_specification_parameter_table_is_the_presets():
         _, unit, meaning, v_paper, v_ident, source = cells
         assert unit == params.UNITS[key], f"{key}: unit {unit!r}, the library says {params.UNITS[key]!r}"
         assert meaning
+        if key in params.OPTIONAL:  # not given in the presets: the table says so
+            assert v_paper == v_ident == "—" and getattr(paper, key) is None and getattr(ident, key) is None, key
+            continue
         for preset, cell in ((paper, v_paper), (ident, v_ident)):
             want, got = getattr(preset, key), _value(cell)
             if isinstance(want, tuple):

@@ -273,7 +273,10 @@ def test_h_does_nothing_for_the_dynamics(paper, gate):
 arm_sets = st.builds(
     lambda m_a, f_c, I_ac, I_m, m_b, m_p: params.preset("paper").replace(
         m_a=m_a, a_c=f_c * 0.385, I_ac=I_ac, I_m=I_m, m_b=m_b, m_p=m_p),
-    st.floats(0.05, 1.0), st.floats(-0.3, 1.2), st.floats(0.0, 0.02), st.floats(0.0, 0.02), st.floats(0.05, 0.5),
+    # |a_c| >= 3.85 mm or 0: MuJoCo takes a centre of mass within 1e-6 m of its body's frame to be at it
+    # (docs/mujoco.md), an engine limit this test is not about
+    st.floats(0.05, 1.0), st.one_of(st.floats(-0.3, -0.01), st.just(0.0), st.floats(0.01, 1.2)), st.floats(0.0, 0.02),
+    st.floats(0.0, 0.02), st.floats(0.05, 0.5),
     st.one_of(st.just(0.0), st.floats(0.01, 0.5)))  # MuJoCo refuses masses in (0, 1e-15] kg: not this test's subject
 
 

@@ -213,7 +213,8 @@ def test_workspace_command_writes_figure_and_table(tmp_path):
     out = tmp_path / "ws"
     res = CliRunner().invoke(main, ["workspace", "--params", "validation/small-delta.yaml", "--out", str(out)])
     assert res.exit_code == 0, res.output
-    assert sorted(p.name for p in out.iterdir()) == ["discs.csv", "workspace.json", "workspace.md", "workspace.png"]
+    assert sorted(p.name for p in out.iterdir() if p.name != ".deltarod-output.json") == [
+        "discs.csv", "workspace.json", "workspace.md", "workspace.png"]
     assert (out / "workspace.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and (out / "workspace.png").stat().st_size > 20000
     doc = json.loads((out / "workspace.json").read_text())
     prm = params.load("validation/small-delta.yaml")

@@ -403,11 +403,12 @@ def _slug(label: str) -> str:
 
 def summary_table(runs: list[dict]) -> str:
     """Terminal summary: one line per run (metrics dicts)."""
-    head = f"{'trajectory':<12} {'params':<17} {'checks':<7} {'paper max err':>14} {'rel':>7}  {'main cause':<14} {'all four':>9}"
+    w = max([17] + [len(m["run"]["params"]) for m in runs])  # a parameter file's path may be long
+    head = f"{'trajectory':<12} {'params':<{w}} {'checks':<7} {'paper max err':>14} {'rel':>7}  {'main cause':<14} {'all four':>9}"
     lines = [head, "-" * len(head)]
     for m in runs:
         h = m["headline"]
-        lines.append(f"{m['run']['trajectory']:<12} {m['run']['params']:<17} {'PASS' if m['checks_passed'] else 'FAIL':<7} "
+        lines.append(f"{m['run']['trajectory']:<12} {m['run']['params']:<{w}} {'PASS' if m['checks_passed'] else 'FAIL':<7} "
                      f"{h['paper_max_error']:>10.4f} N·m {100 * h['paper_max_error_relative']:>6.1f}%  {h['main_cause']:<14} "
                      f"{h['all_switches_max_error']:>9.1e}")
     return "\n".join(lines)
