@@ -8,7 +8,7 @@ from pathlib import Path
 
 import click
 
-from .cli_options import SEED, Finite, max_samples_option
+from .cli_options import SEED, Finite, max_samples_option, placement_options
 from .errors import DeltarodError, shown
 from .limits import MAX_SAMPLES
 
@@ -44,8 +44,9 @@ def _floats3(text: str | None, name: str, default: tuple[float, float, float]) -
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="output directory")
 @click.option("--quiet", is_flag=True)
 @max_samples_option(MAX_SAMPLES, "servo samples")
+@placement_options
 def control(traj, plant_spec, ff, fix, ff_spec, kp, kd, cycles, servo_rate, plant_step, hold, ff_substeps, saturation,
-            noise, seed, compare_mode, out, quiet, max_samples):
+            noise, seed, compare_mode, out, quiet, centre_z, scale, max_samples):
     """Closed-loop simulation: PD + torque feedforward on the reference robot (the paper's Section 5.3)."""
     from . import control as C
     from . import files, paper_model, params as P, plots
@@ -53,7 +54,7 @@ def control(traj, plant_spec, ff, fix, ff_spec, kp, kd, cycles, servo_rate, plan
 
     plant_prm = P.resolve(plant_spec)
     ff_prm = P.resolve(ff_spec) if ff_spec else plant_prm
-    tr = load_trajectory(traj)
+    tr = load_trajectory(traj, plant_prm, centre_z, scale)  # placed in the plant's workspace
     if cycles > 1:
         tr = C.cycles(tr, cycles)
     gains = C.Gains(_floats3(kp, "kp", C.Gains().kp), _floats3(kd, "kd", C.Gains().kd))
@@ -84,7 +85,7 @@ def control(traj, plant_spec, ff, fix, ff_spec, kp, kd, cycles, servo_rate, plan
         results[label] = r
         metrics[label] = C.metrics(r)
     out_dir = Path(out)
-    doc = {"trajectory": tr.name, "plant": plant_spec, "feedforward_params": ff_spec or plant_spec, "gains": {"kp": gains.kp, "kd": gains.kd},
+    doc = {"trajectory": tr.name, "placement": tr.placement.to_dict() if tr.placement is not None else None, "plant": plant_spec, "feedforward_params": ff_spec or plant_spec, "gains": {"kp": gains.kp, "kd": gains.kd},
            "servo_rate_hz": servo_rate, "plant_step_s": plant_step, "hold": hold, "saturation": saturation, "noise": nz, "results": metrics}
     if compare_mode:
         lab_t, lab_p = list(metrics)
