@@ -75,11 +75,12 @@ def test_leg_clearance_is_the_distance_to_the_reach_boundary(prm, point):
     for leg in range(3):
         if abs(c[leg]) < 1e-6:
             continue
+        a0 = prm.alpha_deg[leg]  # this leg as leg 1 of a robot (legs must be distinct): its reach alone
         try:
-            K.inverse_kinematics(prm.replace(alpha_deg=(prm.alpha_deg[leg],) * 3), p)
+            K.inverse_kinematics(prm.replace(alpha_deg=(a0, a0 - 120.0, a0 - 240.0)), p)
             reached = True
-        except UnreachableError:
-            reached = False
+        except UnreachableError as exc:
+            reached = exc.leg != 1  # the first failing leg is named: leg 1 unless it reaches
         assert reached == (c[leg] > 0)
     h = 1e-6
     grad = np.array([(K.leg_clearance(prm, p + h * e) - K.leg_clearance(prm, p - h * e))[0] / (2 * h) for e in np.eye(3)])

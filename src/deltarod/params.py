@@ -173,8 +173,10 @@ def _number(key: str, value: Any) -> float:
 
 def _out_of_range(key: str, value: float) -> str | None:
     """Why a (finite, sign-checked) value is outside the physical range of :mod:`deltarod.limits`."""
-    if key in LENGTHS or key == "a_c":
+    if key in LENGTHS:
         return limits.check_length(key, value)
+    if key == "a_c":  # a signed distance: a counterweighted arm has its centre of mass behind the motor axis
+        return limits.check_length(key, abs(value)) if value != 0 else None
     if key == "g":
         return limits.check_at_most(value, limits.MAX_GRAVITY, UNITS[key])
     if key in ("I_m", "I_ac"):
