@@ -31,8 +31,11 @@ URDF_NAME = "deltarod.urdf"
 CLOSURES_NAME = "deltarod_closures.yaml"
 SIDES = (("pos", 1.0), ("neg", -1.0))
 #: Rotational inertia given to the point-like platform (kg·m²): it never rotates, so the value does not
-#: enter any inverse-dynamics result; solvers need the platform's mass matrix block to be regular.
-PLATFORM_ROT_INERTIA = 1e-6
+#: enter any inverse-dynamics result (nor, the closures holding its orientation, any closed-loop motion);
+#: solvers need the platform's mass matrix block to be regular. Of the order of the other bodies' (a 0.2 kg
+#: disc of radius 0.1 m), not smaller: constraintDynamics' round-off on the accelerations grows as 1/value
+#: (measured on random robots: 7e-8 rad/s² at 1e-6 kg·m², 2e-11 at 1e-3, no better above).
+PLATFORM_ROT_INERTIA = 1e-3
 
 
 
