@@ -48,6 +48,7 @@ import numpy as np
 
 from . import kinematics
 from .description import PLATFORM_ROT_INERTIA, SIDES, _f, _vec
+from .errors import UnreachableError
 from .params import Params
 
 MJCF_NAME = "deltarod.xml"
@@ -135,6 +136,16 @@ def _cylinder(pad: str, pos, radius: float, half: float, rgba: str, quat=(1, 0, 
 BLUE, GREY, GREEN, DARK, ORANGE = "0.2 0.4 0.8 1", "0.6 0.6 0.65 1", "0.2 0.7 0.3 1", "0.25 0.25 0.25 1", "0.9 0.5 0.1 1"
 
 
+def _home(params: Params) -> np.ndarray:
+    """The platform's position in ``qpos0`` (m): where the arms are horizontal, or, for a robot whose bars are too
+    short for that pose (b < R + a - r), at the height of the bars' ends as they hang in ``qpos0``. Only a starting
+    pose for viewers: the closures are sites, so nothing assumes that ``qpos0`` is closed."""
+    try:
+        return kinematics.forward_kinematics(params, np.zeros(3))[0]
+    except UnreachableError:
+        return np.array([0.0, 0.0, -params.b])
+
+
 def build(params: Params) -> str:
     """The MJCF text of the SPEC's robot for ``params`` (loads in MuJoCo; see the module docstring)."""
     p = params
@@ -189,8 +200,7 @@ def build(params: Params) -> str:
     out.append('            <site name="closure_rod_end_a" pos="0 0 0" size="0.012"/>\n')
     out.append("          </body>\n        </body>\n      </body>\n    </body>\n")
     # platform: a point mass at P, free (a free joint must be a top-level body in MuJoCo), held by the closures
-    home = kinematics.forward_kinematics(p, np.zeros(3))[0]  # where the arms are horizontal
-    out.append(f'    <body name="platform" pos="{_vec(home)}">\n')
+    out.append(f'    <body name="platform" pos="{_vec(_home(p))}">\n')
     out.append('      <freejoint name="platform_free"/>\n')
     out.append(_inertial("      ", inert["platform"]))
     out.append(_cylinder("      ", (0, 0, 0), p.r + 0.015, 0.006, GREEN))
