@@ -5,6 +5,7 @@ Used by the tests and by every validation report (each check with its tolerance 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -108,20 +109,17 @@ def power_balance(ref: Reference, traj: Trajectory, st: States, tau: np.ndarray)
 
 
 def forward_consistency(ref: Reference, st: States, tau: np.ndarray) -> float:
-    """Largest |a - planned a| when Pinocchio's constraintDynamics is driven by the computed torques."""
+    """Largest |a - planned a| when the closed loop's forward dynamics (Pinocchio's constraintDynamics, see
+    :class:`deltarod.closed_loop.ForwardDynamics`) is driven by the computed torques; NaN if it is not finite."""
     model = ref.model
-    data = model.createData()
-    cms, cds = ref.loop.constraint_models()
-    pin.initConstraintDynamics(model, data, cms, cds)
-    settings = pin.ProximalSettings(1e-14, 0.0, 10)
+    forward = CL.ForwardDynamics(ref.loop, 1e-14)
     act = list(ref.loop.actuated_v)
-    worst = 0.0
+    err = np.empty(st.q.shape[0])
     for k in range(st.q.shape[0]):
         u = -CL.generalized_loads(model, st.v[k])
         u[act] += tau[k]
-        a = pin.constraintDynamics(model, data, st.q[k], st.v[k], u, cms, cds, settings)
-        worst = max(worst, float(np.abs(a - st.a[k]).max()))
-    return worst
+        err[k] = np.abs(forward(st.q[k], st.v[k], u) - st.a[k]).max()
+    return float(err.max(initial=0.0)) if np.all(np.isfinite(err)) else math.nan
 
 
 def run_all(ref: Reference, traj: Trajectory, st: States | None = None, tau: np.ndarray | None = None) -> list[Check]:
@@ -140,5 +138,6 @@ def run_all(ref: Reference, traj: Trajectory, st: States | None = None, tau: np.
               f"max |Σ tau·dtheta − dE/dt − damping − friction| / {peak:.4g} W; dE/dt "
               + ("8th-order on the analytic trajectory" if analytic else "4th-order on the samples")),
         Check("forward consistency", forward_consistency(ref, st, tau), TOLERANCES["forward_consistency"], "rad/s², m/s²",
-              "largest |constraintDynamics(tau) − planned acceleration| over all joints and samples"),
+              "largest |constraintDynamics(tau) − planned acceleration| over all joints and samples (the KKT system solved "
+              "densely where a body and all it carries are massless)"),
     ]

@@ -183,6 +183,48 @@ def inverse_dynamics(cl: ClosedLoop, data: pin.Data, q: np.ndarray, v: np.ndarra
     return velocity_map(cl, data, q).T @ tau_tree
 
 
+class ForwardDynamics:
+    """Accelerations (nv,) of a closed loop under generalized forces ``u`` (nv,) N, N·m: ``M a + nle = u + J_c^T
+    lambda`` with the closures' accelerations ``J_c a + drift = -Kp e - Kd de`` (e, de the closures' position and
+    velocity residuals; Baumgarte gains ``baumgarte`` = (Kp, Kd), 0 by default).
+
+    Pinocchio's ``constraintDynamics`` (sparse) when every joint carries some mass (itself or below it): its
+    factorization pivots on those masses, and returns NaN when a body and all it carries are massless (a zero
+    platform or lower-rod mass, allowed by the parameters). Then the same KKT system is solved densely, which needs
+    only that the loop has inertia along every motion the closures allow."""
+
+    def __init__(self, cl: ClosedLoop, accuracy: float = 1e-12, baumgarte: tuple[float, float] = (0.0, 0.0)):
+        self.cl = cl
+        self.data = cl.model.createData()
+        self.kp, self.kd = (float(x) for x in baumgarte)
+        pin.computeSubtreeMasses(cl.model, self.data)
+        #: Whether Pinocchio's constraintDynamics is used (else the dense KKT solve).
+        self.sparse = bool(min(self.data.mass[1:], default=1.0) > 0.0)
+        if self.sparse:
+            self.cms, self.cds = cl.constraint_models()
+            for cm in self.cms:
+                cm.m_baumgarte_parameters.Kp = self.kp  # scalar gains in pin 4.1 (NOTES-pinocchio)
+                cm.m_baumgarte_parameters.Kd = self.kd
+            pin.initConstraintDynamics(cl.model, self.data, self.cms, self.cds)
+            self.settings = pin.ProximalSettings(accuracy, 0.0, 10)
+
+    def __call__(self, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:
+        cl, data = self.cl, self.data
+        if self.sparse:
+            return pin.constraintDynamics(cl.model, data, q, v, u, self.cms, self.cds, self.settings)
+        nv = cl.model.nv
+        M = pin.crba(cl.model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle
+        b = pin.nonLinearEffects(cl.model, data, q, v)
+        Jc = jacobian(cl, data, q)
+        target = -acceleration_residual(cl, data, q, v, np.zeros(nv))  # J_c a must cancel the drift ...
+        if self.kp or self.kd:  # ... and, with Baumgarte, pull the residuals back
+            target -= self.kp * residual(cl, data, q) + self.kd * velocity_residual(cl, data, q, v)
+        k = Jc.shape[0]
+        K = np.block([[M, Jc.T], [Jc, np.zeros((k, k))]])
+        return np.linalg.solve(K, np.concatenate([u - b, target]))[:nv]
+
+
 def constraint_forces(cl: ClosedLoop, data: pin.Data, q: np.ndarray, v: np.ndarray, a: np.ndarray,
                       tau_act: np.ndarray) -> np.ndarray:
     """Closure forces lambda (3m,) N with rnea + loads = S^T tau_act + J_c^T lambda (on point1; -lambda on point2)."""

@@ -72,12 +72,7 @@ class Plant:
         self.ref = reference.build(params)
         self.model = self.ref.model
         self.data = self.model.createData()
-        self.cms, self.cds = self.ref.loop.constraint_models()
-        for cm in self.cms:
-            cm.m_baumgarte_parameters.Kp = baumgarte[0]  # scalar gains in pin 4.1 (NOTES-pinocchio)
-            cm.m_baumgarte_parameters.Kd = baumgarte[1]
-        pin.initConstraintDynamics(self.model, self.data, self.cms, self.cds)
-        self.settings = pin.ProximalSettings(1e-12, 0.0, 10)
+        self.dynamics = CL.ForwardDynamics(self.ref.loop, 1e-12, baumgarte)
         self.act = list(self.ref.loop.actuated_v)
         self.params = params
 
@@ -85,7 +80,7 @@ class Plant:
         """Joint accelerations (nv,) for motor torques ``tau_act`` (3,) N·m, with friction and damping."""
         u = -CL.generalized_loads(self.model, v)
         u[self.act] += tau_act
-        return pin.constraintDynamics(self.model, self.data, q, v, u, self.cms, self.cds, self.settings)
+        return self.dynamics(q, v, u)
 
     def step(self, q: np.ndarray, v: np.ndarray, tau_act: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """One RK4 step of length ``dt`` s with the torque held (on the configuration manifold via pin.integrate)."""
