@@ -286,7 +286,11 @@ def conditioning(Y: np.ndarray) -> tuple[float, float]:
 def least_squares(Y: np.ndarray, y: np.ndarray, names: Sequence[str], prior: Mapping[str, float] | None = None,
                   rtol: float = 1e-9) -> Fit:
     """Fit ``y (n,) ≈ Y (n, p) pi``, finding the base parameters by QR with column pivoting of the
-    column-normalised Y (a column is dependent when its pivot is below ``rtol`` times the first)."""
+    column-normalised Y (a column is dependent when its pivot is below ``rtol`` times the first).
+
+    A column whose norm is below ``rtol`` times the largest one's (in the parameters' SI units) is round-off, not
+    excitation -- the upper rod's mass on a motion along the rod's axis, where the rod does not turn -- and is not
+    identified: normalised to unit norm it would look independent and be given a made-up value."""
     names = tuple(names)
     Y = np.asarray(Y, dtype=float)
     y = np.asarray(y, dtype=float).reshape(-1)
@@ -294,8 +298,9 @@ def least_squares(Y: np.ndarray, y: np.ndarray, names: Sequence[str], prior: Map
     if not (np.all(np.isfinite(Y)) and np.all(np.isfinite(y))):
         raise DeltarodError("identification: the regressor or the measured torques are not finite")
     norms = np.linalg.norm(Y, axis=0)
-    scale = np.where(norms > 0, norms, 1.0)
-    Yn = Y / scale
+    excited = norms > rtol * norms.max(initial=0.0)
+    scale = np.where(excited, norms, 1.0)
+    Yn = np.where(excited, Y / scale, 0.0)
     _, R, piv = scipy.linalg.qr(Yn, mode="economic", pivoting=True)
     d = np.abs(np.diag(R))
     if d.size == 0 or d[0] == 0:
