@@ -1,10 +1,24 @@
-"""Shared fixtures for the foundation tests (parameters, trajectories, kinematics, files, CLI)."""
+"""Shared fixtures for the foundation tests (parameters, trajectories, kinematics, files, CLI), and the
+hypothesis settings profiles of the property-based tests.
+
+Profiles (``HYPOTHESIS_PROFILE=NAME``): ``ci`` (the default) draws a fixed, derandomized sequence of examples,
+so that every run checks the same robots; ``long`` draws 20 times as many examples per test (tests scale their
+``max_examples`` by the profile's, see tests/test_differential.py), with a fresh random seed each run.
+No example database is written in either (nothing is left in the working tree).
+"""
 
 from __future__ import annotations
 
+import os
+
 import pytest
+from hypothesis import settings
 
 from deltarod import params, trajectories
+
+settings.register_profile("ci", max_examples=100, derandomize=True, database=None, deadline=None, print_blob=True)
+settings.register_profile("long", max_examples=2000, derandomize=False, database=None, deadline=None, print_blob=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 
 @pytest.fixture(scope="session")
