@@ -1,10 +1,11 @@
 """Torque feedforward control in closed-loop simulation (the paper's Section 5.3).
 
 The plant is the reference's constrained forward dynamics (Pinocchio ``constraintDynamics`` on the closed-loop
-model) integrated with RK4, with actuator friction and slide damping as its parameters say, optional torque
-saturation, and the controller's torque held over each servo period (zero-order hold). The controller sees
-only the measured motor angles and rates (plus optional noise): joint-space PD on the desired joint
-trajectory plus a feedforward from a chosen model.
+model, or the same KKT system solved densely for a massless platform or rod; see
+:class:`deltarod.closed_loop.ForwardDynamics`) integrated with RK4, with actuator friction and slide damping as
+its parameters say, optional torque saturation, and the controller's torque held over each servo period
+(zero-order hold). The controller sees only the measured motor angles and rates (plus optional noise):
+joint-space PD on the desired joint trajectory plus a feedforward from a chosen model.
 
 Feedforward timing (``hold``): a held torque acts over [t_k, t_k + T].
 - ``midpoint`` (default, any model): the model's torque at the middle of the interval, t_k + T/2. The velocity
