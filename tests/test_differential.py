@@ -147,6 +147,7 @@ def robots(draw, segments=(1, 3), rates=(100, 200), zeros=True, seconds=(0.15, 0
         assume(np.linalg.norm(direction) > 0.2)
         direction /= np.linalg.norm(direction)
         points.append(tuple(float(x) for x in centre + size * direction))
+        assume(math.dist(points[-1], points[-2]) > 0.01 * trial.b)  # every segment moves
     durations = tuple(draw(st.integers(math.ceil(seconds[0] * rate), math.floor(seconds[1] * rate))) / rate
                       for _ in range(n))
     traj = trajectory(points, durations, rate)
@@ -336,24 +337,35 @@ def test_forward_consistency_is_not_finite_on_nan():
 
 # ------------------------------------------------------------------------------------------------ control
 @settings(max_examples=examples(6), suppress_health_check=SLOW)
-@given(case=robots(segments=(1, 1), rates=(100,), seconds=(0.1, 0.2)))
+@given(case=robots(segments=(1, 1), rates=(100,), seconds=(0.2, 0.35)))
 def test_discrete_hold_tracks_to_the_presets_tolerance(case: Case):
     """The closed-loop plant fed the exact sampled-data feedforward (hold 'discrete') tracks as on the presets
     (tests/test_control.py): below 1e-6 rad at 1 kHz with 1 ms plant steps; and below 1e-9 rad against a plant
-    integrated 4 times finer. The finer-plant check is made without Coulomb friction: f_c sign(dtheta) makes the
-    equations of motion discontinuous where a joint starts or reverses, and two fixed-step RK4 integrations of a
-    discontinuous right-hand side differ by O(h) there (measured 4.7e-6 rad on the paper-identified preset's gate)."""
+    integrated 4 times finer.
+
+    Coulomb friction f_c sign(dtheta) makes the equations of motion discontinuous where a joint starts or
+    reverses. With the same steps, the angle reached after a servo period is then discontinuous in the held
+    torque (a stage velocity of RK4 changes sign), and no held torque may land exactly on the plan: the first
+    period from rest can miss it by up to about f_c T² / I_u, which the PD then corrects; that is added to the
+    bound (measured up to 1.4e-6 rad). The finer-plant check is made without it: two fixed-step integrations of
+    a discontinuous right-hand side differ by O(h) (measured 4.7e-6 rad on the paper-identified preset's gate).
+    The PD gains are the defaults scaled by the arm's inertia I_u against the paper's: the default kd = 30 N·m·s/rad
+    held over 1 ms destabilises the loop of an arm below kd T / 2 = 0.015 kg·m² (the sampled D term's gain
+    kd T / I passes 2), which says nothing about the feedforward."""
     prm, tr = case.params, case.traj
-    same = control.simulate(control.Plant(prm), tr, "exact", hold="discrete")
+    scale = prm.I_u / params.preset("paper").I_u
+    gains = control.Gains(tuple(k * scale for k in control.Gains().kp), tuple(k * scale for k in control.Gains().kd))
+    same = control.simulate(control.Plant(prm), tr, "exact", hold="discrete", gains=gains)
     err = float(np.abs(same.error).max())
     smooth = prm.replace(f_c=0.0)
-    fine = control.simulate(control.Plant(smooth), tr, "exact", hold="discrete", plant_dt=2.5e-4)
+    fine = control.simulate(control.Plant(smooth), tr, "exact", hold="discrete", plant_dt=2.5e-4, gains=gains)
     err_fine = float(np.abs(fine.error).max())
     counted("discrete-hold control")
     record("tracking, same steps, rad", err)
     record("tracking, plant 4x finer (f_c = 0), rad", err_fine)
     assert np.abs(same.dtheta_d).max() > 0.05  # it moved
-    assert err < 1e-6 and err_fine < 1e-9, (err, err_fine)
+    T = 1e-3  # s, the default servo period
+    assert err < 1e-6 + prm.f_c * T**2 / prm.I_u and err_fine < 1e-9, (err, err_fine)
 
 
 # ------------------------------------------------------------------------------------------------ identification
@@ -371,8 +383,7 @@ def test_exact_identification_recovers_the_robot(case: Case):
     mass acts through nothing the data see (its inertia is in I_u): it must be reported as not identifiable.
     Motions along which the rod does not turn (test_identification_on_the_rod_axis) are left out."""
     prm, tr = case.params, case.traj
-    d = tr.p / np.linalg.norm(tr.p, axis=1)[:, None]
-    assume(np.arccos(np.clip(d @ d[0], -1.0, 1.0)).max() > 0.01)  # rad: the rod turns
+    assume(rod_turns(tr))
     m, m0 = I.measure(prm, tr), I.measure(prm, tr, rod=False)
     ident = I.identify(m, prm, "all", without_rod=m0)
     truth = I.parameter_values(prm)
@@ -457,14 +468,25 @@ PER_KEY = [k for k in params.UNITS if k != "alpha_deg"] + [f"alpha_deg[{i}]" for
 
 
 def _perturbed(prm: Params, key: str, sign: float) -> Params:
-    """``prm`` with ``key`` moved: loads and g by 10 %, lengths by 1 %, a leg angle by 1 deg (``sign`` +1 or -1)."""
+    """``prm`` with ``key`` moved (``sign`` +1 or -1): loads and g by 10 %, the geometry by 1 %, a leg angle by
+    1 deg, a rod length by 0.4 ROD_MARGIN (so that the rod still fits the motion in one direction at least)."""
     if key.startswith("alpha_deg"):
         i = int(key[len("alpha_deg[")])
         alpha = list(prm.alpha_deg)
         alpha[i] += sign * 1.0
         return prm.replace(alpha_deg=tuple(alpha))
+    value = getattr(prm, key)
+    if key in ("l1", "l2"):
+        return prm.replace(**{key: value + sign * 0.4 * ROD_MARGIN})
     step = 0.01 if key in params.LENGTHS and key != "h" else 0.1
-    return prm.replace(**{key: getattr(prm, key) * (1.0 + sign * step)})
+    return prm.replace(**{key: value * (1.0 + sign * step)})
+
+
+def rod_turns(traj: Trajectory, angle: float = 0.01) -> bool:
+    """Whether the rod's direction changes by more than ``angle`` rad along the motion. On a motion along the rod's
+    axis it does not: the upper rod never moves, and nothing depends on l1, l2 or m_l1."""
+    d = traj.p / np.linalg.norm(traj.p, axis=1)[:, None]
+    return bool(np.arccos(np.clip(d @ d[0], -1.0, 1.0)).max() > angle)
 
 
 @pytest.mark.parametrize("key", PER_KEY)
@@ -473,8 +495,9 @@ def _perturbed(prm: Params, key: str, sign: float) -> Params:
 def test_each_key_changes_the_torques(key, case: Case):
     """On a moving robot (velocity, acceleration, joint speed, rod sliding), changing any parameter key moves the
     reference's torques, and the paper's model (all switches) moves by the same amount; a key of NO_EFFECT
-    moves neither beyond round-off."""
+    moves neither beyond round-off. Motions along the rod's axis are left out (see rod_turns)."""
     prm, tr = case.params, case.traj
+    assume(rod_turns(tr))
     dth = kinematics.trajectory_joints(prm, tr).dtheta
     assert moving_fraction(dth) > 0.5
     tau = reference.build(prm).torques(tr)

@@ -16,6 +16,9 @@ Feedforward timing (``hold``): a held torque acts over [t_k, t_k + T].
   solved, interval by interval, so that the model, integrated with its own RK4 (``ff_substeps`` per period),
   reaches the planned motor angles exactly at every servo instant; the D term then tracks the rates the model
   has under those torques. What remains is the difference between the model's and the plant's integration.
+  With Coulomb friction no torque may land exactly where a joint starts from rest or reverses: f_c sign(dtheta)
+  makes the angle reached after a period jump with the held torque, and the Newton solve keeps its last
+  iterate (a miss of up to about f_c T² / I_u, which the PD corrects).
 """
 
 from __future__ import annotations
