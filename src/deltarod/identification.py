@@ -129,7 +129,7 @@ class Regressor:
 
 
 def _unit_sets(base: Params) -> tuple[Params, Params]:
-    one = base.replace(I_m=0.0, m_a=1.0, m_b=1.0, m_p=1.0, m_l1=1.0, m_l2=0.0, c_d=1.0, f_v=1.0, f_c=0.0)
+    one = base.replace(I_m=1.0, m_a=1.0, m_b=1.0, m_p=1.0, m_l1=1.0, m_l2=0.0, c_d=1.0, f_v=1.0, f_c=0.0)
     return one, one.replace(m_l1=0.0, m_l2=1.0, c_d=0.0)
 
 
@@ -139,8 +139,8 @@ def regressor(base: Params, traj: Trajectory, fix: Iterable[str] | str = frozens
     ``base``; its masses do not matter). ``names`` defaults to :func:`parameter_names`.
 
     Built from the model's torque terms at unit parameters: ``arms_gravity`` at m_a = 1 is m_a's column (with
-    I_u identified, m_a's inertia belongs to I_u); ``arms_inertia`` at I_m = 0, m_a = 1 is ``a²/3 ddθ``, I_u's
-    column is ``ddθ``; the bars' terms at m_b = 1 less ``a² ddθ`` are m_b's column; the platform's at m_p = 1;
+    I_u identified, m_a's inertia belongs to I_u); ``arms_inertia`` at I_m = 1, m_a = 1 is ``(1 + a²/3) ddθ``
+    (the arm's own inertia in place of a²/3 with the optional arm keys), I_u's column is ``ddθ``; the bars' terms at m_b = 1 less ``a² ddθ`` are m_b's column; the platform's at m_p = 1;
     the friction term at f_v = 1, f_c = 0 is ``dθ`` and f_c's column ``sign(dθ)``; the rod's terms at
     (m_l1, m_l2, c_d) = (1, 0, 1) and (0, 1, 0). Raises :class:`~deltarod.errors.UnreachableError` naming the
     first sample out of reach."""
@@ -149,8 +149,9 @@ def regressor(base: Params, traj: Trajectory, fix: Iterable[str] | str = frozens
     one, two = _unit_sets(base)
     T1 = paper_model.terms(one, traj, fix)
     a2 = base.a**2
-    # arms_inertia at m_a = 1, I_m = 0 is the arm's own inertia per unit mass times ddθ (a²/3 for the uniform arm)
-    ddth = T1["arms_inertia"] * (3.0 / a2) if base.a_c is None and base.I_ac is None else T1["arms_inertia"] / one.arm_inertia
+    # arms_inertia at I_m = 1, m_a = 1 is (1 + the arm's own inertia) ddθ: never 0, even for an arm with its mass
+    # on the motor axis and no inertia of its own (a_c = I_ac = 0), which left I_u's column 0/0 at I_m = 0
+    ddth = T1["arms_inertia"] / (one.I_m + one.arm_inertia)
     cols = {"I_u": ddth, "m_a": T1["arms_gravity"], "m_b": T1["bars_gravity"] + T1["bars_inertia"] - a2 * ddth,
             "m_p": T1["platform_gravity"] + T1["platform_inertia"], "f_v": T1["friction"], "f_c": np.sign(T1["friction"]),
             "m_l1": T1["rod_gravity"] + T1["rod_inertia"], "c_d": T1["rod_damping"]}
