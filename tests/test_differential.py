@@ -1,7 +1,8 @@
 """Differential tests over random robots: every engine, every check, every parameter key.
 
-Each example is a random valid robot -- every key of the parameter file drawn over a physical range, leg angles
-up to 25 deg away from 0/120/240 deg, gravity from zero to 10.5 m/s² -- with a random smooth motion inside its
+Each example is a random valid robot -- every key of the parameter file drawn over a physical range (the optional
+upper-arm keys a_c, I_ac absent or given), leg angles up to 25 deg away from 0/120/240 deg, gravity from zero to
+10.5 m/s² -- with a random smooth motion inside its
 reach (rest-to-rest quintic segments through random way-points around a pose where the legs meet, kept away
 from the legs' and the platform's singular poses, the rod's lengths chosen so that it can follow:
 ``max(l1, l2) <= |P| <= l1 + l2``). On it:
@@ -78,8 +79,12 @@ PARALLEL_COND = 20.0
 ROD_COS = 0.3
 #: Distance (m) the rod keeps from its shortest (max(l1, l2)) and longest (l1 + l2) lengths.
 ROD_MARGIN = 0.01
-#: Params refuses l1 + l2 below the standard trajectories' reach (issue 15 removes that rule): drawn rods meet it.
-REACH_RULE = params.standard_reach() if hasattr(params, "standard_reach") else 0.0
+#: The optional upper-arm keys: a_c (signed, m) drawn as a fraction of a; I_ac (kg·m²) as a fraction of m_a a².
+ARM_COM = (-0.3, 0.8)
+ARM_INERTIA = (0.0, 0.2)
+#: MuJoCo puts a centre of mass within 1e-6 m of its body's frame at the frame (docs/mujoco.md): a drawn a_c
+#: closer to the motor axis than this is rounded to 0, as that page says to do.
+COM_SNAP = 1e-5
 
 
 @dataclass(frozen=True, repr=False)
@@ -123,8 +128,10 @@ def away_from_singular(prm: Params, traj: Trajectory) -> bool:
 @st.composite
 def robots(draw, segments=(1, 3), rates=(100, 200), zeros=True, seconds=(0.15, 0.45)) -> Case:
     """A random valid robot with a random smooth motion in its reach: ``segments`` rest-to-rest moves of
-    ``seconds`` each, sampled at one of ``rates`` Hz. ``zeros``: loads may be exactly zero and g is 0 or in
-    [0.05, 2] or [9, 10.5] m/s²; without, every load is positive and g >= 0.1 m/s²."""
+    ``seconds`` each, sampled at one of ``rates`` Hz. ``zeros``: loads may be exactly zero, g is 0 or in
+    [0.05, 2] or [9, 10.5] m/s², the arm keys absent or anywhere; without, every load is positive, g >= 0.1 m/s²,
+    and a_c and I_ac are given, the centre of mass off the motor axis (with it on the axis and I_ac given, the
+    arm's mass changes no torque)."""
     alpha = tuple(base + draw(st.floats(-ALPHA_SPREAD, ALPHA_SPREAD)) for base in LEG_ANGLES)
     values = {k: draw(st.floats(lo, hi)) for k, (lo, hi) in GEOMETRY.items()}
     for k, (lo, hi) in LOADS.items():
@@ -132,6 +139,13 @@ def robots(draw, segments=(1, 3), rates=(100, 200), zeros=True, seconds=(0.15, 0
         values[k] = draw(st.one_of(st.just(0.0), value) if zeros and k not in NONZERO else value)
     small = st.one_of(st.just(0.0), st.floats(0.05, 2.0)) if zeros else st.floats(0.1, 2.0)  # zero g, the Moon's
     values["g"] = draw(st.one_of(st.floats(9.0, 10.5), small))
+    # the optional arm keys: absent (a uniform arm), or a centre of mass anywhere from behind the motor axis
+    # (counterweighted) to near the elbow, and an inertia about it
+    off_axis = st.one_of(st.floats(0.05, ARM_COM[1]), st.floats(ARM_COM[0], -0.05))  # a_c = 0: m_a acts on nothing
+    com = draw(st.one_of(st.just(None), st.floats(*ARM_COM)) if zeros else off_axis)
+    values["a_c"] = None if com is None else (0.0 if abs(com * values["a"]) < COM_SNAP else com * values["a"])
+    inertia = draw(st.one_of(st.just(None), st.floats(*ARM_INERTIA)) if zeros else st.floats(0.01, ARM_INERTIA[1]))
+    values["I_ac"] = None if inertia is None else inertia * values["m_a"] * values["a"] ** 2
     trial = Params(**values, alpha_deg=alpha, l1=1.0, l2=1.0)  # rod lengths chosen below, for the motion
     theta0 = draw(st.floats(0.1, 1.2))
     try:
@@ -153,7 +167,7 @@ def robots(draw, segments=(1, 3), rates=(100, 200), zeros=True, seconds=(0.15, 0
     traj = trajectory(points, durations, rate)
     assume(away_from_singular(trial, traj))
     L = np.linalg.norm(traj.p, axis=1)
-    shortest = max(L.max() + ROD_MARGIN, REACH_RULE + 1e-9)  # l1 + l2 at least
+    shortest = L.max() + ROD_MARGIN  # l1 + l2 at least
     longest = L.min() - ROD_MARGIN  # l1 and l2 at most
     assume(2.0 * longest >= shortest + 1e-6)
     l1 = draw(st.floats(max(shortest - longest, 0.02), longest))
@@ -379,15 +393,16 @@ TYPICAL = {"I_u": 1e-3, "m_a": 0.01, "m_b": 0.01, "m_p": 0.01, "f_v": 0.01, "f_c
 def test_exact_identification_recovers_the_robot(case: Case):
     """Noise-free virtual measurements of the random robot (the reference, with and without its rod) identify it
     with the exact model in the paper's two steps: each parameter to 1e-6 relative (as on the preset,
-    tests/test_identification.py), a zero one to 1e-6 of its unit's typical size. With g = 0 the upper arm's
-    mass acts through nothing the data see (its inertia is in I_u): it must be reported as not identifiable.
+    tests/test_identification.py), a zero one to 1e-6 of its unit's typical size. With g = 0, or the arm's
+    centre of mass on the motor axis (a_c = 0), the upper arm's mass acts through nothing the data see (its
+    inertia is in I_u): it must be reported as not identifiable.
     Motions along which the rod does not turn (test_identification_on_the_rod_axis) are left out."""
     prm, tr = case.params, case.traj
     assume(rod_turns(tr))
     m, m0 = I.measure(prm, tr), I.measure(prm, tr, rod=False)
     ident = I.identify(m, prm, "all", without_rod=m0)
     truth = I.parameter_values(prm)
-    expected = set(I.PARAMETERS) - ({"m_a"} if prm.g == 0 else set())
+    expected = set(I.PARAMETERS) - ({"m_a"} if prm.g == 0 or prm.arm_com == 0 else set())
     assert set(ident.identified) == expected
     rel = {k: abs(ident.values[k] - truth[k]) / max(abs(truth[k]), TYPICAL[k]) for k in ident.identified}
     counted("identification")
@@ -404,6 +419,18 @@ def test_identification_on_the_rod_axis():
     m, m0 = I.measure(prm, tr), I.measure(prm, tr, rod=False)
     ident = I.identify(m, prm.replace(m_l1=0.05), "all", without_rod=m0)  # a wrong prior, to see it is kept
     assert "m_l1" not in ident.identified and ident.values["m_l1"] == 0.05
+    truth = I.parameter_values(prm)
+    for k in ident.identified:
+        assert abs(ident.values[k] - truth[k]) <= 1e-6 * max(abs(truth[k]), TYPICAL[k]), k
+
+
+def test_identification_arm_mass_on_the_motor_axis():
+    """An upper arm with its centre of mass on the motor axis and no inertia of its own (a_c = I_ac = 0, a valid
+    set): its mass acts on nothing and is not identified; the rest is recovered (I_u's column was 0/0 before)."""
+    prm = params.preset("paper-identified").replace(alpha_deg=(3.0, 124.0, 236.0), a_c=0.0, I_ac=0.0, I_m=0.01)
+    tr = trajectory([(0.0, 0.0, -0.8), (0.08, -0.05, -0.85), (-0.05, 0.06, -0.78)], (0.3, 0.25), 200)
+    ident = I.identify(I.measure(prm, tr), prm, "all", without_rod=I.measure(prm, tr, rod=False))
+    assert set(ident.identified) == set(I.PARAMETERS) - {"m_a"}
     truth = I.parameter_values(prm)
     for k in ident.identified:
         assert abs(ident.values[k] - truth[k]) <= 1e-6 * max(abs(truth[k]), TYPICAL[k]), k
@@ -468,8 +495,9 @@ PER_KEY = [k for k in params.UNITS if k != "alpha_deg"] + [f"alpha_deg[{i}]" for
 
 
 def _perturbed(prm: Params, key: str, sign: float) -> Params:
-    """``prm`` with ``key`` moved (``sign`` +1 or -1): loads and g by 10 %, the geometry by 1 %, a leg angle by
-    1 deg, a rod length by 0.4 ROD_MARGIN (so that the rod still fits the motion in one direction at least)."""
+    """``prm`` with ``key`` moved (``sign`` +1 or -1): loads, g and I_ac by 10 %, the geometry by 1 %, a leg angle
+    by 1 deg, a_c by 1 % of a, a rod length by 0.4 ROD_MARGIN (so that the rod still fits the motion in one
+    direction at least)."""
     if key.startswith("alpha_deg"):
         i = int(key[len("alpha_deg[")])
         alpha = list(prm.alpha_deg)
@@ -478,6 +506,8 @@ def _perturbed(prm: Params, key: str, sign: float) -> Params:
     value = getattr(prm, key)
     if key in ("l1", "l2"):
         return prm.replace(**{key: value + sign * 0.4 * ROD_MARGIN})
+    if key == "a_c":  # signed, may be 0
+        return prm.replace(a_c=value + sign * 0.01 * prm.a)
     step = 0.01 if key in params.LENGTHS and key != "h" else 0.1
     return prm.replace(**{key: value * (1.0 + sign * step)})
 
