@@ -290,12 +290,33 @@ ROWS = [
     Row("wrong type", lambda d, o: ["control", "--cycles", "two", "--out", o / "c"], "'--cycles': 'two' is not a valid integer"),
     Row("bad choice", lambda d, o: ["torques", "--trajectory", "gate", "--model", "exact", "--out", o / "t.csv"],
         "'--model': 'exact' is not one of"),
+    # ---- section 2: outputs that would delete or overwrite a user's file (the folder "out" holds mine.txt)
+    Row("validate into a folder of the user's", lambda d, o: ["validate", "--quiet", "--out", o], "mine.txt"),
+    Row("control into a folder of the user's", lambda d, o: ["control", "--quiet", "--out", o], "mine.txt"),
+    Row("urdf into a folder of the user's", lambda d, o: ["urdf", "--out", o], "mine.txt"),
+    Row("study into a folder of the user's", lambda d, o: ["study", "speed", "--quiet", "--out", o], "mine.txt"),
+    Row("torques over a user's file", lambda d, o: ["torques", "--trajectory", "gate", "--out", o / "mine.txt"], "mine.txt"),
+    Row("--terms over a user's file", lambda d, o: ["torques", "--trajectory", "gate", "--out", o / "t.csv",
+                                                    "--terms", o / "mine.txt"], "mine.txt"),
+    Row("a failed re-run leaves the earlier urdf output whole",
+        lambda d, o: [*_earlier(o / "u", ["urdf", "--out", o / "u"]), "urdf", "--params", P("m_p: -1\n")(d), "--out", o / "u"],
+        "m_p must not be negative"),
+    Row("a failed re-run leaves the earlier torques whole",
+        lambda d, o: [*_earlier(o / "t.csv", ["torques", "--trajectory", "line", "--out", o / "t.csv"]), "torques",
+                      "--trajectory", "static:0,0,-2", "--out", o / "t.csv"], "at sample 0"),
 ]
 
 
 def _bytes(d: Path, name: str, data: bytes) -> Path:
     (d / name).write_bytes(data)
     return d / name
+
+
+def _earlier(path: Path, args: list) -> list:
+    """Write ``path`` with deltarod first (an earlier good output that the failing row must leave whole)."""
+    r = CliRunner().invoke(main, [str(a) for a in args])
+    assert r.exit_code == 0 and path.exists(), r.output
+    return []
 
 
 def _text(d: Path, name: str, text: str) -> Path:
