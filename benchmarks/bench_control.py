@@ -13,7 +13,8 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 from common import long_gate, machine  # noqa: E402
 
-from deltarod import control, preset  # noqa: E402
+from deltarod import preset  # noqa: E402
+from deltarod.analysis import control
 
 
 def main() -> None:

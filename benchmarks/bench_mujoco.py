@@ -13,7 +13,9 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 from common import best_of, machine  # noqa: E402
 
-from deltarod import mujoco_reference as MR, preset, reference, trajectories  # noqa: E402
+from deltarod import preset  # noqa: E402
+from deltarod.core import trajectories
+from deltarod.models import mujoco_reference as MR, reference
 
 
 def main() -> None:

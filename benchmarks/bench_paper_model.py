@@ -1,4 +1,4 @@
-"""Cost of the paper model (deltarod.paper_model): per sample over a long trajectory, and per single-sample call.
+"""Cost of the paper model (deltarod.models.paper_model): per sample over a long trajectory, and per single-sample call.
 
 Run:  python benchmarks/bench_paper_model.py [--samples-seconds 100] [--calls 20000]
 """
@@ -14,8 +14,10 @@ import time
 
 import numpy as np
 
-from deltarod import paper_model as pm, preset, trajectories
-from deltarod.trajectories import Trajectory
+from deltarod import preset
+from deltarod.core import trajectories
+from deltarod.models import paper_model as pm
+from deltarod.core.trajectories import Trajectory
 
 
 def long_trajectory(seconds: float) -> Trajectory:

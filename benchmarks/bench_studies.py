@@ -1,4 +1,4 @@
-"""Cost of a workspace study (deltarod.studies): a 21 x 21 map at one height, 441 cases of 601 samples, each the
+"""Cost of a workspace study (deltarod.analysis.studies): a 21 x 21 map at one height, 441 cases of 601 samples, each the
 reference's terms and the paper model with the full ladder (six rungs), on the local process pool.
 
 Target: under 30 s of wall time on a 2-core laptop.
@@ -20,7 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from common import machine  # noqa: E402
 
-from deltarod import studies  # noqa: E402
+from deltarod.analysis import studies  # noqa: E402
 
 
 def main() -> None:

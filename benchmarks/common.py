@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 
-from deltarod import trajectories
+from deltarod.core import trajectories
 
 
 def machine() -> str:

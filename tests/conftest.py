@@ -14,7 +14,7 @@ import os
 import pytest
 from hypothesis import settings
 
-from deltarod import params, trajectories
+from deltarod.core import params, trajectories
 
 settings.register_profile("ci", max_examples=100, derandomize=True, database=None, deadline=None, print_blob=True)
 settings.register_profile("long", max_examples=2000, derandomize=False, database=None, deadline=None, print_blob=True)

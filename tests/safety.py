@@ -18,7 +18,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from deltarod import output
+from deltarod.core import output
 
 FOLDER = "<folder>"
 

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from deltarod import files, kinematics, params, trajectories
+from deltarod.core import files, params, trajectories
+from deltarod.robots.delta_rod import kinematics
 from deltarod.cli import main
 
 JOINT_HEADER = "t,theta1,theta2,theta3,dtheta1,dtheta2,dtheta3,ddtheta1,ddtheta2,ddtheta3"  # SPEC.md

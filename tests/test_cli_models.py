@@ -7,9 +7,11 @@ import json
 import numpy as np
 from click.testing import CliRunner
 
-from deltarod import files, paper_model, preset, reference, trajectories
+from deltarod import preset
+from deltarod.core import files, trajectories
+from deltarod.models import paper_model, reference
 from deltarod.cli import main
-from deltarod.terms import read_terms
+from deltarod.core.terms import read_terms
 
 
 def test_torques_paper_model_with_fix(tmp_path):

@@ -24,7 +24,7 @@ import pytest
 from click.testing import CliRunner
 
 import safety
-from deltarod import files, params, trajectories
+from deltarod.core import files, params, trajectories
 from deltarod.cli import main
 
 TRAJ_HEADER = ",".join(files.TRAJECTORY_COLUMNS)
@@ -68,7 +68,7 @@ def yaml_file(d: Path, name: str, text: str) -> Path:
 
 
 def synthetic_log(d: Path) -> Path:
-    from deltarod import logs
+    from deltarod.analysis import logs
 
     path = d / "log.csv"
     logs.write_log(path, logs.synthetic(params.preset("paper"), trajectories.standard("line"), 1000.0))
@@ -475,7 +475,7 @@ def test_warnings_are_shown_after_a_success_one_line_each(tmp_path, monkeypatch)
     """A warning raised during a successful command is one line after the output; none after a failure."""
     import warnings
 
-    from deltarod import kinematics
+    from deltarod.robots.delta_rod import kinematics
 
     real = kinematics.trajectory_joints
 
@@ -493,7 +493,7 @@ def test_warnings_are_shown_after_a_success_one_line_each(tmp_path, monkeypatch)
 
 
 def test_an_unexpected_exception_is_one_line_and_debug_shows_it(tmp_path, monkeypatch):
-    from deltarod import kinematics
+    from deltarod.robots.delta_rod import kinematics
 
     def broken(prm, tr):
         raise ZeroDivisionError("a bug")

@@ -5,9 +5,11 @@ from __future__ import annotations
 import numpy as np
 from click.testing import CliRunner
 
-from deltarod import files, preset, reference, trajectories
+from deltarod import preset
+from deltarod.core import files, trajectories
+from deltarod.models import reference
 from deltarod.cli import main
-from deltarod.terms import read_terms
+from deltarod.core.terms import read_terms
 
 
 def test_torques_reference_files(tmp_path):

@@ -6,8 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from deltarod import control, preset, trajectories
-from deltarod.errors import DeltarodError
+from deltarod import preset
+from deltarod.core import trajectories
+from deltarod.analysis import control
+from deltarod.core.errors import DeltarodError
 
 
 @pytest.fixture(scope="module")

@@ -11,8 +11,10 @@ import pinocchio as pin
 import pytest
 import yourdfpy
 
-from deltarod import description, preset, reference
-from deltarod.errors import DeltarodError
+from deltarod import preset
+from deltarod.robots.delta_rod import description
+from deltarod.models import reference
+from deltarod.core.errors import DeltarodError
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -65,7 +67,7 @@ def test_inertias_as_spec(pset):
 
 def test_loaded_description_gives_same_torques(tmp_path):
     """What is written to disk is what is computed: the reference built from the files equals the in-memory one."""
-    from deltarod import trajectories
+    from deltarod.core import trajectories
 
     prm = preset("paper-identified")
     urdf, _ = description.write(prm, tmp_path)
@@ -85,7 +87,7 @@ def test_malformed_sidecar_errors(tmp_path):
 
 
 def test_closure_on_unknown_link_errors():
-    from deltarod import closed_loop
+    from deltarod.models import closed_loop
 
     model = pin.buildModelFromXML(description.build(preset("paper")).urdf)
     with pytest.raises(DeltarodError, match="link 'nope' is not in the model"):

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from deltarod import params
+from deltarod.core import params
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = ROOT / "docs" / "specification.md"

@@ -90,7 +90,7 @@ def test_named_function_exists(name):
 
 def test_resolve_rejects_what_does_not_exist():
     with pytest.raises(AttributeError):
-        resolve("deltarod.rod.no_such_function")
+        resolve("deltarod.robots.delta_rod.rod.no_such_function")
     with pytest.raises(ModuleNotFoundError):
         resolve("deltarod_nowhere.f")
-    assert resolve("deltarod.params.Params.I_u") is importlib.import_module("deltarod.params").Params.I_u
+    assert resolve("deltarod.core.params.Params.I_u") is importlib.import_module("deltarod.core.params").Params.I_u

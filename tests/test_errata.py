@@ -10,7 +10,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from deltarod import excitation, identification, kinematics, paper_model, params, rod, trajectories
+from deltarod.core import params, trajectories
+from deltarod.robots.delta_rod import kinematics, rod
+from deltarod.models import paper_model
+from deltarod.analysis import excitation, identification
 
 SETTINGS = settings(derandomize=True, max_examples=60, deadline=None)
 

@@ -9,8 +9,8 @@ import re
 import numpy as np
 import pytest
 
-from deltarod import files, trajectories
-from deltarod.errors import DeltarodError
+from deltarod.core import files, trajectories
+from deltarod.core.errors import DeltarodError
 
 # The SPEC's headers, typed in from SPEC.md.
 TRAJ_HEADER = "t,x,y,z,vx,vy,vz,ax,ay,az"

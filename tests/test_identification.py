@@ -12,12 +12,14 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from deltarod import excitation as X
-from deltarod import identification as I
+from deltarod.analysis import excitation as X
+from deltarod.analysis import identification as I
 import deltarod
-from deltarod import kinematics, paper_model, params, trajectories
-from deltarod.params import preset
-from deltarod.errors import DeltarodError
+from deltarod.core import params, trajectories
+from deltarod.robots.delta_rod import kinematics
+from deltarod.models import paper_model
+from deltarod.core.params import preset
+from deltarod.core.errors import DeltarodError
 
 NOISE = 0.05  # N·m, std of the torque noise
 
@@ -289,7 +291,7 @@ def test_bad_inputs(robot, excite, tmp_path):
 def test_cli_commands(robot, tmp_path):
     import click
 
-    from deltarod.cli_identify import excite, identify, measure
+    from deltarod.cli.identify import excite, identify, measure
 
     assert all(isinstance(c, click.Command) for c in (excite, measure, identify))
     cli = click.Group("deltarod", commands={c.name: c for c in (excite, measure, identify)})
@@ -323,7 +325,7 @@ def test_cli_commands(robot, tmp_path):
 
 
 def trajectories_from(path):
-    from deltarod import files
+    from deltarod.core import files
 
     return files.read_trajectory(path)
 
@@ -333,14 +335,14 @@ def test_identify_from_joint_logs(tmp_path):
     the exact model recovers a noise-free virtual robot closely (the filter's accuracy, not round-off)."""
     from click.testing import CliRunner
 
-    from deltarod import logs
+    from deltarod.analysis import logs
     from deltarod.cli import main
 
     robot = preset("paper-identified")
     ex = tmp_path / "ex.csv"
     res = CliRunner().invoke(main, ["trajectory", "fourier", "--harmonics", "4", "--period", "3", "--seed", "0", "--out", str(ex)])
     assert res.exit_code == 0, res.output
-    from deltarod import files
+    from deltarod.core import files
 
     traj = files.read_trajectory(ex)
     logs.write_log(tmp_path / "l1.csv", logs.synthetic(robot, traj))

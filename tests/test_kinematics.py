@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from deltarod import kinematics as K
-from deltarod import trajectories
-from deltarod.errors import DeltarodError, UnreachableError
+from deltarod.robots.delta_rod import kinematics as K
+from deltarod.core import trajectories
+from deltarod.core.errors import DeltarodError, UnreachableError
 
 H = 1e-3  # trajectory sample step, s
 
@@ -280,7 +280,7 @@ def test_bad_inputs(paper):
 
 def test_platform_motion_inverts_joint_motion(paper, gate):
     """kinematics.platform_motion (used for measured logs) gives back the platform motion joint_motion started from."""
-    from deltarod import kinematics
+    from deltarod.robots.delta_rod import kinematics
 
     jm = kinematics.trajectory_joints(paper, gate)
     p, v, a = kinematics.platform_motion(paper, jm.theta, jm.dtheta, jm.ddtheta, gate.t)

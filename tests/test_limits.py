@@ -14,10 +14,15 @@ import pytest
 from click.testing import CliRunner
 from hypothesis import HealthCheck, given, settings, strategies as st
 
-from deltarod import kinematics, limits, logs, paper_model, params, reference, studies, trajectories, viz
+from deltarod import viz
+from deltarod.core import limits, params, trajectories
+from deltarod.robots.delta_rod import kinematics
+from deltarod.models import paper_model, reference
+from deltarod.analysis import logs, studies
 from deltarod.cli import main
-from deltarod.errors import DeltarodError, NonFiniteError, SizeError, UnreachableError, number, require_finite, shown
-from deltarod.trajectories import Trajectory
+from deltarod.core.errors import (
+    DeltarodError, NonFiniteError, SizeError, UnreachableError, number, require_finite, shown)
+from deltarod.core.trajectories import Trajectory
 
 PAPER = params.preset("paper")
 HAS_MUJOCO = importlib.util.find_spec("mujoco") is not None
@@ -131,7 +136,7 @@ _MJ = {}
 
 
 def _mj(ref):
-    from deltarod import mujoco_reference
+    from deltarod.models import mujoco_reference
 
     if "m" not in _MJ:
         _MJ["m"] = mujoco_reference.build(PAPER)

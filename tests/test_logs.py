@@ -13,11 +13,15 @@ import pytest
 from click.testing import CliRunner
 
 import browser
-from deltarod import files, kinematics, logs, measured, params, reference, trajectories
-from deltarod.cli_measured import parse_kt, synthetic_log, validate_measured
-from deltarod.control import at_times
-from deltarod.errors import DeltarodError
-from deltarod.terms import TERM_NAMES, read_terms
+from deltarod.core import figures, files, params, trajectories
+from deltarod.robots.delta_rod import kinematics
+from deltarod.models import reference
+from deltarod.analysis import logs, measured
+from deltarod.reporting import measured_report
+from deltarod.cli.measured import parse_kt, synthetic_log, validate_measured
+from deltarod.core.trajectories import at_times
+from deltarod.core.errors import DeltarodError
+from deltarod.core.terms import TERM_NAMES, read_terms
 
 CLI = click.Group(commands={"validate-measured": validate_measured, "synthetic-log": synthetic_log})
 PRESETS = ("paper", "paper-identified")
@@ -144,7 +148,7 @@ def test_non_uniform_sampling_is_resampled_and_reported(tmp_path, refs):
     assert (np.abs(rec.tau - tt) / scale)[far].max() < 1e-6  # the measured torques, interpolated
     m = measured.prepare(prm, log)
     assert m.sampling["resampled"] and not m.sampling["uniform"]
-    text = measured.sampling_text({"sampling": m.sampling})
+    text = measured_report.sampling_text({"sampling": m.sampling})
     assert "NON-UNIFORM" in text and "resampled" in text
 
 
@@ -326,17 +330,14 @@ def test_report_html_renders_in_chromium(report_dir):
 
 
 def test_figure_12_without_a_second_log_is_labelled_predicted(monkeypatch):
-    import deltarod
-
-    monkeypatch.delattr(deltarod, "mujoco_reference", raising=False)
-    monkeypatch.setitem(sys.modules, "deltarod.mujoco_reference", None)  # the engine missing: skipped quietly
+    monkeypatch.setitem(sys.modules, "mujoco", None)  # the engine missing (import mujoco fails): skipped quietly
     prm = params.preset("paper")
     r = measured.run(prm, "paper", logs.synthetic(prm, trajectories.standard("line"), **NOISE, seed=0))
     m = r.metrics
     assert "mujoco" not in m["models"] and not m["mujoco"]["available"]
     assert m["rod_effect"]["source"].startswith("predicted") and m["without_rod"] is None
-    assert "PREDICTED" in measured._figures(r)[5][1]
-    fig = measured.fig_with_without_rod(r, "line")
+    assert "PREDICTED" in measured_report._figures(r)[5][1]
+    fig = measured_report.fig_with_without_rod(r, "line")
     assert "PREDICTED" in fig._suptitle.get_text()
     import matplotlib.pyplot as plt
 
@@ -350,7 +351,7 @@ def test_failed_write_leaves_nothing(tmp_path, monkeypatch):
     def boom(*a, **k):
         raise RuntimeError("disk full")
 
-    monkeypatch.setattr(measured.plots, "save", boom)
+    monkeypatch.setattr(figures, "save", boom)
     with pytest.raises(RuntimeError):
-        measured.write(r, tmp_path / "rep")
+        measured_report.write(r, tmp_path / "rep")
     assert list(tmp_path.iterdir()) == []

@@ -17,11 +17,14 @@ mujoco = pytest.importorskip("mujoco")
 import pinocchio as pin  # noqa: E402
 from click.testing import CliRunner  # noqa: E402
 
-from deltarod import description, files, mjcf, preset, reference, trajectories  # noqa: E402
-from deltarod import mujoco_reference as MR  # noqa: E402
+from deltarod import preset  # noqa: E402
+from deltarod.core import files, trajectories
+from deltarod.robots.delta_rod import description, mjcf
+from deltarod.models import reference
+from deltarod.models import mujoco_reference as MR  # noqa: E402
 from deltarod.cli import main  # noqa: E402
-from deltarod.errors import DeltarodError  # noqa: E402
-from deltarod.terms import TERM_NAMES, read_terms  # noqa: E402
+from deltarod.core.errors import DeltarodError  # noqa: E402
+from deltarod.core.terms import TERM_NAMES, read_terms  # noqa: E402
 
 SETS = ("paper", "paper-identified")
 NAMES = trajectories.STANDARD_NAMES

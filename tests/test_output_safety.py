@@ -22,10 +22,13 @@ import pytest
 from click.testing import CliRunner
 
 import safety
-from deltarod import campaign, description, files, output, params, plots, report, studies, trajectories
+from deltarod.core import figures, files, output, params, trajectories
+from deltarod.robots.delta_rod import description
+from deltarod.analysis import studies
+from deltarod.reporting import campaign, report
 from deltarod.cli import main
-from deltarod.errors import DeltarodError
-from deltarod.output import MANIFEST, OutputConflict
+from deltarod.core.errors import DeltarodError
+from deltarod.core.output import MANIFEST, OutputConflict
 
 SRC = str(Path(__file__).resolve().parents[1] / "src")
 
@@ -197,7 +200,7 @@ def test_validate_failing_rerun_leaves_the_earlier_report_whole(tmp_path, cached
     assert invoke("validate", "--trajectory", "static:0,0,-0.8", "--out", out, "--quiet").exit_code == 0
     own_files(out)
     before = safety.snapshot(tmp_path)
-    calls = boom_after_first(monkeypatch, plots, "save")
+    calls = boom_after_first(monkeypatch, figures, "save")
     res = invoke("validate", "--trajectory", "static:0,0,-0.8", "--out", out, "--quiet")
     one_error_line(res, "No space left on device")
     assert len(calls) == 2  # it failed in the middle of writing the figures
@@ -224,7 +227,7 @@ def test_identify_failing_rerun_keeps_the_earlier_set_and_a_rerun_leaves_no_stal
     assert {"identified.yaml", "verification.csv", "report.md"} <= set(own_files(out))
     assert (out / "figures" / "verification.png").exists()
     before = safety.snapshot(tmp_path)
-    boom_after_first(monkeypatch, plots, "save")
+    boom_after_first(monkeypatch, figures, "save")
     one_error_line(invoke(*base), "No space left on device")
     safety.assert_unchanged(before, tmp_path)
     monkeypatch.undo()
@@ -236,7 +239,7 @@ def test_identify_failing_rerun_keeps_the_earlier_set_and_a_rerun_leaves_no_stal
 
 
 def test_control_failing_rerun_leaves_nothing_and_a_rerun_replaces_completely(tmp_path, monkeypatch):
-    from deltarod import control
+    from deltarod.analysis import control
 
     out = tmp_path / "ctl"
     assert invoke("control", "--trajectory", "gate", "--compare", "--out", out, "--quiet").exit_code == 0
@@ -521,7 +524,7 @@ def test_signals_are_held_back_during_a_commit():
 # ------------------------------------------------------------------------------------ signals, killed runs
 DRIVER = textwrap.dedent("""
     import pathlib, sys, time
-    from deltarod import output
+    from deltarod.core import output
     real = pathlib.Path.write_text
 
     def slow(self, data, *args, **kwargs):  # write half the data, say so, then stall (a large, slow write)

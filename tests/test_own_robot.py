@@ -17,11 +17,14 @@ import pytest
 from click.testing import CliRunner
 from hypothesis import given, settings, strategies as st
 
-from deltarod import description, files, identification as I, kinematics as K, mjcf, paper_model, params, reference
-from deltarod import trajectories
+from deltarod.core import files, params
+from deltarod.robots.delta_rod import description, kinematics as K, mjcf, workspace
+from deltarod.models import paper_model, reference
+from deltarod.analysis import identification as I
+from deltarod.core import trajectories
 from deltarod.cli import main
-from deltarod.errors import DeltarodError, UnreachableError
-from deltarod.terms import TERM_NAMES
+from deltarod.core.errors import DeltarodError, UnreachableError
+from deltarod.core.terms import TERM_NAMES
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ROOT / "validation" / "small-delta.yaml"
@@ -95,7 +98,7 @@ def test_walkthrough_validates_the_small_robot_with_no_manual_step(walk, small):
     for name in trajectories.STANDARD_NAMES:
         run_dir = d / "my-report" / f"{name}_my"
         m = json.loads((run_dir / "metrics.json").read_text())
-        placed = trajectories.resolve(name, small)
+        placed = workspace.resolve(name, small)
         assert m["run"]["placement"]["centre_z"] == placed.placement.centre_z
         assert m["run"]["placement"]["waypoints"] == [list(w) for w in placed.placement.waypoints]
         assert not m["run"]["placement"]["paper_waypoints"]
@@ -164,7 +167,7 @@ def test_one_sample_out_of_reach_is_refused_naming_it(tmp_path, small):
         assert re.search(r"out of reach of leg 1 by 0\.0\d+ m", msg), msg
         assert not out.exists()
     with pytest.raises(UnreachableError) as info:  # the library says the same, with the numbers as attributes
-        trajectories.resolve(str(f), small)
+        workspace.resolve(str(f), small)
     e = info.value
     assert (e.index, e.time, e.leg, e.part) == (123, 0.123, 1, "leg 1")
     assert e.distance == pytest.approx(-K.leg_clearance(small, p[123:124])[0, 0], rel=1e-12)
@@ -286,7 +289,7 @@ def test_random_arms_agree_across_the_reference_paper_model_and_mujoco(prm):
     """For random arms (centre of mass anywhere on the arm's line, even behind the motor; any inertia about it)
     and rotors: the reference's arm terms are the hand formulas, the paper's model with all four switches is the
     reference (1e-9 N·m: round-off is ~1e-13), and so is MuJoCo (1e-9 N·m, docs/mujoco.md)."""
-    from deltarod import mujoco_reference
+    from deltarod.models import mujoco_reference
 
     tr = trajectories.standard("gate")
     tr = trajectories.Trajectory(tr.t[::25], tr.p[::25], tr.v[::25], tr.a[::25], name="gate/25")
@@ -304,10 +307,10 @@ def test_random_arms_agree_across_the_reference_paper_model_and_mujoco(prm):
 def test_identification_with_a_non_uniform_arm(small):
     """The small robot (a_c, I_ac given) identified from its own noise-free torques: the exact model recovers
     every parameter, and the parameter file's I_m (eq. 36 with the arm's own I_ac + m_a a_c²) is the truth's."""
-    from deltarod import excitation as X
+    from deltarod.analysis import excitation as X
 
     d = X.design(small, harmonics=3, period=3.0, seed=0, optimize=False)
-    assert d.series.start == (0.0, 0.0, trajectories.resolve("gate", small).placement.centre_z)
+    assert d.series.start == (0.0, 0.0, workspace.resolve("gate", small).placement.centre_z)
     m, m0 = I.measure(small, d.trajectory), I.measure(small, d.trajectory, rod=False)
     ident = I.identify(m, small, "all", without_rod=m0)
     truth = I.parameter_values(small)

@@ -8,10 +8,13 @@ import itertools
 import numpy as np
 import pytest
 
-from deltarod import kinematics, paper_model as pm, preset, reference, rod, trajectories
-from deltarod.errors import DeltarodError, UnreachableError
-from deltarod.terms import TERM_NAMES
-from deltarod.trajectories import Trajectory
+from deltarod import preset
+from deltarod.core import trajectories
+from deltarod.robots.delta_rod import kinematics, rod
+from deltarod.models import paper_model as pm, reference
+from deltarod.core.errors import DeltarodError, UnreachableError
+from deltarod.core.terms import TERM_NAMES
+from deltarod.core.trajectories import Trajectory
 
 PARAM_SETS = ("paper", "paper-identified")
 TRAJS = ("gate", "line", "line-axis")

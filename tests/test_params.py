@@ -7,8 +7,9 @@ import re
 
 import pytest
 
-from deltarod import kinematics, params, trajectories
-from deltarod.errors import DeltarodError, UnreachableError
+from deltarod.core import params, trajectories
+from deltarod.robots.delta_rod import kinematics
+from deltarod.core.errors import DeltarodError, UnreachableError
 
 # The SPEC's table, typed in from SPEC.md (not read from the library).
 SPEC_PAPER = {

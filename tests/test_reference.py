@@ -7,10 +7,13 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from deltarod import checks, kinematics, preset, reference, trajectories
-from deltarod import closed_loop as CL
-from deltarod.errors import UnreachableError
-from deltarod.trajectories import Trajectory
+from deltarod import preset
+from deltarod.core import trajectories
+from deltarod.robots.delta_rod import kinematics
+from deltarod.models import checks, reference
+from deltarod.models import closed_loop as CL
+from deltarod.core.errors import UnreachableError
+from deltarod.core.trajectories import Trajectory
 
 SETS = ("paper", "paper-identified")
 NAMES = trajectories.STANDARD_NAMES

@@ -12,9 +12,13 @@ import pytest
 from click.testing import CliRunner
 
 import browser
-from deltarod import campaign, checks, files, report
+import import_graph
+from deltarod.core import files
+from deltarod.models import checks
+from deltarod.analysis import compare, provenance
+from deltarod.reporting import campaign
 from deltarod.cli import main
-from deltarod.terms import TERM_NAMES, read_terms
+from deltarod.core.terms import TERM_NAMES, read_terms
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -46,7 +50,7 @@ def test_metrics_recomputed_from_csvs(gate_report):
     t, ref = files.read_torques(gate_report / "torques_reference.csv")
     assert m["run"]["samples"] == len(t) == 601
     for label, rung in m["ladder"].items():
-        slug = report._slug(label)
+        slug = compare.rung_slug(label)
         assert (gate_report / f"torques_{slug}.csv").is_file()
         _, tau = files.read_torques(gate_report / f"torques_{slug}.csv")
         e = tau - ref
@@ -116,7 +120,7 @@ def test_committed_campaign_report_is_current():
     """validation/latest was made by the current code from validation/campaign.yaml (regenerate:
     deltarod validate --campaign validation/campaign.yaml --out validation/latest)."""
     specs, text = campaign.load(ROOT / "validation" / "campaign.yaml")
-    want = report.inputs_hash(text)
+    want = provenance.inputs_hash(text)
     index = json.loads((ROOT / "validation" / "latest" / "index.json").read_text())
     names = campaign.slugs(specs)
     assert [e["run"] for e in index] == names
@@ -127,18 +131,10 @@ def test_committed_campaign_report_is_current():
 
 
 def test_report_modules_cover_the_import_closure():
-    """Every package module the report imports (directly, lazily or through another) is in the input hash."""
-    import ast
-
-    pkg = ROOT / "src" / "deltarod"
-    seen, todo = set(), ["report", "campaign"]
-    while todo:
-        name = todo.pop()
-        if name in seen:
-            continue
-        seen.add(name)
-        for node in ast.walk(ast.parse((pkg / f"{name}.py").read_text())):
-            if isinstance(node, ast.ImportFrom) and node.level == 1:
-                mods = [node.module] if node.module else [a.name for a in node.names]
-                todo += [m.split(".")[0] for m in mods if (pkg / f"{m.split('.')[0]}.py").exists()]
-    assert seen <= set(report.REPORT_MODULES), sorted(seen - set(report.REPORT_MODULES))
+    """Every package module the report imports (directly or through another) is in the input hash."""
+    graph = import_graph.build()
+    seen = graph.closure(["deltarod.reporting.report", "deltarod.reporting.campaign"])
+    assert {"deltarod.reporting.report", "deltarod.analysis.compare", "deltarod.models.reference",
+            "deltarod.core.errors", "deltarod.viz"} <= seen  # the walk sees the layers
+    assert seen <= set(provenance.REPORT_MODULES), sorted(seen - set(provenance.REPORT_MODULES))
+    assert all(provenance.module_file(m).is_file() for m in provenance.REPORT_MODULES)

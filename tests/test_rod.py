@@ -6,8 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from deltarod import rod, trajectories
-from deltarod.errors import DeltarodError
+from deltarod.core import trajectories
+from deltarod.robots.delta_rod import rod
+from deltarod.core.errors import DeltarodError
 
 RNG = np.random.default_rng(20220320)
 # points below the base, the z axis included

@@ -4,6 +4,7 @@ the docstrings names an object that exists."""
 
 from __future__ import annotations
 
+import ast
 import importlib.util
 import re
 from pathlib import Path
@@ -65,14 +66,27 @@ def test_the_site_is_strict_about_links_and_anchors(config):
 
 
 def _public_modules() -> set[str]:
-    return {p.stem for p in PACKAGE.glob("*.py") if not p.stem.startswith("_")}
+    """Every module a user may import (dotted): no part of its name starts with ``_``; a package counts when its
+    ``__init__.py`` holds more than a docstring (deltarod, deltarod.viz, deltarod.cli)."""
+    out = set()
+    for p in PACKAGE.rglob("*.py"):
+        parts = ("deltarod",) + p.relative_to(PACKAGE).with_suffix("").parts
+        if parts[-1] == "__init__":
+            body = ast.parse(p.read_text(encoding="utf-8")).body
+            if not [n for n in body if not (isinstance(n, ast.Expr) and isinstance(n.value, ast.Constant))]:
+                continue
+            parts = parts[:-1]
+        if not any(part.startswith("_") for part in parts):
+            out.add(".".join(parts))
+    return out
 
 
 def test_every_public_module_has_an_api_page():
     shown = set()
     for page in (DOCS / "api").glob("*.md"):
-        shown |= set(re.findall(r"^::: deltarod\.(\w+)\s*$", page.read_text(encoding="utf-8"), re.M))
-    assert len(_public_modules()) > 20
+        shown |= set(re.findall(r"^::: (deltarod(?:\.\w+)*)\s*$", page.read_text(encoding="utf-8"), re.M))
+    assert len(_public_modules()) > 40
+    assert {"deltarod", "deltarod.core.errors", "deltarod.cli", "deltarod.viz"} <= _public_modules()
     missing = sorted(_public_modules() - shown)
     assert not missing, f"modules without a `::: deltarod.X` block in docs/api/*.md: {missing}"
     unknown = sorted(shown - _public_modules())

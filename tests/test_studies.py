@@ -1,4 +1,4 @@
-"""Model error studies (deltarod.studies, ``deltarod study``): a case re-run alone gives the table's numbers,
+"""Model error studies (deltarod.analysis.studies, ``deltarod study``): a case re-run alone gives the table's numbers,
 the speed law, unreachable points kept and named, resume after SIGKILL without recomputation, and the same
 table from the process pool and from Dask."""
 
@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from deltarod import studies
-from deltarod.cli_studies import study
-from deltarod.errors import DeltarodError
-from deltarod.terms import TERM_NAMES
+from deltarod.analysis import studies
+from deltarod.cli.studies import study
+from deltarod.core.errors import DeltarodError
+from deltarod.core.terms import TERM_NAMES
 
 # x in {-0.5, 0, 0.5}, y = 0; z = -1.15: beyond the rod (l1 + l2 = 1.123 m); z = -0.75: reachable;
 # z = -0.35: out of reach of the legs, and on the axis nearer O than the rod's shortest length (max(l1, l2) =
@@ -163,7 +163,7 @@ def test_sweep_table_and_validation(tmp_path):
 # ------------------------------------------------------------------------------------------ resume after a kill
 def test_interrupted_study_resumes_without_recomputing(tmp_path):
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-c", "from deltarod.cli_studies import study; study()", "workspace", "--x", "-0.2:0.2:6",
+    cmd = [sys.executable, "-c", "from deltarod.cli.studies import study; study()", "workspace", "--x", "-0.2:0.2:6",
            "--y", "-0.2:0.2:5", "--z", "-0.8", "--workers", "1", "--batch", "1", "--quiet", "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
     try:

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from deltarod import trajectories
-from deltarod.errors import DeltarodError
+from deltarod.core import trajectories
+from deltarod.core.errors import DeltarodError
 
 H = 1e-3  # sample step at 1 kHz
 

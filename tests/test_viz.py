@@ -24,7 +24,9 @@ import pytest
 import umsgpack
 from click.testing import CliRunner
 
-from deltarod import DeltarodError, preset, reference, trajectories, viz
+from deltarod import DeltarodError, preset, viz
+from deltarod.core import trajectories
+from deltarod.models import reference
 from deltarod.cli import main
 
 CHROMIUM = Path("/usr/bin/chromium")
@@ -347,7 +349,7 @@ def test_cli_html_and_errors(tmp_path):
     assert "19 frames at 30 fps" in res.output and "N·m" in res.output
     assert len(clips(commands(out.read_text()))[node("platform")]["tracks"][0]["keys"]) == 19
     assert not [p for p in psutil.Process().children(recursive=True)  # the temporary server is gone
-                if "zmqserver" in " ".join(p.cmdline())]
+                if "meshcat_bridge" in " ".join(p.cmdline())]
     for args, message in ((["--loop"], "--loop applies to the live viewer only"),
                           (["--speed", "0"], "speed factor must be positive"),
                           (["--fps", "-1"], "frame rate must be positive")):
@@ -357,21 +359,7 @@ def test_cli_html_and_errors(tmp_path):
     paper = ["viz", "--trajectory", "gate", "--html", str(tmp_path / "p.html"), "--color-by", "difference",
              "--rod-force"]
     res = CliRunner().invoke(main, paper)
-    if importlib.util.find_spec("deltarod.paper_model") is None:
-        assert res.exit_code == 2 and "needs the paper's model (deltarod.paper_model)" in res.output
+    if importlib.util.find_spec("deltarod.models.paper_model") is None:
+        assert res.exit_code == 2 and "needs the paper's model (deltarod.models.paper_model)" in res.output
     else:
         assert res.exit_code == 0, res.output
-
-
-def test_paper_options_fail_clearly_without_the_paper_model(monkeypatch, tmp_path, gate):
-    import deltarod
-
-    monkeypatch.delattr(deltarod, "paper_model", raising=False)
-    monkeypatch.setitem(sys.modules, "deltarod.paper_model", None)  # as if the module were not there
-    with pytest.raises(DeltarodError, match=r"--rod-force needs the paper's model \(deltarod.paper_model\)"):
-        viz.rod_force(preset("paper"), gate)
-    for option in (["--color-by", "paper"], ["--color-by", "difference"], ["--rod-force"]):
-        res = CliRunner().invoke(main, ["viz", "--trajectory", "gate", "--html", str(tmp_path / "p.html"), *option])
-        assert res.exit_code == 2 and "needs the paper's model (deltarod.paper_model)" in res.output, res.output
-    assert not (tmp_path / "p.html").exists()
-    assert viz.arm_torques("reference", preset("paper"), gate).shape == (len(gate), 3)  # the reference still works

@@ -11,9 +11,10 @@ import pytest
 from click.testing import CliRunner
 from hypothesis import given, settings, strategies as st
 
-from deltarod import kinematics as K, params, trajectories, workspace as W
+from deltarod.core import params, trajectories
+from deltarod.robots.delta_rod import kinematics as K, workspace as W
 from deltarod.cli import main
-from deltarod.errors import DeltarodError, UnreachableError
+from deltarod.core.errors import DeltarodError, UnreachableError
 
 SETTINGS = settings(derandomize=True, database=None, max_examples=40, deadline=None)
 
@@ -28,7 +29,7 @@ def half(prm: params.Params) -> params.Params:
 @pytest.mark.parametrize("name", trajectories.STANDARD_NAMES)
 def test_paper_placement_is_bit_identical_to_the_paper_waypoints(preset, name):
     prm = params.preset(preset)
-    today, placed = trajectories.standard(name), trajectories.resolve(name, prm)
+    today, placed = trajectories.standard(name), W.resolve(name, prm)
     for key in ("t", "p", "v", "a"):
         a, b = getattr(today, key), getattr(placed, key)
         assert a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes(), key
@@ -141,7 +142,7 @@ def test_rod_limits_rule(paper):
 # ---------------------------------------------------------------------------------------- other robots
 def test_half_size_robot_gets_the_half_height_and_the_paper_size(paper):
     small = half(paper)
-    tr = trajectories.resolve("gate", small)
+    tr = W.resolve("gate", small)
     pl = tr.placement
     assert pl.centre_z == pytest.approx(-0.4, rel=1e-12) and pl.scale == 1.0 and pl.scale_rule == "fits"
     assert not pl.is_paper and pl.clearance >= pl.required
@@ -154,7 +155,7 @@ def test_half_size_robot_gets_the_half_height_and_the_paper_size(paper):
 
 def test_scale_is_reduced_only_as_much_as_needed(paper):
     tiny = paper.replace(**{k: getattr(paper, k) / 8 for k in ("R", "r", "a", "b", "h", "l1", "l2")})
-    tr = trajectories.resolve("gate", tiny)
+    tr = W.resolve("gate", tiny)
     pl = tr.placement
     assert pl.scale_rule == "reduced" and 0 < pl.scale < 1
     assert pl.scale == round(pl.scale, 2)
@@ -183,15 +184,15 @@ def test_explicit_placement_and_its_checks(paper):
     with pytest.raises(DeltarodError, match="positive finite"):
         W.place("gate", small, scale=0.0)
     with pytest.raises(DeltarodError, match="only a standard trajectory"):
-        trajectories.resolve("static:0,0,-0.4", small, centre_z=-0.4)
+        W.resolve("static:0,0,-0.4", small, centre_z=-0.4)
     with pytest.raises(DeltarodError, match="needs the robot"):
-        trajectories.resolve("gate", None, scale=0.5)
+        W.resolve("gate", None, scale=0.5)
 
 
 def test_a_robot_with_no_axial_reach_is_told_so(paper):
     odd = paper.replace(l1=1.3, l2=0.1)  # the rod needs |P| >= 1.3 m, the legs reach |z| <= 1.277 m on the axis
     with pytest.raises(DeltarodError, match="reaches no point of its axis"):
-        trajectories.resolve("gate", odd)
+        W.resolve("gate", odd)
 
 
 # ---------------------------------------------------------------------------------------- discs and the command
@@ -224,7 +225,7 @@ def test_workspace_command_writes_figure_and_table(tmp_path):
     assert doc["z_range"]["top"] < 0 and doc["z_range"]["bottom"] == pytest.approx(-0.56, abs=1e-6)
     for name in trajectories.STANDARD_NAMES:
         pl = doc["placements"][name]
-        assert pl["centre_z"] == trajectories.resolve(name, prm).placement.centre_z
+        assert pl["centre_z"] == W.resolve(name, prm).placement.centre_z
         assert pl["centre_z"] in [d["z"] for d in doc["discs"]]  # the table has a row at each placement height
     md = (out / "workspace.md").read_text()
     assert "largest horizontal disc" in md and "| gate | -0.399426 | 1 |" in md and "max(l1, l2) = 0.3000 m" in md

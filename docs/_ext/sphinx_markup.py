@@ -3,7 +3,7 @@ which Markdown would print as they are or drop.
 
 - An attribute documented by ``#:`` comment lines just above it gets them as its docstring.
 - ``text::`` before a literal block reads ``text:``.
-- Each cross-reference role (``:func:`measure```, ``:class:`~deltarod.params.Params```) becomes a link to the
+- Each cross-reference role (``:func:`measure```, ``:class:`~deltarod.core.params.Params```) becomes a link to the
   object it names when that object is in the package (resolved from the docstring owner's scope, as Sphinx
   does: members, then the enclosing class and module, then imports), and plain code otherwise
   (``:class:`click.Command``` and names that resolve nowhere). The links are autorefs' optional references:

@@ -5,9 +5,9 @@ The exact reference (URDF tree + loop closures, Pinocchio) against the model of 
 
 from importlib.metadata import PackageNotFoundError, version
 
-from .errors import DeltarodError, UnreachableError
-from .params import Params, load as load_params, preset
-from .trajectories import Trajectory, standard as standard_trajectory
+from .core.errors import DeltarodError, UnreachableError
+from .core.params import Params, load as load_params, preset
+from .core.trajectories import Trajectory, standard as standard_trajectory
 
 try:
     __version__ = version("deltarod")

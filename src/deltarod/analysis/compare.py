@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .terms import TERM_NAMES, TorqueTerms
+from ..core.terms import TERM_NAMES, TorqueTerms
+from ..models import paper_model
 
 
 def rms(x: np.ndarray, axis: int = 0) -> np.ndarray:
@@ -56,3 +57,28 @@ def rod_effect(terms: TorqueTerms) -> dict[str, list[float]]:
             "peak_increase_percent": (100 * (peak(with_rod) / peak(without) - 1)).tolist(),
             "rms_increase_percent": (100 * (rms(with_rod) / rms(without) - 1)).tolist(),
             "rod_torque_peak": peak(with_rod - without).tolist()}
+
+
+# ---------------------------------------------------------------------------------------------- the ladder
+def attribution_rungs() -> list[tuple[str, frozenset[str]]]:
+    """(label, switches) with every switch on but one: the error that one of the paper's choices causes on its
+    own, against otherwise exact physics (the choices' errors interact, so "alone" and "all but" both matter)."""
+    return [(f"exact but {s}", frozenset(paper_model.SWITCHES) - {s}) for s in paper_model.SWITCHES]
+
+
+def report_rungs() -> list[tuple[str, frozenset[str]]]:
+    """Every model a report evaluates: the ladder, then the attribution rungs."""
+    return ladder_rungs() + attribution_rungs()
+
+
+def ladder_rungs() -> list[tuple[str, frozenset[str]]]:
+    """(label, switches) of the ladder: the paper's model, each switch alone, all four."""
+    return ([("paper", frozenset())] + [(f"+{s}", frozenset({s})) for s in paper_model.SWITCHES]
+            + [("all four", frozenset(paper_model.SWITCHES))])
+
+
+def rung_slug(label: str) -> str:
+    """The file-name form of a rung's label: ``paper``, ``paper_fix-<switch>``, ``paper_fix-all``, ``paper_only-<switch>``."""
+    if label.startswith("exact but "):
+        return "paper_only-" + label[len("exact but "):]
+    return {"paper": "paper", "all four": "paper_fix-all"}.get(label, "paper_fix-" + label.lstrip("+"))

@@ -28,12 +28,17 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from tqdm import tqdm
 
-from . import closed_loop as CL
-from . import kinematics, limits, reference
-from .errors import DeltarodError, shown
-from .params import Params
-from .trajectories import Trajectory
+from ..core import limits
+from ..core.errors import DeltarodError, shown
+from ..core.figures import LEG_COLORS, plt
+from ..core.files import write_csv
+from ..core.params import Params
+from ..core.trajectories import Trajectory, at_times, from_segments
+from ..models import closed_loop as CL, reference, paper_model
+from ..robots.delta_rod import kinematics
+from . import compare
 
 FEEDFORWARDS = ("none", "traditional", "paper", "exact")
 HOLDS = ("midpoint", "discrete")
@@ -120,25 +125,6 @@ def _first(traj: Trajectory) -> Trajectory:
     return Trajectory(traj.t[:1], traj.p[:1], traj.v[:1], traj.a[:1], name=traj.name)
 
 
-def at_times(traj: Trajectory, t: np.ndarray) -> Trajectory:
-    """The trajectory evaluated at times ``t`` (analytically when it has segments, else interpolated linearly)."""
-    t = np.asarray(t, dtype=float)
-    if traj.segments:
-        ends = np.array([s.t0 + s.duration for s in traj.segments])
-        seg = np.minimum(np.searchsorted(ends, t - 1e-12), len(traj.segments) - 1)
-        p, v, a = (np.empty((len(t), 3)) for _ in range(3))
-        for j, s in enumerate(traj.segments):
-            sel = seg == j
-            tt = np.clip(t[sel], s.t0, s.t0 + s.duration)  # hold the end pose after the last segment
-            p[sel], v[sel], a[sel], _ = s.evaluate(tt)
-            rest = t[sel] > s.t0 + s.duration
-            v[np.flatnonzero(sel)[rest]] = 0.0
-            a[np.flatnonzero(sel)[rest]] = 0.0
-        return Trajectory(t, p, v, a, name=traj.name, segments=traj.segments)
-    cols = [np.column_stack([np.interp(t, traj.t, x[:, k]) for k in range(3)]) for x in (traj.p, traj.v, traj.a)]
-    return Trajectory(t, *cols, name=traj.name)
-
-
 def feedforward(kind: str, params: Params, traj: Trajectory, fix: frozenset[str] = frozenset()) -> np.ndarray:
     """Feedforward torques (N, 3) N·m along ``traj`` from a model: none, traditional (eq. 39, no rod),
     paper (eq. 40, with ``fix`` switches) or exact (the reference)."""
@@ -147,8 +133,6 @@ def feedforward(kind: str, params: Params, traj: Trajectory, fix: frozenset[str]
     if kind == "exact":
         return reference.build(params).torques(traj)
     if kind in ("traditional", "paper"):
-        from . import compare, paper_model
-
         terms = paper_model.terms(params, traj, fix)
         return compare.without_rod(terms) if kind == "traditional" else terms.total
     raise DeltarodError(f"unknown feedforward {kind!r}; expected one of {', '.join(FEEDFORWARDS)}")
@@ -200,7 +184,7 @@ def simulate(plant: Plant, traj: Trajectory, ff_kind: str = "exact", ff_params: 
     """Closed-loop simulation along ``traj``: PD + feedforward at ``servo_rate`` Hz, RK4 plant steps of at most
     ``plant_dt`` s inside each servo period; ``noise`` = (angle std rad, rate std rad/s) on the measurements;
     ``hold``: how the feedforward accounts for the zero-order hold (module docstring). More than ``max_samples``
-    servo samples are refused (:class:`~deltarod.errors.SizeError`) before any is computed."""
+    servo samples are refused (:class:`~deltarod.core.errors.SizeError`) before any is computed."""
     if hold not in HOLDS:
         raise DeltarodError(f"unknown hold {hold!r}; expected one of {', '.join(HOLDS)}")
     if hold == "discrete" and ff_kind != "exact":
@@ -233,8 +217,6 @@ def simulate(plant: Plant, traj: Trajectory, ff_kind: str = "exact", ff_params: 
     res = np.zeros(K)
     it = range(K)
     if progress:
-        from tqdm import tqdm
-
         it = tqdm(it, desc="simulating", unit="servo", leave=False)
     for k in it:
         th, dth = plant.motors(q, v)
@@ -265,16 +247,12 @@ def metrics(r: SimResult) -> dict:
 
 def write_log(r: SimResult, path) -> None:
     """The tracking log CSV: t, measured and desired angles and rates, commanded and feedforward torques."""
-    from .files import write_csv
-
     cols = ["t"] + [f"{k}{i}" for k in ("theta", "theta_d", "dtheta", "dtheta_d", "tau", "tau_ff") for i in (1, 2, 3)] + ["closure_residual"]
     write_csv(path, cols, np.column_stack([r.t, r.theta, r.theta_d, r.dtheta, r.dtheta_d, r.tau, r.tau_ff, r.residual]))
 
 
 def figure(results: dict[str, SimResult], title: str):
     """The paper's Figure 15: planned and actual joint angles, and the tracking errors per joint, per feedforward."""
-    from .plots import LEG_COLORS, plt
-
     fig, axs = plt.subplots(2, len(results), figsize=(6 * len(results), 6), squeeze=False, constrained_layout=True)
     for c, (label, r) in enumerate(results.items()):
         for i in range(3):
@@ -296,7 +274,6 @@ def cycles(traj: Trajectory, n: int) -> Trajectory:
     """The trajectory run back and forth ``n`` times (needs analytic segments)."""
     if not traj.segments:
         raise DeltarodError(f"trajectory {traj.name!r}: --cycles needs a standard (segment) trajectory")
-    from .trajectories import from_segments
 
     fwd = [traj.segments[0].start] + [s.end for s in traj.segments]
     durs = [s.duration for s in traj.segments]

@@ -24,7 +24,7 @@ motion is at rest at t = T as well. The free coefficients are A_kl, B_kl for l =
 * the rod: ``max(l1, l2) + rod_margin <= |P| <= l1 + l2 - rod_margin`` (the lengths it can take, with a margin);
 * joint speed ``|dtheta_i| <= max_speed`` and acceleration ``|ddtheta_i| <= max_acceleration``.
 
-**The criterion** is the condition number of the regressor of :mod:`deltarod.identification` (all the model's
+**The criterion** is the condition number of the regressor of :mod:`deltarod.analysis.identification` (all the model's
 parameters, Delta and rod: a column subset's condition number never exceeds the whole's, so this also bounds
 the two steps' regressors) *with its columns scaled to unit norm*, which makes it independent of the units of
 the parameters. It is minimised with Nelder-Mead (bounded coefficients, a bounded number of evaluations,
@@ -41,10 +41,14 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.optimize
 
-from . import identification, kinematics, limits as limits_mod
-from .errors import DeltarodError, UnreachableError, shown
-from .params import Params
-from .trajectories import RATE_HZ, Trajectory
+from ..core import limits as limits_mod
+from ..core.errors import DeltarodError, UnreachableError, shown
+from ..core.params import Params
+from ..core.trajectories import RATE_HZ, Trajectory
+from ..models import paper_model
+from ..robots.delta_rod import kinematics
+from ..robots.delta_rod.workspace import centre_height
+from . import identification
 
 DEFAULT_START = (0.0, 0.0, -0.8)  # the paper robot's; other robots start at their placement centre (design)
 
@@ -271,13 +275,11 @@ def design(params: Params, harmonics: int = 5, period: float | None = 10.0, *, b
            samples: int | None = None, name: str = "fourier", max_samples: int = limits_mod.MAX_SAMPLES) -> Design:
     """An excitation trajectory (see the module). ``harmonics`` H >= 2; ``period`` T s (or ``base_frequency``
     1/T Hz), a whole number of ms; ``start`` the pose it starts and ends at, at rest (default: (0, 0, z_c), the
-    placement centre of the standard trajectories in this robot's workspace, :func:`deltarod.workspace.centre_height`:
+    placement centre of the standard trajectories in this robot's workspace, :func:`deltarod.robots.delta_rod.workspace.centre_height`:
     (0, 0, -0.8) for the paper's robot); ``bound`` m the largest
     |coefficient|; ``fix`` the model whose regressor is conditioned (``"all"``: exact, ``""``: the paper's);
     ``samples`` the coarse grid of the optimisation (default max(300, 60 H)).
     With ``optimize=False`` the starting guess is returned. Deterministic for a given ``seed``."""
-    from . import paper_model
-
     if isinstance(harmonics, bool) or not isinstance(harmonics, (int, np.integer)) or harmonics < 2:
         raise DeltarodError(f"harmonics must be a whole number >= 2 (the first harmonic is fixed by the rest "
                             f"conditions), got {shown(harmonics)}")
@@ -292,8 +294,6 @@ def design(params: Params, harmonics: int = 5, period: float | None = 10.0, *, b
                           "trajectory samples", 3000.0)
     fix = paper_model._as_fix(fix)
     if start is None:
-        from .workspace import centre_height
-
         start = (0.0, 0.0, centre_height(params))
     start = tuple(float(x) for x in np.asarray(start, dtype=float).reshape(3))
     H = int(harmonics)

@@ -1,13 +1,13 @@
 """Parameter identification (the paper's Section 5.2, eqs. 41-45, Table 2) against a virtual robot.
 
-The reference (:mod:`deltarod.reference`) plays the real robot: :func:`measure` records its actuator torques
+The reference (:mod:`deltarod.models.reference`) plays the real robot: :func:`measure` records its actuator torques
 along a trajectory (with the parameter set's friction and slide damping, optional Gaussian torque noise and
 encoder quantisation), with or without the telescopic rod. :func:`identify` fits the model's inertial and
 friction parameters to such measurements by linear least squares, in the paper's two steps (the Delta without
 its rod, eqs. 41-43; then the rod, eqs. 44-45), and :func:`verify` predicts the torques of another trajectory
 with the identified values (the paper's Figure 13).
 
-**The parameters.** The model of :mod:`deltarod.paper_model` (with any of its switches) is linear in
+**The parameters.** The model of :mod:`deltarod.models.paper_model` (with any of its switches) is linear in
 
 ==========  =========================================================================================
 ``I_u``     upper-arm inertia about the motor axis of eq. (36), ``I_m + m_a a²/3 + m_b a²`` (kg·m²)
@@ -33,6 +33,7 @@ step 2's covariance adds the propagated uncertainty of step 1's estimates.
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,13 +41,16 @@ from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 import scipy.linalg
+import scipy.signal
 
-from . import files, kinematics, limits, paper_model, rod as rodkin
-from .errors import DeltarodError, shown
-from .params import preset, DESCRIPTIONS as _PARAM_DESCRIPTIONS
-from .params import UNITS as _PARAM_UNITS
-from .params import Params, arm_inertia
-from .trajectories import Trajectory
+from ..core import figures, files, limits, params as P
+from ..core.errors import DeltarodError, shown
+from ..core.figures import LEG_COLORS, plt
+from ..core.params import preset, DESCRIPTIONS as _PARAM_DESCRIPTIONS, UNITS as _PARAM_UNITS, Params, arm_inertia
+from ..core.trajectories import Trajectory
+from ..models import paper_model, reference
+from ..robots.delta_rod import kinematics, rod as rodkin
+from . import logs
 
 # --------------------------------------------------------------------------------------------- parameters
 #: Every parameter the models are linear in, in table order.
@@ -58,7 +62,7 @@ ROD = ("m_l1", "m_l2", "c_d")
 UNITS = {"I_u": "kg·m²", **{k: _PARAM_UNITS[k] for k in PARAMETERS if k != "I_u"}}
 DESCRIPTIONS = {"I_u": "upper-arm inertia about the motor axis, I_m + m_a a²/3 + m_b a² (eq. 36)",
                 **{k: _PARAM_DESCRIPTIONS[k] for k in PARAMETERS if k != "I_u"}}
-#: Parameters that a valid :class:`~deltarod.params.Params` needs strictly positive (the others non-negative).
+#: Parameters that a valid :class:`~deltarod.core.params.Params` needs strictly positive (the others non-negative).
 _POSITIVE = ("m_a", "m_b")
 
 #: The measurement CSV: the SPEC's joint trajectory columns, then the motor torques.
@@ -142,7 +146,7 @@ def regressor(base: Params, traj: Trajectory, fix: Iterable[str] | str = frozens
     I_u identified, m_a's inertia belongs to I_u); ``arms_inertia`` at I_m = 1, m_a = 1 is ``(1 + a²/3) ddθ``
     (the arm's own inertia in place of a²/3 with the optional arm keys), I_u's column is ``ddθ``; the bars' terms at m_b = 1 less ``a² ddθ`` are m_b's column; the platform's at m_p = 1;
     the friction term at f_v = 1, f_c = 0 is ``dθ`` and f_c's column ``sign(dθ)``; the rod's terms at
-    (m_l1, m_l2, c_d) = (1, 0, 1) and (0, 1, 0). Raises :class:`~deltarod.errors.UnreachableError` naming the
+    (m_l1, m_l2, c_d) = (1, 0, 1) and (0, 1, 0). Raises :class:`~deltarod.core.errors.UnreachableError` naming the
     first sample out of reach."""
     fix = paper_model._as_fix(fix)
     names = tuple(parameter_names(fix) if names is None else names)
@@ -403,7 +407,7 @@ def platform_motion(params: Params, t: np.ndarray, theta: np.ndarray, dtheta: np
     """Platform position (forward kinematics, eq. 1), velocity ``v = J_r^-1 dθ`` and acceleration from
     ``d/dt [s_i · (v - dB_i dθ_i)] = 0``: ``s_i · a = (s_i · dB_i) ddθ_i - |v - dB_i dθ_i|² + (s_i · ddB_i) dθ_i²``.
 
-    Raises :class:`~deltarod.errors.DeltarodError` when the angles are out of reach or not on the elbow-out
+    Raises :class:`~deltarod.core.errors.DeltarodError` when the angles are out of reach or not on the elbow-out
     branch that every model uses."""
     p, v, a = kinematics.platform_motion(params, theta, dtheta, ddtheta, t)
     back = kinematics.inverse_kinematics(params, p, t)
@@ -431,8 +435,6 @@ def measure(params: Params, traj: Trajectory, *, rod: bool = True, noise: float 
     and accelerations are what a zero-phase estimator would give: the quantised angles low-passed (4th-order
     Butterworth at ``cutoff_hz``, forward and backward) and differentiated (second-order central differences).
     The torques are always those of the true motion."""
-    from . import reference
-
     if not (isinstance(noise, (int, float)) and math.isfinite(noise) and noise >= 0):
         raise DeltarodError(f"noise must be a finite standard deviation >= 0 N·m, got {shown(noise)}")
     if noise > limits.MAX_TORQUE:
@@ -457,8 +459,6 @@ def measure(params: Params, traj: Trajectory, *, rod: bool = True, noise: float 
 def quantize(t: np.ndarray, theta: np.ndarray, counts: int, cutoff_hz: float = 20.0):
     """Angles rounded to ``counts`` per revolution, and their rates and accelerations from the quantised angles
     (zero-phase 4th-order Butterworth low-pass at ``cutoff_hz``, then central differences)."""
-    import scipy.signal
-
     if isinstance(counts, bool) or not isinstance(counts, (int, np.integer)) or counts < 1:
         raise DeltarodError(f"quantization must be a whole number of encoder counts per revolution >= 1, got {shown(counts)}")
     dt = np.diff(t)
@@ -489,7 +489,7 @@ def read_measurement(path: str | Path, params: Params | None = None, window: flo
     line and column of a missing column, a value that is not a finite number, or time that does not increase.
 
     A robot's joint log (docs/measured.md: t, theta1..3, tau1..3 or currents, no accelerations) is accepted too:
-    its rates and accelerations come from the zero-phase Savitzky-Golay filter of :mod:`deltarod.logs`
+    its rates and accelerations come from the zero-phase Savitzky-Golay filter of :mod:`deltarod.analysis.logs`
     (``window`` s, ``order``), and the first and last half-window, where the filter is one-sided, are dropped."""
     if not any(_has_columns(path, (f"ddtheta{i}",)) for i in (1, 2, 3)) and _has_columns(path, ("t",)):
         return _from_log(path, params, window, order, deg, torque_constants)
@@ -512,8 +512,6 @@ def _has_columns(path: str | Path, names: Sequence[str]) -> bool:
 
 def _from_log(path, params, window, order, deg, torque_constants) -> Measurement:
     """A measurement from a joint log: filtered rates and accelerations (logs.recover), ends trimmed."""
-    from . import logs
-
     log = logs.read_log(path, deg=deg, torque_constants=torque_constants)
     if log.tau is None:
         raise DeltarodError(f"{path}: identification needs the motor torques: columns tau1..3 (or current1..3 with torque constants)")
@@ -591,7 +589,7 @@ def identify(measured: Measurement, base: Params, fix: Iterable[str] | str = fro
     * ``rod=False``: ``measured`` is without the rod; step 1 only, the rod keeps the base set's values.
 
     ``base`` gives the geometry, g, the prior of parameters that cannot be identified alone, and the values of
-    those not identified. Raises :class:`~deltarod.errors.DeltarodError` on bad input (out of reach,
+    those not identified. Raises :class:`~deltarod.core.errors.DeltarodError` on bad input (out of reach,
     too few samples, unknown space)."""
     fix = paper_model._as_fix(fix)
     if rod_space not in ("torque", "xi"):
@@ -674,7 +672,7 @@ def to_params(ident: Identification, clamp_sigmas: float = 3.0, clamp: bool = Fa
 
     A value that must not be negative (I_m, m_p, the rod's masses, damping and friction) but is, by less than
     ``clamp_sigmas`` standard deviations (or round-off), is set to 0 and noted. A significantly negative one
-    raises :class:`~deltarod.errors.DeltarodError`, unless ``clamp``: then it is set to 0 too (as the SPEC's
+    raises :class:`~deltarod.core.errors.DeltarodError`, unless ``clamp``: then it is set to 0 too (as the SPEC's
     ``paper-identified`` does with Table 2's I_m), noted, and the file no longer reproduces the identified
     torques exactly. A mass m_a or m_b that is not positive always raises."""
     v = dict(ident.values)
@@ -825,10 +823,6 @@ def _md_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
 
 
 def _figure_verification(v: Verification, title: str):
-    import matplotlib.pyplot as plt
-
-    from .plots import LEG_COLORS
-
     fig, axs = plt.subplots(2, 3, figsize=(13, 5.5), sharex=True, constrained_layout=True,
                             gridspec_kw={"height_ratios": [2, 1]})
     for i in range(3):
@@ -848,8 +842,6 @@ def _figure_verification(v: Verification, title: str):
 
 
 def _figure_estimates(rows: list[dict], title: str):
-    import matplotlib.pyplot as plt
-
     rows = [r for r in rows if r.get("truth") not in (None, 0.0) and math.isfinite(r.get("relative", math.nan))]
     fig, ax = plt.subplots(figsize=(9, 3.8), constrained_layout=True)
     x = np.arange(len(rows))
@@ -867,8 +859,6 @@ def _figure_estimates(rows: list[dict], title: str):
 
 
 def _figure_conditioning(ident: Identification, title: str):
-    import matplotlib.pyplot as plt
-
     fig, ax = plt.subplots(figsize=(8, 3.6), constrained_layout=True)
     for step in ident.steps:
         s = step.fit.singular_values
@@ -883,10 +873,6 @@ def _figure_conditioning(ident: Identification, title: str):
 
 
 def _figure_fit(ident: Identification, title: str):
-    import matplotlib.pyplot as plt
-
-    from .plots import LEG_COLORS
-
     n = len(ident.data)
     fig, axs = plt.subplots(n, 1, figsize=(11, 3.0 * n), squeeze=False, constrained_layout=True)
     for ax, (Y, tau), step in zip(axs[:, 0], ident.data, ident.steps):
@@ -936,18 +922,13 @@ def write_report(ident: Identification, out_dir: str | Path, *, truth: Params | 
     """Write ``out_dir``: ``identified.yaml`` (when the result is a valid parameter set), ``report.md`` with
     ``figures/*.png``, ``identification.json`` and ``verification.csv``. Returns the identified parameters
     (or None) and the error that prevented them (or None). Written as a whole or not at all; a run into
-    the folder of an earlier one replaces it completely (:func:`deltarod.output.atomic_dir`)."""
+    the folder of an earlier one replaces it completely (:func:`deltarod.core.output.atomic_dir`)."""
     with files.atomic_dir(out_dir) as out:
         return _write_report_into(out, ident, truth, truth_name, base_name, verification, command, clamp)
 
 
 def _write_report_into(out: Path, ident: Identification, truth: Params | None, truth_name: str, base_name: str,
                        verification: Verification | None, command: str, clamp: bool) -> tuple[Params | None, str | None]:
-    import json
-
-    from . import params as P
-    from . import plots
-
     (out / "figures").mkdir()
     try:
         prm, notes = to_params(ident, clamp=clamp)
@@ -960,17 +941,17 @@ def _write_report_into(out: Path, ident: Identification, truth: Params | None, t
     rows = estimate_table(ident, truth)
     figs = []
     if verification is not None:
-        plots.save(_figure_verification(verification, f"{verification.name}, {title}"), out / "figures" / "verification.png")
+        figures.save(_figure_verification(verification, f"{verification.name}, {title}"), out / "figures" / "verification.png")
         figs.append(("verification.png", f"Verification on `{verification.name}` (the paper's Figure 13)"))
         files.write_csv(out / "verification.csv", ("t", "tau1_measured", "tau2_measured", "tau3_measured",
                                                     "tau1_predicted", "tau2_predicted", "tau3_predicted"),
                         np.column_stack([verification.t, verification.measured, verification.predicted]))
     if truth is not None:
-        plots.save(_figure_estimates(rows, title), out / "figures" / "estimates.png")
+        figures.save(_figure_estimates(rows, title), out / "figures" / "estimates.png")
         figs.append(("estimates.png", "Identified against true values, with ± 3 standard deviations"))
-    plots.save(_figure_conditioning(ident, title), out / "figures" / "conditioning.png")
+    figures.save(_figure_conditioning(ident, title), out / "figures" / "conditioning.png")
     figs.append(("conditioning.png", "Singular values of the (column-normalised) regressors"))
-    plots.save(_figure_fit(ident, title), out / "figures" / "residuals.png")
+    figures.save(_figure_fit(ident, title), out / "figures" / "residuals.png")
     figs.append(("residuals.png", "Residuals of the fit on the identification data"))
 
     md = [f"# Identification — model `{ident.model}`", ""]

@@ -41,15 +41,21 @@ from __future__ import annotations
 
 import math
 import re
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from scipy.interpolate import CubicSpline
+from scipy.signal import savgol_coeffs, savgol_filter
 
-from . import kinematics, limits
-from .errors import DeltarodError, UnreachableError, cut, shown
-from .params import Params
-from .trajectories import Trajectory
+from ..core import limits
+from ..core.errors import DeltarodError, UnreachableError, cut, shown
+from ..core.files import read_text, read_csv, write_csv
+from ..core.params import Params
+from ..core.trajectories import Trajectory, at_times
+from ..models import reference
+from ..robots.delta_rod import kinematics
 
 _UNITS = {"rad": 1.0, "deg": math.pi / 180, "rad/s": 1.0, "deg/s": math.pi / 180, "s": 1.0, "ms": 1e-3,
           "N·m": 1.0, "Nm": 1.0, "N.m": 1.0, "A": 1.0, "mNm": 1e-3}
@@ -88,8 +94,6 @@ class JointLog:
 def read_log(path: str | Path, deg: bool = False, torque_constants: tuple[float, float, float] | None = None,
              gap_factor: float = 5.0) -> JointLog:
     """Read a joint log; errors name the file, the line and the column."""
-    from .files import read_text
-
     path = Path(path)
     lines = read_text(path, "log").splitlines()
     if not lines:
@@ -160,10 +164,6 @@ def read_log(path: str | Path, deg: bool = False, torque_constants: tuple[float,
 
 def _read_renamed(path: Path, text: str, names: list[str]) -> dict[str, np.ndarray]:
     """read_csv on the text with normalised names, errors still naming ``path``."""
-    import tempfile
-
-    from .files import read_csv
-
     with tempfile.NamedTemporaryFile("w", suffix=".csv", delete=False) as f:
         f.write(text)
         tmp = Path(f.name)
@@ -188,8 +188,6 @@ def window_samples(dt: float, window: float = 0.025, order: int = 5) -> int:
 def noise_gains(dt: float, window: float = 0.025, order: int = 5) -> tuple[float, float, float]:
     """How much white noise of standard deviation 1 on the angles becomes on the filter's value, rate and
     acceleration away from the log's ends: the 2-norms of the filter's three impulse responses (1, 1/s, 1/s²)."""
-    from scipy.signal import savgol_coeffs
-
     n = window_samples(dt, window, order)
     return tuple(float(np.linalg.norm(savgol_coeffs(n, order, deriv=d, delta=dt))) for d in (0, 1, 2))  # type: ignore[return-value]
 
@@ -197,8 +195,6 @@ def noise_gains(dt: float, window: float = 0.025, order: int = 5) -> tuple[float
 def savgol(y: np.ndarray, dt: float, window: float = 0.025, order: int = 5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Zero-phase Savitzky-Golay smoothing of ``y`` (N, k) on a uniform grid of step ``dt``: value, first and second
     derivatives. Ends use the filter's polynomial fit (``mode='interp'``)."""
-    from scipy.signal import savgol_filter
-
     n = window_samples(dt, window, order)
     if n > y.shape[0]:
         raise DeltarodError(f"the log is too short ({y.shape[0]} samples) for a {window:g} s smoothing window")
@@ -262,8 +258,6 @@ def recover(params: Params, log: JointLog, window: float = 0.025, order: int = 5
     t, theta, tau = log.t, log.theta, log.tau
     resampled = not log.uniform
     if resampled:
-        from scipy.interpolate import CubicSpline
-
         dt = float(np.median(np.diff(t)))
         grid = t[0] + dt * np.arange(int(math.floor((t[-1] - t[0]) / dt)) + 1)
         theta = CubicSpline(t, theta, axis=0)(grid)
@@ -281,11 +275,8 @@ def synthetic(params: Params, traj: Trajectory, rate_hz: float = 1000.0, torque_
               seed: int = 0, max_samples: int = limits.MAX_SAMPLES) -> JointLog:
     """A "measured" log whose truth is known: the reference's motion and torques along ``traj`` sampled at
     ``rate_hz``, with Gaussian torque and angle noise, encoder quantisation and a time offset. More than
-    ``max_samples`` samples are refused (:class:`~deltarod.errors.SizeError`) before any is computed; so is a time
+    ``max_samples`` samples are refused (:class:`~deltarod.core.errors.SizeError`) before any is computed; so is a time
     offset so large that the time stamps could not be told apart in double precision."""
-    from . import reference
-    from .control import at_times
-
     if isinstance(rate_hz, bool) or not isinstance(rate_hz, (int, float)) or not (math.isfinite(rate_hz) and rate_hz > 0):
         raise DeltarodError(f"the sampling rate must be a positive number of Hz, got {shown(rate_hz)}")
     if not math.isfinite(time_offset):
@@ -317,8 +308,6 @@ def synthetic(params: Params, traj: Trajectory, rate_hz: float = 1000.0, torque_
 
 def write_log(path: str | Path, log: JointLog) -> None:
     """Write a log in the format above (rad, rad/s, N·m)."""
-    from .files import write_csv
-
     header, cols = ["t", "theta1", "theta2", "theta3"], [log.t, log.theta]
     if log.dtheta is not None:
         header += ["dtheta1", "dtheta2", "dtheta3"]

@@ -12,19 +12,19 @@ parameters. Three kinds:
     singular leg, or the telescopic rod) are kept, with status ``unreachable`` and the library's message.
 ``speed``
     A standard trajectory run at other speeds: time-scale factors ``f`` (``f > 1`` slower, as in
-    :meth:`~deltarod.trajectories.Trajectory.time_scaled`), speed ``s = 1/f``. Every segment must stay a
+    :meth:`~deltarod.core.trajectories.Trajectory.time_scaled`), speed ``s = 1/f``. Every segment must stay a
     whole number of ms long (``f x duration``), so that the motion is exactly ``traj.time_scaled(f)``. The
     motion is evaluated at the *same path points* at every speed: the instants ``f t_k`` that correspond to
     the base trajectory's 1 kHz samples ``t_k`` (position unchanged, velocity ``/ f``, acceleration
     ``/ f^2``), so rows compare like with like: gravity parts do not change, inertial parts scale exactly
     with ``s^2`` (``f = 1`` is the trajectory's own 1 kHz sampling).
 ``sweep``
-    One or two parameters (any :class:`~deltarod.params.Params` key but ``alpha_deg``) varied over
+    One or two parameters (any :class:`~deltarod.core.params.Params` key but ``alpha_deg``) varied over
     ``NAME=START:STOP:COUNT`` on a standard trajectory (the gate by default). Every value is validated when the
-    study is built: an invalid one raises :class:`~deltarod.errors.DeltarodError` before any case runs.
+    study is built: an invalid one raises :class:`~deltarod.core.errors.DeltarodError` before any case runs.
 
 Each case computes the reference's torque terms and the paper model's at every rung of the ladder
-(:func:`deltarod.report.ladder_rungs`), and keeps per rung, SPEC term (and ``total``) and leg: the reference's
+(:func:`deltarod.analysis.compare.ladder_rungs`), and keeps per rung, SPEC term (and ``total``) and leg: the reference's
 peak, the model's peak, the error's peak and RMS (all N·m; error = model - reference).
 
 Execution: a study is a tuple of independent :class:`Case` objects (frozen, JSON-serialisable, ``key`` = hash
@@ -47,6 +47,7 @@ import hashlib
 import itertools
 import json
 import math
+import multiprocessing as mp
 import os
 import socket
 import sys
@@ -57,14 +58,22 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Iterator, Mapping, Sequence
 
-import numpy as np
+from multiprocessing import forkserver
 
-from . import files, kinematics, limits, paper_model, params as params_mod, reference, trajectories
-from .errors import DeltarodError, UnreachableError, shown
-from .params import Params
-from .report import ladder_rungs
-from .terms import TERM_NAMES
-from .trajectories import Segment, Trajectory
+import numpy as np
+from matplotlib.colors import ListedColormap
+from matplotlib.patches import Patch, Rectangle
+from tqdm import tqdm
+
+from ..core import files, limits, optional, params as params_mod, trajectories
+from ..core.errors import DeltarodError, UnreachableError, shown
+from ..core.figures import plt, save
+from ..core.params import Params
+from ..core.terms import TERM_NAMES
+from ..core.trajectories import Segment, Trajectory
+from ..models import paper_model, reference
+from ..robots.delta_rod import kinematics, workspace as workspace_mod
+from .compare import ladder_rungs
 
 SCHEMA = "deltarod-study/1"
 CASE_SCHEMA = "deltarod-study-case/1"
@@ -368,7 +377,7 @@ def _standard_motion(name: str, prm: Params, centre_z: float | None = None,
     if name not in trajectories.STANDARD_NAMES:
         names = ", ".join(trajectories.STANDARD_NAMES)
         raise DeltarodError(f"trajectory {name!r}: a study runs on a standard trajectory ({names})")
-    tr = trajectories.resolve(name, prm, centre_z, scale)
+    tr = workspace_mod.resolve(name, prm, centre_z, scale)
     waypoints = (tr.segments[0].start,) + tuple(s.end for s in tr.segments)
     return waypoints, tuple(round(s.duration * 1000) for s in tr.segments)
 
@@ -378,7 +387,7 @@ def workspace(params: "str | Path | Params" = "paper", x=DEFAULT_X, y=DEFAULT_Y,
     """The workspace study: the short gate-shaped move (``width`` m across in x, ``height`` m up; 0.1 s up,
     0.4 s across, 0.1 s down) centred at each point of the grid ``x`` x ``y`` x ``z`` (m; axes as for
     :func:`parse_axis`). Cases are ordered z, then y, then x. A grid of more than ``max_samples`` cases is refused
-    (:class:`~deltarod.errors.SizeError`) before any is made."""
+    (:class:`~deltarod.core.errors.SizeError`) before any is made."""
     prm, pname = _params(params)
     ax, ay, az = parse_axis("x", x), parse_axis("y", y), parse_axis("z", z)
     limits.check_size(f"the workspace study's grid of {ax.count:.6g} x {ay.count:.6g} x {az.count:.6g} points",
@@ -427,7 +436,7 @@ def _factor_list(factors) -> tuple[float, ...]:
 def speed(params: "str | Path | Params" = "paper", trajectory: str = "gate", factors=DEFAULT_FACTORS,
           centre_z: float | None = None, scale: float | None = None, max_samples: int = limits.MAX_CASES) -> Study:
     """The speed study: ``trajectory`` (a standard name, placed in the robot's workspace: ``centre_z``, ``scale``
-    as for :func:`deltarod.workspace.place`) at each time-scale factor ``f`` (speed ``1/f``), evaluated at the
+    as for :func:`deltarod.robots.delta_rod.workspace.place`) at each time-scale factor ``f`` (speed ``1/f``), evaluated at the
     path points of its 1 kHz samples. Every segment must last ``f x duration`` = whole ms."""
     prm, pname = _params(params)
     fs = _factor_list(factors)
@@ -459,7 +468,7 @@ def sweep(params: "str | Path | Params" = "paper", changes: "Sequence[str | Axis
     Params key) over their grid (the first one outer), on ``trajectory`` placed in the workspace of ``params``
     (the same motion for every value). Every parameter set is validated here, and the motion checked against
     it: an invalid value, or one that cannot follow the motion, raises :class:`DeltarodError` naming it before
-    any case runs; a grid of more than ``max_samples`` cases is refused (:class:`~deltarod.errors.SizeError`)
+    any case runs; a grid of more than ``max_samples`` cases is refused (:class:`~deltarod.core.errors.SizeError`)
     before any is made."""
     prm, pname = _params(params)
     if isinstance(changes, (str, Axis)):
@@ -534,17 +543,14 @@ class Table:
 
     def to_pandas(self):
         """A pandas DataFrame (pandas needed)."""
-        import pandas as pd
-
+        pd = optional.require("pandas", "a study table as a DataFrame")
         return pd.DataFrame(dict(self.columns))
 
     def write(self, path_without_suffix: str | Path) -> Path:
         """Write ``<path>.parquet`` if pyarrow is importable, else ``<path>.csv`` (17 significant digits); atomic."""
         base = Path(path_without_suffix)
-        try:
-            import pyarrow as pa
-            import pyarrow.parquet as pq
-        except ImportError:
+        pa, pq = optional.available("pyarrow"), optional.available("pyarrow.parquet")
+        if pa is None or pq is None:
             path = base.with_suffix(".csv")
             with files.atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
                 w = csv.writer(fh)
@@ -568,8 +574,7 @@ def read_table(path: str | Path) -> Table:
     if not path.exists():
         raise DeltarodError(f"no study table at {path}")
     if path.suffix == ".parquet":
-        import pyarrow.parquet as pq
-
+        pq = optional.require("pyarrow.parquet", f"reading the study table {path}")
         t = pq.read_table(path)
         cols = {}
         for name in t.column_names:
@@ -722,11 +727,8 @@ def open_executor(kind: str = "process", workers: int | None = None, scheduler: 
         return
     if kind != "dask":
         raise DeltarodError(f"unknown executor {kind!r}; expected process or dask")
-    try:
-        from dask.distributed import Client, LocalCluster
-    except ImportError:
-        raise DeltarodError("the dask executor needs Dask's distributed scheduler, an optional dependency: "
-                            "pip install 'deltarod[distributed]' (or: pip install dask distributed)") from None
+    distributed = optional.require("dask.distributed", "the dask executor (Dask's distributed scheduler)")
+    Client, LocalCluster = distributed.Client, distributed.LocalCluster
     with contextlib.ExitStack() as stack:
         if scheduler:
             try:
@@ -750,16 +752,12 @@ def _cores() -> int:
 def process_pool(workers: int | None = None) -> cf.ProcessPoolExecutor:
     """A local process pool of ``workers`` processes (default: every core). Workers start from a fork server
     that has imported deltarod once (not from a fork of a process that may hold OpenMP threads)."""
-    import multiprocessing as mp
-
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise DeltarodError(f"workers must be a whole number >= 1, got {shown(workers)}")
     with _environ(_ONE_THREAD):  # inherited by the fork server, hence by every worker
         try:
             ctx = mp.get_context("forkserver")
-            ctx.set_forkserver_preload(["deltarod.studies"])
-            from multiprocessing import forkserver
-
+            ctx.set_forkserver_preload(["deltarod.analysis.studies"])
             forkserver.ensure_running()
         except ValueError:  # pragma: no cover - no fork server on this platform
             ctx = mp.get_context("spawn")
@@ -846,8 +844,6 @@ def run(study: Study, out: str | Path, executor: cf.Executor | None = None, *, w
     process pool of ``workers`` processes, default every core), ``batch`` cases per task (default: enough tasks
     to keep every worker busy, at most 8 cases each), storing each as it finishes; then write the table, the
     figures and ``summary.md``. A tqdm bar on stderr shows cases done and the rate unless ``progress`` is false."""
-    from tqdm import tqdm
-
     t_start = time.perf_counter()
     out = Path(out)
     files.claim_dir(out, "cases")  # refuses a folder of foreign files; cases/ is deltarod's cache, kept across runs
@@ -925,11 +921,6 @@ def _extent(xs, ys):
 def _map_pair(fig, axs, xs, ys, err, cause, bad, xlabel, ylabel, vmax, worst=None):
     """Two panels: the paper model's peak error (N·m) and the switch that removes most of it; ``bad`` cells
     (not ok) hatched."""
-    from matplotlib.colors import ListedColormap
-    from matplotlib.patches import Patch, Rectangle
-
-    from .plots import plt
-
     extent, dx, dy = _extent(xs, ys)
     cmap = plt.get_cmap("viridis").with_extremes(bad="white")
     im = axs[0].imshow(np.ma.masked_invalid(err), origin="lower", extent=extent, cmap=cmap, vmin=0, vmax=vmax,
@@ -957,8 +948,6 @@ def _map_pair(fig, axs, xs, ys, err, cause, bad, xlabel, ylabel, vmax, worst=Non
 def write_figures(col: Collected, fig_dir: str | Path) -> list[Path]:
     """The study's figures as PNG into ``fig_dir``: workspace maps per z level, speed curves, sweep curves or
     maps. Returns the paths."""
-    from .plots import plt, save
-
     fig_dir = Path(fig_dir)
     st = col.study
     paths: list[Path] = []

@@ -8,16 +8,15 @@ from pathlib import Path
 
 import click
 
-from .cli_options import SEED, Finite, max_samples_option, placement_options
-from .errors import DeltarodError, shown
-from .limits import MAX_SAMPLES
-
-PARAMS_HELP = "preset (paper, paper-identified) or a YAML parameter file"
+from ..analysis import control as C
+from ..core import figures, files, params as P
+from ..core.errors import DeltarodError, shown
+from ..core.limits import MAX_SAMPLES
+from ..models import paper_model
+from .options import PARAMS_HELP, SEED, Finite, load_trajectory, max_samples_option, per_motor, placement_options
 
 
 def _floats3(text: str | None, name: str, default: tuple[float, float, float]) -> tuple[float, float, float]:
-    from .cli_options import per_motor
-
     return default if text is None else per_motor(text, name, "numbers")
 
 
@@ -48,10 +47,6 @@ def _floats3(text: str | None, name: str, default: tuple[float, float, float]) -
 def control(traj, plant_spec, ff, fix, ff_spec, kp, kd, cycles, servo_rate, plant_step, hold, ff_substeps, saturation,
             noise, seed, compare_mode, out, quiet, centre_z, scale, max_samples):
     """Closed-loop simulation: PD + torque feedforward on the reference robot (the paper's Section 5.3)."""
-    from . import control as C
-    from . import files, paper_model, params as P, plots
-    from .cli import load_trajectory
-
     plant_prm = P.resolve(plant_spec)
     ff_prm = P.resolve(ff_spec) if ff_spec else plant_prm
     tr = load_trajectory(traj, plant_prm, centre_z, scale)  # placed in the plant's workspace
@@ -98,7 +93,7 @@ def control(traj, plant_spec, ff, fix, ff_spec, kp, kd, cycles, servo_rate, plan
         for label, r in results.items():
             C.write_log(r, d / f"tracking_{label.split(' ')[0]}.csv")
         files.write_text_atomic(d / "metrics.json", json.dumps(doc, indent=1) + "\n")
-        plots.save(C.figure(results, f"Tracking on {tr.name}, plant {plant_spec}"), d / "tracking.png")
+        figures.save(C.figure(results, f"Tracking on {tr.name}, plant {plant_spec}"), d / "tracking.png")
     for label, m in metrics.items():
         click.echo(f"{label:<24} RMS error (mrad) " + ", ".join(f"{1e3 * x:.4f}" for x in m["rms_error"])
                    + " | peak " + ", ".join(f"{1e3 * x:.4f}" for x in m["peak_error"]) + f" | closure residual {m['closure_residual_max']:.1e} m")

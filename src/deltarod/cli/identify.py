@@ -1,7 +1,7 @@
 """Click commands for parameter identification (the paper's Section 5.2): ``excite``, ``measure``, ``identify``.
 
-Argument handling only; the work is in :mod:`deltarod.excitation` and :mod:`deltarod.identification`. Bad
-input raises :class:`~deltarod.errors.DeltarodError`; the main CLI turns it into one line on stderr. The
+Argument handling only; the work is in :mod:`deltarod.analysis.excitation` and :mod:`deltarod.analysis.identification`. Bad
+input raises :class:`~deltarod.core.errors.DeltarodError`; the main CLI turns it into one line on stderr. The
 commands are plain :class:`click.Command` objects, to be added to the main group (``main.add_command``).
 """
 
@@ -12,16 +12,15 @@ import sys
 
 import click
 
-from .cli_options import SEED, Finite, max_samples_option, placement_options
-from .errors import DeltarodError
-from .limits import MAX_SAMPLES
-
-PARAMS_HELP = "preset (paper, paper-identified) or a YAML parameter file"
+from ..analysis import excitation as X, identification as I
+from ..core import files, params as P
+from ..core.errors import DeltarodError
+from ..core.limits import MAX_SAMPLES
+from .measured import parse_kt
+from .options import PARAMS_HELP, SEED, Finite, load_trajectory, max_samples_option, placement_options
 
 
 def _trajectory(spec: str, prm=None, centre_z=None, scale=None):
-    from .cli import load_trajectory  # at call time: the main CLI module is loaded by then
-
     return load_trajectory(spec, prm, centre_z, scale)
 
 
@@ -40,8 +39,6 @@ def _command_line() -> str:
 
 
 def _fix(model: str, fix: str | None):
-    from . import identification as I
-
     return I.model_fix(model, fix)
 
 
@@ -72,8 +69,6 @@ def excite(harmonics, period, base_frequency, optimize, seed, params_spec, model
            margin, rod_margin, start, bound, restarts, evaluations, out, max_samples) -> None:
     """An excitation trajectory for identification: a Fourier series per axis, at rest at both ends, within
     the limits, optimised for the condition number of the identification regressor (the paper's ref. [26])."""
-    from . import excitation as X, files, params as P
-
     if period is None and base_frequency is None:
         period = 10.0
     prm = P.resolve(params_spec)
@@ -105,8 +100,6 @@ def excite(harmonics, period, base_frequency, optimize, seed, params_spec, model
 def measure(traj, params_spec, no_rod, noise, seed, quantization, cutoff, out, centre_z, scale) -> None:
     """A virtual measurement: the reference's motor torques along a trajectory, with the angles, rates and
     accelerations an encoder would give (CSV: t, theta1..3, dtheta1..3, ddtheta1..3, tau1..3)."""
-    from . import identification as I, params as P
-
     if quantization is None and click.get_current_context().get_parameter_source("cutoff") is click.core.ParameterSource.COMMANDLINE:
         raise DeltarodError("--cutoff applies with --quantization only (the rate estimator of quantised angles)")
     prm = P.resolve(params_spec)
@@ -147,8 +140,6 @@ def identify(measured, without, no_rod, model, fix, params_spec, truth_spec, ver
              deg, kt, out, centre_z, scale) -> None:
     """Identify the model's parameters (the paper's Section 5.2) from measurements; write the parameter YAML,
     a report (Markdown + figures) and its numbers (JSON)."""
-    from . import identification as I, params as P
-
     if no_rod and without:
         raise DeltarodError("--no-rod says --measured has no rod; --measured-without-rod is then meaningless")
     base = P.resolve(params_spec)
@@ -156,7 +147,6 @@ def identify(measured, without, no_rod, model, fix, params_spec, truth_spec, ver
     fixset = _fix(model, fix)
     if (centre_z is not None or scale is not None) and (verify_spec is None or I.is_measurement_file(verify_spec)):
         raise DeltarodError("--centre-z and --scale place the --verify trajectory (a standard one, measured on --truth)")
-    from .cli_measured import parse_kt
 
     read = lambda f: I.read_measurement(f, base, window, order, deg, parse_kt(kt))  # noqa: E731
     m = read(measured)
@@ -181,8 +171,6 @@ def identify(measured, without, no_rod, model, fix, params_spec, truth_spec, ver
 
 def summary(ident, truth=None, ver=None) -> str:
     """A plain-text table of the estimates (and truth), for the terminal."""
-    from . import identification as I
-
     rows = I.estimate_table(ident, truth)
     head = f"{'parameter':<10} {'estimate':>12} {'std':>10}" + (f" {'truth':>10} {'bias/std':>9}" if truth else "")
     lines = [f"model {ident.model}: " + "; ".join(f"{s.label.split(':')[0]} rank {s.fit.rank}/{len(s.names)}, "

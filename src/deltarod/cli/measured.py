@@ -1,5 +1,5 @@
 """``deltarod validate-measured`` and ``deltarod synthetic-log``: argument handling for the validation against
-measured joint logs (the work is in :mod:`deltarod.measured` and :mod:`deltarod.logs`)."""
+measured joint logs (the work is in :mod:`deltarod.analysis.measured` and :mod:`deltarod.analysis.logs`)."""
 
 from __future__ import annotations
 
@@ -8,19 +8,18 @@ import sys
 
 import click
 
-from .cli_options import SEED, max_samples_option, placement_options
-from .errors import DeltarodError, shown
-from .limits import MAX_SAMPLES, MAX_TORQUE
-
-PARAMS_HELP = "preset (paper, paper-identified) or a YAML parameter file"
+from ..analysis import logs, measured as M
+from ..core import params as P
+from ..core.errors import DeltarodError, shown
+from ..core.limits import MAX_SAMPLES, MAX_TORQUE
+from ..reporting import measured_report
+from .options import PARAMS_HELP, SEED, load_trajectory, max_samples_option, per_motor, placement_options
 LOG_HELP = ("joint log CSV: t, theta1..3, optionally dtheta1..3, and tau1..3 (N·m) or current1..3 (A, with --kt); "
             "units may follow names in brackets, e.g. theta1[deg], t[ms]")
 
 
 def parse_kt(text: str | None) -> tuple[float, float, float] | None:
     """``K1,K2,K3`` (or one K for all three motors), N·m/A, positive."""
-    from .cli_options import per_motor
-
     return None if text is None else per_motor(text, "kt", "torque constants (N·m/A)", positive=True)
 
 
@@ -32,8 +31,6 @@ def run_validate_measured(measured: str, measured_without_rod: str | None = None
                           deg: bool = False, kt: str | None = None, window: float = 0.025, order: int = 5,
                           out: str = "measured-report", command: str | None = None, echo=click.echo) -> dict:
     """What ``validate-measured`` (and ``validate --measured``) do; returns the metrics."""
-    from . import logs, measured as M, params as P
-
     if not (window > 0 and math.isfinite(window)):
         raise DeltarodError(f"--window must be a positive time in s, got {shown(window)}")
     if not 2 <= order <= 12:
@@ -43,9 +40,9 @@ def run_validate_measured(measured: str, measured_without_rod: str | None = None
     log = logs.read_log(measured, deg=deg, torque_constants=constants)
     log2 = logs.read_log(measured_without_rod, deg=deg, torque_constants=constants) if measured_without_rod else None
     r = M.run(prm, params_spec, log, window, order, log2, command or _command_line("deltarod validate-measured"))
-    M.write(r, out)
-    echo(M.sampling_text(r.metrics))
-    echo(M.summary_table(r.metrics))
+    measured_report.write(r, out)
+    echo(measured_report.sampling_text(r.metrics))
+    echo(measured_report.summary_table(r.metrics))
     echo(f"report: {out}/report.html")
     return r.metrics
 
@@ -81,9 +78,6 @@ def validate_measured(measured, measured_without_rod, params_spec, deg, kt, wind
 def synthetic_log(traj, params_spec, rate, torque_noise, angle_noise, counts, time_offset, seed, no_rod, out, centre_z, scale,
                   max_samples):
     """A synthetic joint log whose truth is known: the reference's motion and torques, with noise and quantisation."""
-    from . import logs, measured as M, params as P
-    from .cli import load_trajectory
-
     if not (rate > 0 and math.isfinite(rate)):
         raise DeltarodError(f"--rate must be a positive number of Hz, got {shown(rate)}")
     for name, val, most, unit in (("torque-noise", torque_noise, MAX_TORQUE, "N·m"), ("angle-noise", angle_noise, math.pi, "rad")):

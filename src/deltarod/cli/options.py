@@ -6,7 +6,8 @@ import math
 
 import click
 
-from .errors import DeltarodError, shown
+from ..core.errors import DeltarodError, shown
+from ..robots.delta_rod.workspace import resolve
 
 
 def per_motor(text: str, option: str, what: str, positive: bool = False) -> tuple[float, float, float]:
@@ -80,3 +81,19 @@ def placement_options(func):
 
     func = click.option("--scale", "scale", type=float, default=None, metavar="K", help=SCALE_HELP)(func)
     return click.option("--centre-z", "centre_z", type=float, default=None, metavar="Z", help=CENTRE_Z_HELP)(func)
+
+
+#: Help of the options that name a trajectory and a parameter set (the same on every command).
+TRAJ_HELP = "gate, line, line-axis, static:X,Y,Z, or a trajectory CSV file"
+PARAMS_HELP = "preset (paper, paper-identified) or a YAML parameter file"
+
+
+def load_trajectory(spec: str, prm=None, centre_z: float | None = None, scale: float | None = None):
+    """A standard trajectory name, ``static:X,Y,Z``, or a trajectory CSV file; with the robot's parameters
+    ``prm``, a standard one is placed in its workspace (``centre_z``, ``scale`` override the rule) and any one is
+    checked against it. Says where a standard trajectory was placed when that is not the paper's way-points."""
+    tr = resolve(spec, prm, centre_z, scale)
+    if tr.placement is not None and not tr.placement.is_paper:
+        click.echo(f"{tr.name}: placed with its centre at z = {tr.placement.centre_z:.6g} m, scale {tr.placement.scale:g} "
+                   f"({'as given' if tr.placement.height_rule == 'given' and tr.placement.scale_rule == 'given' else 'the workspace rule, docs/workspace.md'})", err=True)
+    return tr

@@ -1,7 +1,7 @@
 """``deltarod study``: the model error studies (workspace, speed, sweep) from the command line.
 
-Argument handling only; the work is in :mod:`deltarod.studies`. Errors are raised as
-:class:`~deltarod.errors.DeltarodError` (the main ``deltarod`` command prints them as one line on stderr).
+Argument handling only; the work is in :mod:`deltarod.analysis.studies`. Errors are raised as
+:class:`~deltarod.core.errors.DeltarodError` (the main ``deltarod`` command prints them as one line on stderr).
 """
 
 from __future__ import annotations
@@ -10,11 +10,10 @@ import functools
 
 import click
 
-from .cli_options import Finite, max_samples_option, placement_options
-from .errors import DeltarodError
-from .limits import MAX_CASES
-
-PARAMS_HELP = "preset (paper, paper-identified) or a YAML parameter file"
+from ..analysis import studies
+from ..core.errors import DeltarodError
+from ..core.limits import MAX_CASES
+from .options import PARAMS_HELP, Finite, max_samples_option, placement_options
 RANGE_HELP = "START:STOP:COUNT (m, inclusive) or one value"
 
 
@@ -43,8 +42,6 @@ def _common(func):
 
 
 def _execute(st, out, executor, scheduler, workers, batch, quiet) -> None:
-    from . import studies
-
     if executor is None:
         executor = "dask" if scheduler else "process"
     if executor == "process" and scheduler:
@@ -84,8 +81,6 @@ def study() -> None:
 def workspace(x, y, z, width, height, out, params_spec, executor, scheduler, workers, batch, quiet, max_samples) -> None:
     """Over a grid of platform positions: at each point a short gate-shaped move (0.1 s up, 0.4 s across,
     0.1 s down), centred there. Unreachable points are kept, marked."""
-    from . import studies
-
     st = studies.workspace(params_spec, x, y, z, width, height, max_samples=max_samples)
     _execute(st, out, executor, scheduler, workers, batch, quiet)
 
@@ -98,8 +93,6 @@ def workspace(x, y, z, width, height, out, params_spec, executor, scheduler, wor
 @_common
 def speed(traj, factors, out, params_spec, executor, scheduler, workers, batch, quiet, centre_z, scale, max_samples) -> None:
     """The same trajectory time-scaled: how each term's error grows with speed."""
-    from . import studies
-
     st = studies.speed(params_spec, traj, factors, centre_z=centre_z, scale=scale, max_samples=max_samples)
     _execute(st, out, executor, scheduler, workers, batch, quiet)
 
@@ -113,8 +106,6 @@ def speed(traj, factors, out, params_spec, executor, scheduler, workers, batch, 
 def sweep(changes, traj, out, params_spec, executor, scheduler, workers, batch, quiet, centre_z, scale, max_samples) -> None:
     """One or two parameters varied: the error of every rung of the ladder against them (the trajectory placed
     in the workspace of --params, the same motion for every value)."""
-    from . import studies
-
     st = studies.sweep(params_spec, list(changes), traj, centre_z=centre_z, scale=scale, max_samples=max_samples)
     _execute(st, out, executor, scheduler, workers, batch, quiet)
 

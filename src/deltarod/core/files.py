@@ -1,5 +1,5 @@
 """The SPEC's file formats (CSV at 17 significant digits), read with checks and written atomically (through
-:mod:`deltarod.output`: deltarod never overwrites a file it did not write)."""
+:mod:`deltarod.core.output`: deltarod never overwrites a file it did not write)."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ import numpy as np
 from .errors import DeltarodError, cut, shown
 from .output import (  # noqa: F401  (the one way outputs are written)
     MANIFEST, atomic_dir, atomic_path, claim_dir, output_set, remove_stale_temporaries, write_cached)
+from .trajectories import Trajectory
 
 TRAJECTORY_COLUMNS = ("t", "x", "y", "z", "vx", "vy", "vz", "ax", "ay", "az")
 JOINT_COLUMNS = ("t", "theta1", "theta2", "theta3", "dtheta1", "dtheta2", "dtheta3", "ddtheta1", "ddtheta2", "ddtheta3")
@@ -132,8 +133,6 @@ def _raise_first_bad(path: Path, header: list[str], body: list[tuple[int, str]])
 
 def read_trajectory(path: str | Path):
     """A platform trajectory from the SPEC's trajectory CSV."""
-    from .trajectories import Trajectory
-
     c = read_csv(path, TRAJECTORY_COLUMNS)
     stack = lambda *k: np.column_stack([c[x] for x in k])  # noqa: E731
     return Trajectory(c["t"], stack("x", "y", "z"), stack("vx", "vy", "vz"), stack("ax", "ay", "az"), name=Path(path).stem)

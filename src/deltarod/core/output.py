@@ -45,6 +45,11 @@ from typing import Callable, Iterator
 
 from .errors import DeltarodError
 
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - not POSIX: no lock on the manifest
+    fcntl = None  # type: ignore[assignment]
+
 MANIFEST = ".deltarod-output.json"
 FORMAT = "deltarod-output/1"
 OWN = "."  # the set of a directory's own output
@@ -304,9 +309,7 @@ def _save_manifest(directory: Path, doc: dict) -> None:
 def _locked(directory: Path) -> Iterator[None]:
     """Hold an exclusive lock on ``directory`` (flock on the folder itself: no lock file) while its manifest is
     read, changed and written, so that two deltarod processes writing into one folder keep both entries."""
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover - not POSIX
+    if fcntl is None:  # pragma: no cover - not POSIX
         yield
         return
     fd = os.open(directory, os.O_RDONLY)

@@ -16,6 +16,7 @@ import yaml
 
 from . import limits
 from .errors import DeltarodError, number, shown
+from .files import read_text, exists, write_text_atomic
 
 #: Parameter keys in SPEC order, with their units (for tables and error messages).
 UNITS: dict[str, str] = {
@@ -172,7 +173,7 @@ def _number(key: str, value: Any) -> float:
 
 
 def _out_of_range(key: str, value: float) -> str | None:
-    """Why a (finite, sign-checked) value is outside the physical range of :mod:`deltarod.limits`."""
+    """Why a (finite, sign-checked) value is outside the physical range of :mod:`deltarod.core.limits`."""
     if key in LENGTHS:
         return limits.check_length(key, value)
     if key == "a_c":  # a signed distance: a counterweighted arm has its centre of mass behind the motor axis
@@ -333,7 +334,6 @@ def parse_yaml(text: str, source: str) -> Any:
 def load(path: str | Path) -> Params:
     """Read a YAML parameter file (the SPEC's key names)."""
     path = Path(path)
-    from .files import read_text
 
     text = read_text(path, "parameter file", MAX_FILE_BYTES)
     data = parse_yaml(text, str(path))
@@ -346,7 +346,6 @@ def resolve(spec: "str | Path | Params") -> Params:
         return spec
     if str(spec) in PRESETS:
         return preset(str(spec))
-    from .files import exists
 
     path = Path(spec)
     if not exists(path):
@@ -370,6 +369,4 @@ def dumps(params: Params) -> str:
 
 def save(params: Params, path: str | Path) -> None:
     """Write a YAML parameter file atomically."""
-    from .files import write_text_atomic
-
     write_text_atomic(path, dumps(params))

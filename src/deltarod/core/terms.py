@@ -9,6 +9,7 @@ from typing import Mapping
 import numpy as np
 
 from .errors import DeltarodError
+from .files import write_csv, read_csv
 
 TERM_NAMES = ("arms_gravity", "arms_inertia", "bars_gravity", "bars_inertia", "platform_gravity",
               "platform_inertia", "rod_gravity", "rod_inertia", "rod_damping", "friction")
@@ -52,14 +53,10 @@ class TorqueTerms:
 
     def write(self, path: str | Path) -> None:
         """The SPEC's torque-terms CSV, atomically."""
-        from .files import write_csv
-
         write_csv(path, self.header, self.table())
 
 
 def read_terms(path: str | Path) -> TorqueTerms:
     """Read a torque-terms CSV (columns found by name)."""
-    from .files import read_csv
-
     cols = read_csv(path, ["t"] + [f"{k}_{i}" for i in (1, 2, 3) for k in TERM_NAMES])
     return TorqueTerms(cols["t"], {k: np.column_stack([cols[f"{k}_{i}"] for i in (1, 2, 3)]) for k in TERM_NAMES})

@@ -64,7 +64,7 @@ class Trajectory:
     """Platform centre P(t) and its derivatives: ``t`` (N,) s, ``p`` (N, 3) m, ``v`` (N, 3) m/s, ``a`` (N, 3) m/s².
 
     ``placement``: for a standard trajectory placed in a robot's workspace, where and why
-    (:class:`deltarod.workspace.Placement`); None otherwise (the paper's way-points as they are, or a file)."""
+    (:class:`deltarod.robots.delta_rod.workspace.Placement`); None otherwise (the paper's way-points as they are, or a file)."""
 
     t: np.ndarray
     p: np.ndarray
@@ -183,48 +183,20 @@ def _parse_point(text: str, name: str) -> tuple[float, float, float]:
     return values  # type: ignore[return-value]
 
 
-def resolve(spec: str, params=None, centre_z: float | None = None, scale: float | None = None) -> Trajectory:
-    """A standard trajectory name, ``static:X,Y,Z``, or the path of a trajectory CSV file.
-
-    With ``params`` (a :class:`~deltarod.params.Params`), a standard trajectory is placed in that robot's
-    workspace (:func:`deltarod.workspace.place`; ``centre_z`` m and ``scale`` replace the rule's values), and
-    any trajectory is checked against the robot (an unreachable sample raises, naming it). Without, the
-    paper's way-points are returned as they are. A static pose or a file is used as it is: placing one is an
-    error."""
-    from pathlib import Path
-
-    placing = centre_z is not None or scale is not None
-    if spec in STANDARD_NAMES and params is not None:
-        from .workspace import place
-
-        return place(spec, params, centre_z, scale)
-    if placing:
-        if spec in STANDARD_NAMES:
-            raise DeltarodError(f"placing trajectory {spec!r} (centre height, scale) needs the robot's parameters")
-        raise DeltarodError(f"trajectory {spec!r}: only a standard trajectory ({', '.join(STANDARD_NAMES)}) is placed "
-                            "with a centre height or scale; a static pose or a file is used as it is")
-    if spec in STANDARD_NAMES or spec.startswith("static:"):
-        return _checked(standard(spec), params)
-    from .files import exists
-
-    path = Path(spec)
-    if not exists(path):
-        raise DeltarodError(f"trajectory {shown(spec)}: not a standard trajectory ({', '.join(STANDARD_NAMES)}, static:X,Y,Z) "
-                            "nor an existing file")
-    from .errors import UnreachableError
-    from .files import read_trajectory
-
-    traj = read_trajectory(path)
-    try:
-        return _checked(traj, params)
-    except UnreachableError as exc:  # name the file and its line (the header is line 1)
-        raise UnreachableError(f"{path} line {exc.index + 2}: {exc}", exc.index, exc.time, exc.leg, exc.distance,
-                               exc.part, exc.why) from None
-
-
-def _checked(traj: Trajectory, params) -> Trajectory:
-    if params is not None:
-        from .kinematics import check_reach
-
-        check_reach(params, traj.p, traj.t)
-    return traj
+def at_times(traj: Trajectory, t: np.ndarray) -> Trajectory:
+    """The trajectory evaluated at times ``t`` (analytically when it has segments, else interpolated linearly)."""
+    t = np.asarray(t, dtype=float)
+    if traj.segments:
+        ends = np.array([s.t0 + s.duration for s in traj.segments])
+        seg = np.minimum(np.searchsorted(ends, t - 1e-12), len(traj.segments) - 1)
+        p, v, a = (np.empty((len(t), 3)) for _ in range(3))
+        for j, s in enumerate(traj.segments):
+            sel = seg == j
+            tt = np.clip(t[sel], s.t0, s.t0 + s.duration)  # hold the end pose after the last segment
+            p[sel], v[sel], a[sel], _ = s.evaluate(tt)
+            rest = t[sel] > s.t0 + s.duration
+            v[np.flatnonzero(sel)[rest]] = 0.0
+            a[np.flatnonzero(sel)[rest]] = 0.0
+        return Trajectory(t, p, v, a, name=traj.name, segments=traj.segments)
+    cols = [np.column_stack([np.interp(t, traj.t, x[:, k]) for k in range(3)]) for x in (traj.p, traj.v, traj.a)]
+    return Trajectory(t, *cols, name=traj.name)

@@ -11,10 +11,10 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from ..core.errors import DeltarodError
+from ..core.trajectories import Trajectory
 from . import closed_loop as CL
-from .errors import DeltarodError
 from .reference import Reference, States
-from .trajectories import Trajectory
 
 #: Tolerances, with why they are what they are.
 TOLERANCES = {

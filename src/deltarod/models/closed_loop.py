@@ -15,7 +15,7 @@ from typing import Sequence
 import numpy as np
 import pinocchio as pin
 
-from .errors import DeltarodError
+from ..core.errors import DeltarodError
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 

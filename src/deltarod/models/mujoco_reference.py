@@ -1,10 +1,10 @@
 """A second engine for the exact closed-loop inverse dynamics: MuJoCo's kinematics and tree dynamics on the
-MJCF of :mod:`deltarod.mjcf`, to cross-check the Pinocchio reference of :mod:`deltarod.reference`.
+MJCF of :mod:`deltarod.robots.delta_rod.mjcf`, to cross-check the Pinocchio reference of :mod:`deltarod.models.reference`.
 
 For each sample:
 
 1. The closed-loop motion (every joint's q, v, a, satisfying the seven closures) is the reference's closed
-   form (:meth:`deltarod.reference.Reference.states`), converted joint by joint, by name, to MuJoCo's
+   form (:meth:`deltarod.models.reference.Reference.states`), converted joint by joint, by name, to MuJoCo's
    conventions: hinge and slide scalars as they are; the platform's free joint from Pinocchio's
    (x, y, z, qx, qy, qz, qw), local linear and angular velocity, to MuJoCo's (x, y, z, qw, qx, qy, qz),
    world linear velocity, local angular velocity (and the linear acceleration becomes the classical
@@ -31,7 +31,7 @@ part, at rest for gravity and with g = 0 (and no damping) for inertia. The unive
 (massless in the SPEC, 1e-14 kg here) count with the body they carry, so the terms add up to the torque.
 
 :func:`matched_reference` is the Pinocchio reference with exactly the MJCF's inertias (the same
-:func:`deltarod.mjcf.floored_inertia` applied to the URDF's): with it, the two engines solve the same
+:func:`deltarod.robots.delta_rod.mjcf.floored_inertia` applied to the URDF's): with it, the two engines solve the same
 problem and agree to round-off.
 """
 
@@ -42,26 +42,24 @@ import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
+import pinocchio as pin
 
-from . import description, mjcf, reference
-from .errors import DeltarodError, require_finite
-from .params import Params
-from .terms import GROUPS, TorqueTerms
-from .trajectories import Trajectory
+from ..core import optional
+from ..core.errors import DeltarodError, require_finite
+from ..core.params import Params
+from ..core.terms import GROUPS, TorqueTerms
+from ..core.trajectories import Trajectory
+from ..robots.delta_rod import description, mjcf
+from . import reference
 
-INSTALL_HINT = "pip install 'deltarod[mujoco]'"
+INSTALL_HINT = optional.install_hint("mujoco")
 #: A closure Jacobian whose passive block has a condition number above this is a singular pose.
 SINGULAR_COND = 1e10
 
 
 def import_mujoco():
     """The ``mujoco`` module, or a :class:`DeltarodError` that says how to install it."""
-    try:
-        import mujoco
-    except ImportError as exc:
-        raise DeltarodError(f"the MuJoCo engine needs the mujoco package, which is not installed ({exc}); "
-                            f"install it with: {INSTALL_HINT}") from None
-    return mujoco
+    return optional.require("mujoco", "the MuJoCo engine")
 
 
 def _quat_to_matrix(wxyz: np.ndarray) -> np.ndarray:
@@ -284,7 +282,7 @@ class MujocoReference:
 
 
 def build(params: Params) -> MujocoReference:
-    """MuJoCo's model of the robot for ``params`` (from :func:`deltarod.mjcf.build`)."""
+    """MuJoCo's model of the robot for ``params`` (from :func:`deltarod.robots.delta_rod.mjcf.build`)."""
     mj = import_mujoco()
     xml = mjcf.build(params)
     try:
@@ -321,10 +319,8 @@ def terms(params: Params, traj: Trajectory) -> TorqueTerms:
 
 def matched_reference(params: Params) -> reference.Reference:
     """The Pinocchio reference with exactly the MJCF's inertias: each body's inertia of the URDF passed through
-    :func:`deltarod.mjcf.floored_inertia` (axial moments 1e-12 kg·m², crosses 1e-14 kg), for comparing
+    :func:`deltarod.robots.delta_rod.mjcf.floored_inertia` (axial moments 1e-12 kg·m², crosses 1e-14 kg), for comparing
     the two engines on the same problem."""
-    import pinocchio as pin
-
     ref = reference.build(params)
     model = pin.Model(ref.model)
     for j in range(1, model.njoints):

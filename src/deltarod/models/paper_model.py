@@ -3,7 +3,7 @@ ladder of four switches to the exact physics.
 
 What is computed (SPEC sign conventions: theta_i positive below the horizontal, a torque positive towards
 positive theta_i, so holding torques are negative; z up, gravity (0, 0, -g); dtheta = J v with J the
-paper's J_r of eq. 18, from :mod:`deltarod.kinematics`):
+paper's J_r of eq. 18, from :mod:`deltarod.robots.delta_rod.kinematics`):
 
 Delta (Section 3.2, eqs. 35-39, repaired per SPEC)::
 
@@ -23,7 +23,7 @@ force ``3 m_b (a_p - g_vec)`` with ``g_vec = (0, 0, -g)``, i.e. ``+3 m_b g e_z``
 reference confirms: -3.227 N·m per motor at P = (0, 0, -0.8) with the ``paper`` set). Eq. (35)'s ``k dtheta`` is
 the viscous friction f_v (SPEC). No platform mass (the paper has none) unless ``platform-mass`` is on.
 
-Rod (Section 3.1, eqs. 23-33, in system 2 of :mod:`deltarod.rod`)::
+Rod (Section 3.1, eqs. 23-33, in system 2 of :mod:`deltarod.robots.delta_rod.rod`)::
 
     Lagrangian  L = G1 + G2 - E1 - E2                                                (eqs. 23, 31)
     G1 + G2 = 1/2 (I_1 + I_2(l)) (dtheta^2 + dphi^2) + 1/2 m_l2 dl^2                   (eqs. 27-28)
@@ -43,7 +43,7 @@ Lagrangian and xi is derived again from it:
 * ``exact-bars``: each bar a slender uniform bar (centre at the midpoint of its ends, transverse inertia
   m_b b^2/12, none about its own axis) instead of the half-and-half split.
 
-All four on is the exact model of the SPEC, equal to :mod:`deltarod.reference` to round-off.
+All four on is the exact model of the SPEC, equal to :mod:`deltarod.models.reference` to round-off.
 
 Derivations (written out so that nothing is 0/0 on the rod's axis x = y = 0):
 
@@ -83,11 +83,12 @@ from typing import Iterable
 
 import numpy as np
 
-from . import kinematics, limits, rod as rodkin
-from .errors import DeltarodError, require_finite, shown
-from .params import Params
-from .terms import TERM_NAMES, TorqueTerms
-from .trajectories import Trajectory
+from ..core import limits
+from ..core.errors import DeltarodError, require_finite, shown
+from ..core.params import Params
+from ..core.terms import TERM_NAMES, TorqueTerms
+from ..core.trajectories import Trajectory
+from ..robots.delta_rod import kinematics, rod as rodkin
 
 #: The SPEC's switches from the paper's modelling choices to the exact physics, in SPEC order.
 SWITCHES = ("rod-inertia", "rod-metric", "platform-mass", "exact-bars")
@@ -97,7 +98,7 @@ _ALL = frozenset(SWITCHES)
 def parse_fix(text: str) -> frozenset[str]:
     """Switches from text: ``"rod-inertia,exact-bars"``, ``"all"``, or ``""`` / ``"none"`` for the paper as is.
 
-    Raises :class:`~deltarod.errors.DeltarodError` naming an unknown switch and listing the valid ones."""
+    Raises :class:`~deltarod.core.errors.DeltarodError` naming an unknown switch and listing the valid ones."""
     if not isinstance(text, str):
         raise DeltarodError(f"switches must be given as text such as 'rod-inertia,exact-bars', got {text!r}")
     parts = [w.strip() for w in text.split(",")]
@@ -191,7 +192,7 @@ class _Array:
 
 
 class _Bad(Exception):
-    """Internal: a sample is out of reach; the caller lets :mod:`deltarod.kinematics` word the error."""
+    """Internal: a sample is out of reach; the caller lets :mod:`deltarod.robots.delta_rod.kinematics` word the error."""
 
 
 # --------------------------------------------------------------------------------------------- the rod
@@ -396,7 +397,7 @@ def terms(params: Params, traj: Trajectory, fix: Iterable[str] | str = frozenset
 
     ``fix``: switches of :data:`SWITCHES` (a set, or text for :func:`parse_fix`). ``rod=False`` is the paper's
     "traditional" model without the telescopic rod (eq. 39 alone): the rod terms are zero.
-    Raises :class:`~deltarod.errors.UnreachableError` naming the first sample out of reach."""
+    Raises :class:`~deltarod.core.errors.UnreachableError` naming the first sample out of reach."""
     T, _ = _evaluate(params, traj, fix, rod)
     n = traj.t.shape[0]
     out = {name: _stack(n, cols) for name, cols in T.items()}

@@ -4,7 +4,7 @@ actuator torques, vectorized over trajectory samples.
 The closed-loop state of every joint is written in closed form per leg (numpy over all samples); the
 tree's inverse dynamics is Pinocchio's ``rnea`` batched in C++ (``rneaInParallel``); the projection onto
 the actuators is ``tau = G^T (rnea + damping)`` with ``G`` the map from motor rates to all joint rates
-(see :mod:`deltarod.closed_loop` for the generic, per-sample version it is tested against).
+(see :mod:`deltarod.models.closed_loop` for the generic, per-sample version it is tested against).
 """
 
 from __future__ import annotations
@@ -15,11 +15,12 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from . import closed_loop, description, kinematics
-from .errors import DeltarodError, UnreachableError, require_finite
-from .params import Params
-from .terms import GROUPS, TorqueTerms
-from .trajectories import Trajectory
+from ..core.errors import DeltarodError, UnreachableError, require_finite
+from ..core.params import Params
+from ..core.terms import GROUPS, TorqueTerms
+from ..core.trajectories import Trajectory
+from ..robots.delta_rod import description, kinematics
+from . import closed_loop
 
 
 @dataclass(frozen=True)
@@ -77,7 +78,7 @@ class Reference:
     def states(self, traj: Trajectory) -> States:
         """Positions, velocities, accelerations of every joint along ``traj``, satisfying the closures.
 
-        Raises :class:`~deltarod.errors.UnreachableError` naming the sample where a pose is out of reach."""
+        Raises :class:`~deltarod.core.errors.UnreachableError` naming the sample where a pose is out of reach."""
         p = self.params
         jm = kinematics.trajectory_joints(p, traj)
         N = len(traj)

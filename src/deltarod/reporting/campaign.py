@@ -10,9 +10,12 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from . import files, params as params_mod, report
-from .errors import DeltarodError, shown
-from .trajectories import STANDARD_NAMES
+from ..core import files, params as params_mod
+from ..core.errors import DeltarodError, shown
+from ..core.params import MAX_FILE_BYTES, parse_yaml
+from ..core.trajectories import STANDARD_NAMES
+from ..robots.delta_rod.workspace import resolve
+from . import report
 
 
 @dataclass(frozen=True)
@@ -64,8 +67,6 @@ MAX_RUNS = 10_000
 
 def load(path: str | Path) -> tuple[list[RunSpec], str]:
     """Runs of a campaign file and its text (part of the reports' input hash)."""
-    from .params import MAX_FILE_BYTES, parse_yaml
-
     path = Path(path)
     text = files.read_text(path, "campaign", MAX_FILE_BYTES)
     doc = parse_yaml(text, str(path))
@@ -93,9 +94,7 @@ def run_many(specs: list[RunSpec], out_dir: str | Path, command: str = "", extra
              progress: bool = True, load_trajectory=None) -> list[dict]:
     """Run and write each spec into its own folder ``out_dir/<slug>/`` (:func:`slugs`), then the index; return
     the metrics. The campaign is one output set: written whole, or (a run failing) not at all, the earlier
-    output in ``out_dir`` then left as it was (:func:`deltarod.output.atomic_dir`)."""
-    from .trajectories import resolve
-
+    output in ``out_dir`` then left as it was (:func:`deltarod.core.output.atomic_dir`)."""
     load_trajectory = load_trajectory or resolve  # (spec, params): a standard trajectory placed for the robot
     names = slugs(specs)
     results = []

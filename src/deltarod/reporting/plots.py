@@ -2,14 +2,9 @@
 
 from __future__ import annotations
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-LEG_COLORS = ("tab:blue", "tab:orange", "tab:green")
-AXES = ("x", "y", "z")
+from ..core.figures import AXES, LEG_COLORS, plt
 
 
 def _legs(ax, t, y, label, style="-", alpha=1.0):
@@ -144,23 +139,3 @@ def ladder(labels, errors, title):
     ax.legend(loc="center", ncol=3)  # the empty band between the rungs that err and those at round-off
     ax.set_title(f"The ladder: the paper's model, each switch alone, all four; and each choice alone ('exact but') — {title}")
     return fig
-
-
-def save_all(figures, directory) -> dict[str, str]:
-    """Make and save each (name, caption, make) as ``directory/name.png``; return {name: caption}."""
-    from pathlib import Path
-
-    captions = {}
-    for name, caption, make in figures:
-        save(make(), Path(directory) / f"{name}.png")
-        captions[name] = caption
-    return captions
-
-
-def save(fig, path) -> None:
-    """Save a figure as PNG atomically and close it."""
-    from .files import atomic_path
-
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)

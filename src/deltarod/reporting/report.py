@@ -10,58 +10,27 @@ from __future__ import annotations
 
 import base64
 import datetime as _dt
-import hashlib
 import html
 import json
-import platform
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from . import checks as checks_mod
-from . import compare, files, kinematics, paper_model, plots, reference, rod
-from .params import DESCRIPTIONS, UNITS, Params
-from .terms import TERM_NAMES, TorqueTerms
-from .trajectories import Trajectory
+from .. import viz
+from ..analysis import compare, provenance
+from ..analysis.compare import report_rungs, rung_slug
+from ..core import figures, files
+from ..core.params import DESCRIPTIONS, UNITS, Params
+from ..core.terms import TERM_NAMES, TorqueTerms
+from ..core.trajectories import Trajectory
+from ..models import checks as checks_mod, closed_loop as CL, mujoco_reference, paper_model, reference
+from ..robots.delta_rod import kinematics, rod
+from . import plots
+from .tables import fmt as _fmt, html_table, md_table, page
 
 SCHEMA = "deltarod-validation/1"
-PACKAGE_DIR = Path(__file__).resolve().parent
-ERRATA = PACKAGE_DIR / "paper-errata.md"  # docs/paper-errata.md, shipped with the package
-
-
-#: The modules whose code makes a report (the import closure of this module, lazy imports included: a test
-#: checks the list against the source). A committed report is stale when their hash changes.
-REPORT_MODULES = ("report", "campaign", "checks", "closed_loop", "compare", "description", "errors", "files", "output",
-                  "kinematics", "limits", "mjcf", "mujoco_reference", "paper_model", "params", "plots", "reference", "rod",
-                  "terms", "trajectories", "viz", "workspace", "__init__")
-
-
-def inputs_hash(extra: str = "") -> str:
-    """SHA-256 of the code that makes a report (:data:`REPORT_MODULES`) and ``extra`` (e.g. a campaign file)."""
-    h = hashlib.sha256()
-    for name in sorted(REPORT_MODULES):
-        path = PACKAGE_DIR / f"{name}.py"
-        h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
-    h.update(extra.encode())
-    return h.hexdigest()
-
-
-def attribution_rungs() -> list[tuple[str, frozenset[str]]]:
-    """(label, switches) with every switch on but one: the error that one of the paper's choices causes on its
-    own, against otherwise exact physics (the choices' errors interact, so "alone" and "all but" both matter)."""
-    return [(f"exact but {s}", frozenset(paper_model.SWITCHES) - {s}) for s in paper_model.SWITCHES]
-
-
-def report_rungs() -> list[tuple[str, frozenset[str]]]:
-    """Every model a report evaluates: the ladder, then the attribution rungs."""
-    return ladder_rungs() + attribution_rungs()
-
-
-def ladder_rungs() -> list[tuple[str, frozenset[str]]]:
-    """(label, switches) of the ladder: the paper's model, each switch alone, all four."""
-    return ([("paper", frozenset())] + [(f"+{s}", frozenset({s})) for s in paper_model.SWITCHES]
-            + [("all four", frozenset(paper_model.SWITCHES))])
+ERRATA = provenance.PACKAGE_DIR / "paper-errata.md"  # docs/paper-errata.md, shipped with the package
 
 
 @dataclass(frozen=True)
@@ -92,8 +61,6 @@ class Run:
 
 def _rod_force_reference(ref: reference.Reference, st: reference.States, tau: np.ndarray) -> np.ndarray:
     """Force (N, 3) N the platform exerts on the rod at P in the reference (minus the closure force on the platform)."""
-    from . import closed_loop as CL
-
     data = ref.model.createData()
     k = ref.loop.names.index("rod_end")
     return np.array([CL.constraint_forces(ref.loop, data, q, v, a, t)[3 * k:3 * k + 3]
@@ -127,8 +94,6 @@ ENGINE_TOLERANCE = 1e-9
 def engine_check(params: Params, traj: Trajectory, ref_tau: np.ndarray) -> checks_mod.Check | None:
     """The reference against MuJoCo's closed-loop inverse dynamics (None when MuJoCo is not installed)."""
     try:
-        from . import mujoco_reference
-
         mujoco_reference.import_mujoco()
     except Exception:  # noqa: BLE001 - optional engine: the report says it was not run
         return None
@@ -145,22 +110,6 @@ def trajectory_note(traj: Trajectory, params: Params) -> str:
     c = float(kinematics.clearance(params, traj.p).min())
     return (f"{traj.name}: used as given (a file, a static pose or the paper's way-points unplaced); every sample is "
             f"within the robot's reach, the closest {c:.3g} m from the workspace's boundary.")
-
-
-def _versions() -> dict[str, str]:
-    import pinocchio
-
-    from . import __version__
-
-    out = {"deltarod": __version__, "pinocchio": pinocchio.__version__, "numpy": np.__version__,
-           "python": platform.python_version()}
-    try:
-        import mujoco
-
-        out["mujoco"] = mujoco.__version__
-    except ImportError:
-        out["mujoco"] = "not installed (pip install 'deltarod[mujoco]' for the engine cross-check)"
-    return out
 
 
 def metrics(r: Run, command: str, extra_hash: str) -> dict:
@@ -186,7 +135,7 @@ def metrics(r: Run, command: str, extra_hash: str) -> dict:
         "schema": SCHEMA,
         "run": {"trajectory": traj.name, "params": r.params_name, "samples": len(traj), "duration_s": traj.duration,
                 "command": command, "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-                "versions": _versions(), "inputs_hash": inputs_hash(extra_hash),
+                "versions": provenance.versions(), "inputs_hash": provenance.inputs_hash(extra_hash),
                 "placement": traj.placement.to_dict() if traj.placement is not None else None,
                 "clearance_min": float(kinematics.clearance(prm, traj.p).min()),
                 "trajectory_note": trajectory_note(traj, prm)},
@@ -241,10 +190,6 @@ def _figures(r: Run) -> list[tuple[str, str, object]]:
     ]
 
 
-def _fmt(x: float) -> str:
-    return f"{x:.3g}" if (x == 0 or 1e-3 <= abs(x) < 1e4) else f"{x:.2e}"
-
-
 def _tables(r: Run) -> dict[str, tuple[list[str], list[list[str]]]]:
     m = r.metrics
     out = {}
@@ -296,17 +241,6 @@ def _headline(r: Run) -> str:
             f"{h['all_switches_max_error']:.1e} N·m.")
 
 
-def _md_table(header, rows) -> str:
-    return "\n".join(["| " + " | ".join(header) + " |", "|" + "---|" * len(header)] + ["| " + " | ".join(r) + " |" for r in rows])
-
-
-def _html_table(header, rows) -> str:
-    head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
-    body = "".join("<tr>" + "".join(f"<td class='{'fail' if c == 'FAIL' else ('pass' if c == 'PASS' else '')}'>{html.escape(c)}</td>"
-                                    for c in row) + "</tr>" for row in rows)
-    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
-
-
 SECTIONS = [("1. What was run", "params"), ("2. The reference checks its own work, and against a second engine (MuJoCo)", "checks"),
             ("3. Term by term: reference against the paper's model", "terms"),
             ("4. The ladder: the paper's error attributed to its causes", "ladder"),
@@ -322,8 +256,6 @@ def write(r: Run, out_dir: str | Path, links: dict[str, str] | None = None, anim
     with files.atomic_dir(out_dir) as tmp:
         links = dict(links or {})
         if animation:
-            from . import viz
-
             viz.static_html(tmp / "animation.html", r.reference, r.q, r.traj.t,
                             torque=r.paper_terms.total - r.ref_terms.total,
                             title=f"{r.traj.name}, {r.params_name}: arms coloured by the paper model's torque error (N·m)")
@@ -340,9 +272,9 @@ def _write_into(r: Run, d: Path, links: dict[str, str]) -> None:
     r.ref_terms.write(d / "terms_reference.csv")
     r.paper_terms.write(d / "terms_paper.csv")
     for label, _ in report_rungs():
-        files.write_torques(d / f"torques_{_slug(label)}.csv", t, r.ladder[label].total)
+        files.write_torques(d / f"torques_{rung_slug(label)}.csv", t, r.ladder[label].total)
     files.write_text_atomic(d / "metrics.json", json.dumps(r.metrics, indent=1) + "\n")
-    captions = plots.save_all(_figures(r), d / "figures")
+    captions = figures.save_all(_figures(r), d / "figures")
     tables = _tables(r)
     m = r.metrics
     status = ("All reference checks PASS." if r.passed else
@@ -358,7 +290,7 @@ def _write_into(r: Run, d: Path, links: dict[str, str]) -> None:
     fig_of = {"params": ["platform_motion"], "checks": [], "terms": ["reference_vs_paper", "terms_reference"],
               "ladder": ["ladder"], "rod_effect": ["torques_with_without_rod"], "rod": ["rod_axes"]}
     for title, key in SECTIONS:
-        md += ["", f"## {title}", "", _md_table(*tables[key]), ""]
+        md += ["", f"## {title}", "", md_table(*tables[key]), ""]
         md += [f"![{captions[f]}](figures/{f}.png)\n\n*{captions[f]}*\n" for f in fig_of[key]]
     md += ["", "## 6. Files", "", "The motion as run: `trajectory.csv`. Torques behind every number: `torques_reference.csv`, "
            "`terms_reference.csv`, `terms_paper.csv`, `torques_<rung>.csv` for each rung of the ladder; all numbers in "
@@ -372,33 +304,13 @@ def _write_into(r: Run, d: Path, links: dict[str, str]) -> None:
     body += [f"<p><a href='{html.escape(v)}'>{html.escape(k)}</a></p>" for k, v in links.items()]
     body.append(f"<p><b>Trajectory.</b> {html.escape(m['run']['trajectory_note'])} (<code>trajectory.csv</code>; docs/workspace.md)</p>")
     for title, key in SECTIONS:
-        body += [f"<h2>{html.escape(title)}</h2>", _html_table(*tables[key])]
+        body += [f"<h2>{html.escape(title)}</h2>", html_table(*tables[key])]
         for f in fig_of[key]:
             data = base64.b64encode((d / "figures" / f"{f}.png").read_bytes()).decode()
             body.append(f"<figure><img alt='{html.escape(captions[f])}' src='data:image/png;base64,{data}'/>"
                         f"<figcaption>{html.escape(captions[f])}</figcaption></figure>")
     body += ["<h2>7. Errata of the paper</h2>", f"<pre class='errata'>{html.escape(errata)}</pre>"]
-    files.write_text_atomic(d / "report.html", _page(f"deltarod validation — {m['run']['trajectory']}, {m['run']['params']}", body))
-
-
-def _page(title: str, body: list[str]) -> str:
-    css = ("body{font-family:system-ui,sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;color:#222}"
-           "table{border-collapse:collapse;margin:1em 0;font-size:0.85em}td,th{border:1px solid #ccc;padding:3px 7px;text-align:right}"
-           "th{background:#f0f0f0}td:first-child{text-align:left}.pass{color:#161}.fail{color:#b00;font-weight:bold}"
-           "img{max-width:100%}figure{margin:1em 0}figcaption{font-style:italic;color:#555}.headline{font-size:1.1em;"
-           "background:#f6f6ff;padding:0.6em;border-left:4px solid #447}.errata{white-space:pre-wrap;font-size:0.8em}")
-    # a self-check a headless browser can read back: how many images decoded, and any script error
-    probe = ("<script>addEventListener('error',e=>{document.documentElement.dataset.errors=(document.documentElement.dataset.errors||'')"
-             "+e.message+';'});addEventListener('load',()=>{const i=[...document.images];document.documentElement.dataset.images="
-             "i.filter(x=>x.complete&&x.naturalWidth>0).length+'/'+i.length;});</script>")
-    return (f"<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
-            f"<style>{css}</style>{probe}</head><body>\n" + "\n".join(body) + "\n</body></html>\n")
-
-
-def _slug(label: str) -> str:
-    if label.startswith("exact but "):
-        return "paper_only-" + label[len("exact but "):]
-    return {"paper": "paper", "all four": "paper_fix-all"}.get(label, "paper_fix-" + label.lstrip("+"))
+    files.write_text_atomic(d / "report.html", page(f"deltarod validation — {m['run']['trajectory']}, {m['run']['params']}", body))
 
 
 def summary_table(runs: list[dict]) -> str:

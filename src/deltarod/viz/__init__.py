@@ -29,7 +29,7 @@ Rod force. An arrow from the platform centre along F, of length ``|F| * force_sc
 
 Servers. meshcat's own server binds its HTTP port on every interface (tornado's ``listen(port)`` with no
 address), whatever URL it prints. :class:`Server` therefore starts meshcat's ``ZMQWebSocketBridge`` in a
-child process with both its ZeroMQ and its HTTP sockets bound to 127.0.0.1 only (and checks the URLs, and
+child process (:mod:`deltarod.viz.meshcat_bridge`) with both its ZeroMQ and its HTTP sockets bound to 127.0.0.1 only (and checks the URLs, and
 with psutil the listening sockets, before use); the child is stopped (and reaped) when the server is
 closed, and it dies with its parent (Linux ``PR_SET_PDEATHSIG``). The same child also fixes meshcat's
 "wait for a browser" reply, which otherwise leaves the server deaf to the next request.
@@ -54,11 +54,20 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 from urllib.parse import urlparse
 
+import matplotlib
+import meshcat
+import meshcat.geometry as mg
+import meshcat.transformations as tf
 import numpy as np
 import pinocchio as pin
+import zmq
+from meshcat.animation import Animation
 
-from . import limits
-from .errors import DeltarodError, shown
+from ..core import limits, optional
+from ..core.errors import DeltarodError, shown
+from ..core.files import write_text_atomic
+from ..core.output import raising
+from ..models import paper_model, reference
 
 #: Host every server of this module binds to. Not configurable on purpose.
 HOST = "127.0.0.1"
@@ -74,38 +83,8 @@ ARROW_HEAD = 0.04
 PREFIX = "deltarod"
 COLOR_BY = ("none", "reference", "paper", "difference")
 
-# The meshcat server, bound to HOST for both sockets. argv: host, parent pid.
-_SERVE = r"""
-import ctypes, os, signal, sys
-host, parent = sys.argv[1], int(sys.argv[2])
-try:
-    ctypes.CDLL(None).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG: end with the parent
-except Exception:
-    pass
-if os.getppid() != parent:
-    sys.exit(0)
-from meshcat.servers import zmqserver
-class Bridge(zmqserver.ZMQWebSocketBridge):
-    def make_app(self):
-        app = super().make_app()
-        listen = app.listen
-        def listen_on_host(port, **kwargs):
-            kwargs["address"] = host
-            return listen(port, **kwargs)
-        app.listen = listen_on_host
-        return app
-    def wait_for_websockets(self):
-        # meshcat sends this late reply on the bare socket, outside the ZMQStream, whose edge-triggered
-        # poller then misses the next request (the client hangs): reply through the stream
-        if len(self.websocket_pool) > 0:
-            self.zmq_stream.send(b"ok")
-        else:
-            self.ioloop.call_later(0.1, self.wait_for_websockets)
-bridge = Bridge(host=host)
-print("zmq_url=" + bridge.zmq_url, flush=True)
-print("web_url=" + bridge.web_url, flush=True)
-bridge.run()
-"""
+#: The meshcat server's program (a child process, run by its path: it imports meshcat only). argv: host, parent pid.
+BRIDGE = Path(__file__).resolve().with_name("meshcat_bridge.py")
 
 
 # ---------------------------------------------------------------------------------------------- scene
@@ -176,7 +155,7 @@ def scene_from_urdf(model: pin.Model, urdf: str, closures: Sequence[tuple[str, i
 
 
 def scene(ref) -> Scene:
-    """The scene of a :class:`deltarod.reference.Reference` (its URDF, model and loop closures)."""
+    """The scene of a :class:`deltarod.models.reference.Reference` (its URDF, model and loop closures)."""
     loop = ref.loop
     closures = tuple(zip(loop.names, loop.points1, loop.points2))
     return scene_from_urdf(ref.model, ref.description.urdf, closures, ref.description.actuated)
@@ -192,8 +171,6 @@ def _as_scene(model) -> Scene:
 
 def _vis(viewer_or_vis):
     """A meshcat.Visualizer from itself or from a Pinocchio MeshcatVisualizer (its ``viewer``)."""
-    import meshcat
-
     if isinstance(viewer_or_vis, meshcat.Visualizer):
         return viewer_or_vis
     inner = getattr(viewer_or_vis, "viewer", None)
@@ -239,7 +216,7 @@ def frame_indices(t: np.ndarray, fps: float = DEFAULT_FPS, speed: float = 1.0,
     """The sample shown by each frame: frame k shows the sample nearest to ``t0 + min(k speed / fps, T)``,
     k = 0 .. ceil(T fps / speed). So the first and last frames show the first and last samples, and a
     trajectory of one sample gives one frame. More than ``max_samples`` frames are refused
-    (:class:`~deltarod.errors.SizeError`) before any is made."""
+    (:class:`~deltarod.core.errors.SizeError`) before any is made."""
     t = np.asarray(t, dtype=float)
     if not (np.isfinite(fps) and fps > 0):
         raise DeltarodError(f"frame rate must be positive (frames per second), got {shown(fps)}")
@@ -278,8 +255,6 @@ def torque_levels(torque: np.ndarray, tau_max: float | None = None) -> tuple[np.
 
 def level_rgb(level: int) -> tuple[float, float, float]:
     """RGB (0..1) of a colour level on :data:`COLORMAP`."""
-    import matplotlib
-
     r, g, b, _ = matplotlib.colormaps[COLORMAP](level / (COLOR_LEVELS - 1))
     return float(r), float(g), float(b)
 
@@ -371,8 +346,6 @@ def frames(model, q: np.ndarray, t: np.ndarray, *, fps: float = DEFAULT_FPS, spe
 
 # ---------------------------------------------------------------------------------------------- drawing
 def _mesh_geometry(v: Visual):
-    import meshcat.geometry as mg
-
     if v.kind == "cylinder":
         return _ZCylinder(v.size[0], v.size[1])
     if v.kind == "sphere":
@@ -382,8 +355,6 @@ def _mesh_geometry(v: Visual):
 
 @functools.lru_cache(maxsize=None)
 def _zcylinder_class():
-    import meshcat.geometry as mg
-
     class ZCylinder(mg.Cylinder):
         """A meshcat (three.js) cylinder, whose axis is y, turned to lie along z like URDF's and Pinocchio's."""
 
@@ -403,8 +374,6 @@ def _hex(rgb) -> int:
 
 
 def _material(rgba, **kw):
-    import meshcat.geometry as mg
-
     return mg.MeshPhongMaterial(color=_hex(rgba), opacity=float(rgba[3]) if len(rgba) > 3 else 1.0, **kw)
 
 
@@ -420,8 +389,6 @@ def _used_levels(fr: Frames, arm: int) -> list[int]:
 def decorate(vis) -> None:
     """Camera and grid used by :func:`live` and :func:`static_html`: the camera looks at the base from the
     front right, at the base's height; the grid is the floor at z = -1 m."""
-    import meshcat.transformations as tf
-
     vis = _vis(vis)
     # meshcat's camera orbits the world origin (the base centre); in its y-up frame, this is the world
     # position (1.1, -1.1, 0): the robot fills the lower half of the view
@@ -431,8 +398,6 @@ def decorate(vis) -> None:
 
 def draw(vis, fr: Frames) -> None:
     """Create the scene's objects (robot, closure spheres, path, optional arrow and colour copies)."""
-    import meshcat.geometry as mg
-
     vis = _vis(vis)
     sc = fr.scene
     vis[PREFIX].delete()
@@ -552,8 +517,6 @@ def animate(viewer_or_vis, model, q: np.ndarray, t: np.ndarray, *, fps: float = 
 
 def animation(viewer_or_vis, fr: Frames, draw_scene: bool = True):
     """:func:`animate` for frames already computed with :func:`frames`."""
-    from meshcat.animation import Animation
-
     vis = _vis(viewer_or_vis)
     if draw_scene:
         draw(vis, fr)
@@ -585,7 +548,7 @@ class Server:
         self._log = tempfile.TemporaryFile()
         atexit.register(self.close)
         try:
-            self.proc = subprocess.Popen([sys.executable, "-u", "-c", _SERVE, HOST, str(os.getpid())],
+            self.proc = subprocess.Popen([sys.executable, "-u", str(BRIDGE), HOST, str(os.getpid())],
                                          stdin=subprocess.DEVNULL, stdout=self._log, stderr=subprocess.STDOUT,
                                          start_new_session=True)
             deadline = time.monotonic() + self.timeout
@@ -615,9 +578,8 @@ class Server:
             host = urlparse(url).hostname
             if host != HOST:
                 raise DeltarodError(f"the meshcat server is on {host!r}, not {HOST}: refusing it ({url})")
-        try:
-            import psutil
-        except ImportError:  # pragma: no cover - psutil is only a cross-check
+        psutil = optional.available("psutil")
+        if psutil is None:  # pragma: no cover - psutil is only a cross-check
             return
         try:
             conns = psutil.Process(self.proc.pid).net_connections(kind="inet")
@@ -664,9 +626,6 @@ class Server:
     # -- clients
     def visualizer(self):
         """A ``meshcat.Visualizer`` connected to this server (requests time out after ``timeout`` s)."""
-        import meshcat
-        import zmq
-
         if self.proc is None:
             self.start()
         with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints the URL; callers decide
@@ -680,8 +639,6 @@ class Server:
 
     def wait_for_browser(self, vis, poll: float = 0.2) -> None:
         """Block until a browser has opened the page (interruptible; raises if the server dies)."""
-        import zmq
-
         sock = _vis(vis).window.zmq_socket
         sock.send(b"wait")
         while not sock.poll(int(poll * 1000), zmq.POLLIN):
@@ -693,8 +650,6 @@ class Server:
 @contextlib.contextmanager
 def _talking_to(server: Server):
     """Turn a lost or silent server (ZeroMQ errors, time-outs) into a DeltarodError."""
-    import zmq
-
     try:
         yield
     except zmq.ZMQError as exc:
@@ -713,7 +668,6 @@ def live(model, q: np.ndarray, t: np.ndarray, *, speed: float = 1.0, loop: bool 
     Returns True if interrupted, False if the playback ended."""
     fr = frames(model, q, t, fps=fps, speed=speed, torque=torque, tau_max=tau_max, rod_force=rod_force,
                 force_scale=force_scale, max_samples=max_samples)
-    from .output import raising
 
     with raising():  # SIGINT, SIGTERM raise (a KeyboardInterrupt), so that clean-up runs
         try:
@@ -802,8 +756,6 @@ def static_html(path: str | Path, model, q: np.ndarray, t: np.ndarray, *, fps: f
     """Write a self-contained HTML page (three.js inside, works offline) with the animation, paused at the
     first frame (play it from Open Controls ▸ Animations). Written atomically; the temporary meshcat server
     is stopped before this returns. Arguments as :func:`animate`."""
-    from .files import write_text_atomic
-
     fr = frames(model, q, t, fps=fps, speed=speed, torque=torque, tau_max=tau_max, rod_force=rod_force,
                 force_scale=force_scale, max_samples=max_samples)
     with Server() as server, _talking_to(server):
@@ -819,8 +771,6 @@ def static_html(path: str | Path, model, q: np.ndarray, t: np.ndarray, *, fps: f
 
 def empty_html(path: str | Path) -> int:
     """The page :func:`static_html` makes, with nothing drawn (same camera and grid); returns its size."""
-    from .files import write_text_atomic
-
     with Server() as server, _talking_to(server):
         vis = server.visualizer()
         decorate(vis)
@@ -835,19 +785,6 @@ def _insert_before_body_end(html: str, snippet: str) -> str:
 
 
 # ---------------------------------------------------------------------------------------------- sources
-def _paper_model(option: str):
-    try:
-        from . import paper_model
-    except ModuleNotFoundError as exc:
-        if exc.name in ("deltarod.paper_model", "paper_model"):
-            raise DeltarodError(f"{option} needs the paper's model (deltarod.paper_model), which is not "
-                                "available in this installation") from None
-        raise DeltarodError(f"{option}: the paper's model could not be imported: {exc}") from None
-    except ImportError as exc:
-        raise DeltarodError(f"{option}: the paper's model could not be imported: {exc}") from None
-    return paper_model
-
-
 def arm_torques(color_by: str, params, traj, ref=None) -> np.ndarray | None:
     """Torques (N, 3) N·m that colour the arms: ``none`` (None), ``reference``, ``paper`` (the paper's model)
     or ``difference`` (paper minus reference)."""
@@ -858,18 +795,14 @@ def arm_torques(color_by: str, params, traj, ref=None) -> np.ndarray | None:
     tau_ref = None
     if color_by in ("reference", "difference"):
         if ref is None:
-            from . import reference
-
             ref = reference.build(params)
         tau_ref = ref.torques(traj)
         if color_by == "reference":
             return tau_ref
-    pm = _paper_model(f"--color-by {color_by}")
-    tau_paper = np.asarray(pm.terms(params, traj).total, dtype=float)
+    tau_paper = np.asarray(paper_model.terms(params, traj).total, dtype=float)
     return tau_paper if color_by == "paper" else tau_paper - tau_ref
 
 
 def rod_force(params, traj) -> np.ndarray:
     """The rod's force on the platform (N, 3) N, from the paper's model."""
-    pm = _paper_model("--rod-force")
-    return np.asarray(pm.rod_state(params, traj).F, dtype=float)
+    return np.asarray(paper_model.rod_state(params, traj).F, dtype=float)

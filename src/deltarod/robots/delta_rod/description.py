@@ -23,9 +23,10 @@ from xml.sax.saxutils import quoteattr
 
 import yaml
 
-from .errors import DeltarodError
-from .params import Params
-from .terms import GROUPS
+from ...core.errors import DeltarodError
+from ...core.files import atomic_dir, read_text
+from ...core.params import Params, MAX_FILE_BYTES, parse_yaml
+from ...core.terms import GROUPS
 
 URDF_NAME = "deltarod.urdf"
 CLOSURES_NAME = "deltarod_closures.yaml"
@@ -205,9 +206,7 @@ def build(params: Params) -> Description:
 
 def write(params: Params, out_dir: str | Path) -> tuple[Path, Path]:
     """Write ``deltarod.urdf`` and ``deltarod_closures.yaml`` into the output folder ``out_dir``: both or
-    neither (:func:`deltarod.output.atomic_dir`)."""
-    from .files import atomic_dir
-
+    neither (:func:`deltarod.core.output.atomic_dir`)."""
     desc = build(params)
     out_dir = Path(out_dir)
     with atomic_dir(out_dir) as tmp:
@@ -218,9 +217,6 @@ def write(params: Params, out_dir: str | Path) -> tuple[Path, Path]:
 
 def read_sidecar(path: str | Path) -> tuple[tuple[Closure, ...], tuple[str, ...], dict[str, tuple[str, ...]]]:
     """Read a closures file; errors name the file and the entry that is wrong."""
-    from .files import read_text
-    from .params import MAX_FILE_BYTES, parse_yaml
-
     path = Path(path)
     doc = parse_yaml(read_text(path, "closures file", MAX_FILE_BYTES), str(path))
     if not isinstance(doc, dict) or "closures" not in doc or "actuated" not in doc:
@@ -245,7 +241,6 @@ def load(urdf_path: str | Path, sidecar_path: str | Path | None = None) -> Descr
     urdf_path = Path(urdf_path)
     if sidecar_path is None:
         sidecar_path = urdf_path.with_name(urdf_path.stem + "_closures.yaml")
-    from .files import read_text
 
     text = read_text(urdf_path, "URDF")
     closures, actuated, groups = read_sidecar(sidecar_path)

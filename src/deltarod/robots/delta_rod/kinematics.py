@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import limits
-from .errors import DeltarodError, UnreachableError, require_finite
-from .params import Params
+from ...core import limits
+from ...core.errors import DeltarodError, UnreachableError, require_finite
+from ...core.params import Params
 
 EZ = np.array([0.0, 0.0, 1.0])
 
@@ -191,7 +191,7 @@ def platform_motion(params: Params, theta: np.ndarray, dtheta: np.ndarray, ddthe
 
 
 def trajectory_joints(params: Params, traj) -> JointMotion:
-    """:func:`joint_motion` along a :class:`~deltarod.trajectories.Trajectory`, after :func:`check_reach` (errors
+    """:func:`joint_motion` along a :class:`~deltarod.core.trajectories.Trajectory`, after :func:`check_reach` (errors
     name the sample, its time, the leg or the rod, and how far out of reach)."""
     limits.check_motion(traj)  # times, speeds, accelerations, below the base: as the paper model
     check_reach(params, traj.p, traj.t)

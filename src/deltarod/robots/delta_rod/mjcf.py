@@ -1,9 +1,9 @@
 """The robot's description for MuJoCo: an MJCF generated from the parameters, the same tree as the URDF of
-:mod:`deltarod.description`, with the loop closures as MuJoCo equality constraints.
+:mod:`deltarod.robots.delta_rod.description`, with the loop closures as MuJoCo equality constraints.
 
 What is the same as the URDF: the tree, the body and joint names, the joint axes and placements, the masses,
 centres of mass and inertias (written here again from the SPEC's formulas, not copied from the URDF, so that
-the cross-check of :mod:`deltarod.mujoco_reference` also checks the URDF), the rod slide's damping ``c_d``
+the cross-check of :mod:`deltarod.models.mujoco_reference` also checks the URDF), the rod slide's damping ``c_d``
 and the motors' friction (``damping = f_v``, ``frictionloss = f_c``), and the seven 3D point closures, as
 ``<equality><connect site1 site2/></equality>`` between sites at the closure points (sites, not
 ``body1/anchor``: MuJoCo takes a body-anchored connect to hold at ``qpos0``, which is not a closed pose).
@@ -20,7 +20,7 @@ What MuJoCo forces to differ, and how little it weighs:
   by at most 1.5e-13 N·m and both floors together by at most 4.8e-13 N·m (the crosses' share scales with
   their mass: 3.9e-11 N·m at 1e-12 kg), far below the 1e-9 N·m at which the two engines are compared (see
   docs/mujoco.md). For an exact comparison the Pinocchio side is given the very same values by
-  :func:`floored_inertia` (see :func:`deltarod.mujoco_reference.matched_reference`).
+  :func:`floored_inertia` (see :func:`deltarod.models.mujoco_reference.matched_reference`).
 * **The platform's free joint is a top-level body.** MuJoCo allows a free joint only in a child of
   ``worldbody``, so the MJCF has two top-level bodies: ``base`` (no joint, welded to the world, as the
   URDF's base link) with the arms, bars and rod under it, and ``platform`` with its free joint
@@ -46,10 +46,11 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
+from ...core.errors import UnreachableError
+from ...core.files import write_text_atomic
+from ...core.params import Params
 from . import kinematics
 from .description import PLATFORM_ROT_INERTIA, SIDES, _f, _vec
-from .errors import UnreachableError
-from .params import Params
 
 MJCF_NAME = "deltarod.xml"
 #: Inertia (kg·m²) given to a slender body about its own axis, where the SPEC has none (MuJoCo refuses 0).
@@ -106,7 +107,7 @@ def inertials(params: Params) -> dict[str, Inertial]:
 
 def closure_sites(params: Params) -> list[tuple[str, str, str]]:
     """(closure name, site on the first body, site on the platform) of the seven point closures, with the
-    closure names of :mod:`deltarod.description`."""
+    closure names of :mod:`deltarod.robots.delta_rod.description`."""
     out = [(f"bar_{i}_{side}_end", f"closure_bar_{i}_{side}_end_a", f"closure_bar_{i}_{side}_end_b")
            for i in (1, 2, 3) for side, _ in SIDES]
     return out + [("rod_end", "closure_rod_end_a", "closure_rod_end_b")]
@@ -218,8 +219,6 @@ def build(params: Params) -> str:
 
 def write(params: Params, path: str | Path) -> Path:
     """Write the MJCF of ``params`` to ``path`` (atomically) and return the path."""
-    from .files import write_text_atomic
-
     path = Path(path)
     write_text_atomic(path, build(params))
     return path

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import DeltarodError, shown
+from ...core.errors import DeltarodError, shown
 
 
 def _rows(x: np.ndarray, what: str = "points") -> np.ndarray:
@@ -295,7 +295,7 @@ class RodMotion:
 
 
 def motion(traj, system: int = 2) -> RodMotion:
-    """The rod's axis variables along a :class:`~deltarod.trajectories.Trajectory` in system 1 or 2."""
+    """The rod's axis variables along a :class:`~deltarod.core.trajectories.Trajectory` in system 1 or 2."""
     if system not in (1, 2):
         raise DeltarodError(f"the rod has coordinate systems 1 and 2, not {system!r}")
     f = rates_1 if system == 1 else rates_2

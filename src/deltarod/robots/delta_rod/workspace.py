@@ -1,7 +1,7 @@
 """The robot's reachable workspace, and where the standard trajectories are placed in it (docs/workspace.md).
 
 **Reach.** A platform position P is reachable when every leg reaches it and the telescopic rod can follow it
-(:func:`deltarod.kinematics.clearance`: the signed distance, m, to the boundary of that set; the legs are
+(:func:`deltarod.robots.delta_rod.kinematics.clearance`: the signed distance, m, to the boundary of that set; the legs are
 singular on it). The *axial reach* is the part of the robot's axis x = y = 0 inside it: on the axis every
 leg sees its platform joint at ``rho = sqrt((R - r)² + z²)`` from its motor in its own plane, so it reaches
 when ``|a - b| <= rho <= a + b``, and the rod when ``max(l1, l2) <= |z| <= l1 + l2``.
@@ -22,6 +22,9 @@ The centre height is computed as ``-0.8 + [(top - top_P) - f ((top - bottom) - (
 same number written so that a robot with the paper's geometry gets exactly 0 in the bracket, and with k = 1
 its way-points are the paper's to the bit. Either value may be given instead (``centre_z``, ``scale``); the
 placed motion is always checked against the robot (an unreachable sample raises, naming it).
+
+**A trajectory argument.** :func:`resolve` turns what a user names (a standard trajectory, ``static:X,Y,Z`` or a
+trajectory CSV file) into a :class:`~deltarod.core.trajectories.Trajectory`, placed in and checked against a robot.
 """
 
 from __future__ import annotations
@@ -33,10 +36,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ...core import figures, files
+from ...core.errors import DeltarodError, UnreachableError, shown
+from ...core.params import Params, preset
+from ...core.trajectories import (
+    RATE_HZ, STANDARD_NAMES, STANDARD_SAMPLES, STANDARD_WAYPOINTS, Trajectory, from_segments, standard)
 from . import kinematics
-from .errors import DeltarodError
-from .params import Params, preset
-from .trajectories import RATE_HZ, STANDARD_NAMES, STANDARD_SAMPLES, STANDARD_WAYPOINTS, Trajectory, from_segments
 
 #: Height of the paper's way-points, m: the placement centre of every standard trajectory is (0, 0, this).
 PAPER_HEIGHT = -0.8
@@ -152,8 +157,8 @@ def place(name: str, params: Params, centre_z: float | None = None, scale: float
     """The standard trajectory ``name`` placed in ``params``' workspace (see the module); ``centre_z`` (m) and
     ``scale`` replace the rule's values when given. The result carries its :class:`Placement` (``.placement``).
 
-    Raises :class:`~deltarod.errors.UnreachableError` when the placed motion leaves the workspace (naming the
-    sample), :class:`~deltarod.errors.DeltarodError` when the rule finds no scale that fits."""
+    Raises :class:`~deltarod.core.errors.UnreachableError` when the placed motion leaves the workspace (naming the
+    sample), :class:`~deltarod.core.errors.DeltarodError` when the rule finds no scale that fits."""
     if name not in STANDARD_NAMES:
         raise DeltarodError(f"only a standard trajectory ({', '.join(STANDARD_NAMES)}) is placed, not {name!r}")
     if centre_z is not None:
@@ -212,6 +217,42 @@ def place(name: str, params: Params, centre_z: float | None = None, scale: float
               f"scale {k:g}{same}: {why_z}; {why_k}. Smallest clearance along it: {clear:.3g} m.")
     placement = Placement(name, PAPER_HEIGHT + dz, k, clear, required, height_rule, scale_rule, reason, wp)
     return Trajectory(tr.t, tr.p, tr.v, tr.a, name=name, segments=tr.segments, placement=placement)
+
+
+def resolve(spec: str, params: Params | None = None, centre_z: float | None = None, scale: float | None = None) -> Trajectory:
+    """A standard trajectory name, ``static:X,Y,Z``, or the path of a trajectory CSV file.
+
+    With ``params`` (a :class:`~deltarod.core.params.Params`), a standard trajectory is placed in that robot's
+    workspace (:func:`place`; ``centre_z`` m and ``scale`` replace the rule's values), and
+    any trajectory is checked against the robot (an unreachable sample raises, naming it). Without, the
+    paper's way-points are returned as they are. A static pose or a file is used as it is: placing one is an
+    error."""
+    placing = centre_z is not None or scale is not None
+    if spec in STANDARD_NAMES and params is not None:
+        return place(spec, params, centre_z, scale)
+    if placing:
+        if spec in STANDARD_NAMES:
+            raise DeltarodError(f"placing trajectory {spec!r} (centre height, scale) needs the robot's parameters")
+        raise DeltarodError(f"trajectory {spec!r}: only a standard trajectory ({', '.join(STANDARD_NAMES)}) is placed "
+                            "with a centre height or scale; a static pose or a file is used as it is")
+    if spec in STANDARD_NAMES or spec.startswith("static:"):
+        return _checked(standard(spec), params)
+    path = Path(spec)
+    if not files.exists(path):
+        raise DeltarodError(f"trajectory {shown(spec)}: not a standard trajectory ({', '.join(STANDARD_NAMES)}, static:X,Y,Z) "
+                            "nor an existing file")
+    traj = files.read_trajectory(path)
+    try:
+        return _checked(traj, params)
+    except UnreachableError as exc:  # name the file and its line (the header is line 1)
+        raise UnreachableError(f"{path} line {exc.index + 2}: {exc}", exc.index, exc.time, exc.leg, exc.distance,
+                               exc.part, exc.why) from None
+
+
+def _checked(traj: Trajectory, params: Params | None) -> Trajectory:
+    if params is not None:
+        kinematics.check_reach(params, traj.p, traj.t)
+    return traj
 
 
 # ============================================================================================ the workspace
@@ -367,9 +408,7 @@ def table(ws: Workspace) -> str:
 def figure(ws: Workspace, params: Params):
     """Three sections of the workspace (x-z at y = 0, y-z at x = 0, x-y at the gate's height) with the rod's
     limits, the largest discs and the placed standard trajectories."""
-    from . import plots
-
-    plt = plots.plt
+    plt = figures.plt
     lo, hi = ws.rod
     ext = hi * 1.05
     n = 241
@@ -430,12 +469,10 @@ def figure(ws: Workspace, params: Params):
 def write(ws: Workspace, params: Params, out_dir: str | Path) -> Path:
     """Write ``workspace.md``, ``workspace.json``, ``discs.csv`` and ``workspace.png`` into ``out_dir``, as one set
     (atomically: a failure leaves an earlier set intact)."""
-    from . import files, plots
-
     out_dir = Path(out_dir)
     with files.atomic_dir(out_dir) as tmp:
         files.write_text_atomic(tmp / "workspace.md", table(ws) + "\n![workspace](workspace.png)\n")
         files.write_text_atomic(tmp / "workspace.json", json.dumps(ws.to_dict(), indent=1) + "\n")
         files.write_csv(tmp / "discs.csv", ["z", "radius"], np.column_stack([ws.heights, ws.radii]))
-        plots.save(figure(ws, params), tmp / "workspace.png")
+        figures.save(figure(ws, params), tmp / "workspace.png")
     return out_dir

@@ -1,0 +1,5 @@
+"""``python -m deltarod.cli``: the ``deltarod`` command."""
+
+from . import main
+
+main()

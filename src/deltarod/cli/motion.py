@@ -1,0 +1,137 @@
+"""``deltarod trajectory``, ``joints``, ``torques`` and ``rod``: what the models compute along one trajectory."""
+
+from __future__ import annotations
+
+import click
+import numpy as np
+
+from ..core import files, params as P, trajectories
+from ..core.errors import DeltarodError, cut, shown
+from ..models import mujoco_reference, paper_model, reference
+from ..robots.delta_rod import kinematics
+from .identify import excite
+from .options import PARAMS_HELP, TRAJ_HELP, load_trajectory, placement_options
+from .wrapper import friendly
+
+
+@click.command(context_settings={"ignore_unknown_options": True, "allow_extra_args": True})
+@click.argument("name")
+@click.option("--out", "out", default=None, type=click.Path(dir_okay=False), help="Output CSV.")
+@click.option("--params", "params_spec", default=None,
+              help=PARAMS_HELP + ": place the standard trajectory in this robot's workspace (default paper: the paper's way-points).")
+@placement_options
+@click.pass_context
+@friendly
+def trajectory(ctx: click.Context, name: str, out: str | None, params_spec: str | None, centre_z: float | None,
+               scale: float | None) -> None:
+    """Write a standard trajectory NAME (gate, line, line-axis, static:X,Y,Z) as CSV; `trajectory fourier
+    [OPTIONS]` writes a Fourier excitation trajectory (the options of `deltarod excite --help`)."""
+    if name == "fourier":
+        if params_spec is not None:
+            ctx.args = ["--params", params_spec] + list(ctx.args)
+        if centre_z is not None or scale is not None:
+            raise DeltarodError("--centre-z and --scale place a standard trajectory (gate, line, line-axis), not fourier")
+        return ctx.invoke(ctx.find_root().command.commands["excite"],
+                          **excite.make_context("fourier", list(ctx.args) + (["--out", out] if out else [])).params)
+    if ctx.args:
+        raise DeltarodError(f"unexpected option(s) {cut(' '.join(ctx.args))} for trajectory {shown(name)}")
+    if out is None:
+        raise DeltarodError("missing option --out FILE.csv")
+    if name not in trajectories.STANDARD_NAMES and not name.startswith("static:"):
+        trajectories.standard(name)  # the error for an unknown name
+    if params_spec is None and centre_z is None and scale is None:
+        tr = trajectories.standard(name)  # the paper's way-points, no robot to check against
+    else:
+        tr = load_trajectory(name, P.resolve(params_spec or "paper"), centre_z, scale)
+    files.write_trajectory(out, tr)
+    click.echo(f"wrote {out}" + (f" ({tr.placement.reason})" if tr.placement is not None and not tr.placement.is_paper else ""))
+
+
+@click.command()
+@click.option("--trajectory", "traj", required=True, help=TRAJ_HELP)
+@click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP)
+@click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Output joint CSV.")
+@placement_options
+@friendly
+def joints(traj: str, params_spec: str, out: str, centre_z: float | None, scale: float | None) -> None:
+    """Write the joint trajectory (angles, rates, accelerations) of a platform trajectory."""
+    prm = P.resolve(params_spec)
+    tr = load_trajectory(traj, prm, centre_z, scale)
+    jm = kinematics.trajectory_joints(prm, tr)
+    files.write_joints(out, tr.t, jm.theta, jm.dtheta, jm.ddtheta)
+    click.echo(f"wrote {out} ({len(tr)} samples)")
+
+
+
+MODELS = ("reference", "paper", "mujoco")
+
+
+def model_terms(model: str, prm, tr, fix: str | None):
+    """Torque terms of ``model`` along ``tr`` (library dispatch shared by the commands)."""
+    if model in ("reference", "mujoco"):
+        if fix:
+            raise DeltarodError("--fix applies to --model paper only")
+        if model == "mujoco":
+            return mujoco_reference.terms(prm, tr)
+
+        return reference.build(prm).terms(tr)
+
+    return paper_model.terms(prm, tr, paper_model.parse_fix(fix or ""))
+
+
+@click.command()
+@click.option("--trajectory", "traj", required=True, help=TRAJ_HELP)
+@click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP)
+@click.option("--model", type=click.Choice(MODELS), default="reference", show_default=True,
+              help="reference: exact Pinocchio closed-loop model; paper: Zhang et al.'s model; "
+              "mujoco: the exact model computed with MuJoCo (needs deltarod[mujoco]).")
+@click.option("--fix", default=None, help="paper model only: switches to exact physics, comma-separated "
+              "(rod-inertia, rod-metric, platform-mass, exact-bars) or 'all'.")
+@click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Output torque CSV (t,tau1,tau2,tau3).")
+@click.option("--terms", "terms_out", default=None, type=click.Path(dir_okay=False), help="Also write the torque terms CSV.")
+@placement_options
+@friendly
+def torques(traj: str, params_spec: str, model: str, fix: str | None, out: str, terms_out: str | None,
+            centre_z: float | None, scale: float | None) -> None:
+    """Actuator torques along a trajectory, from the reference or the paper's model."""
+    prm = P.resolve(params_spec)
+    tr = load_trajectory(traj, prm, centre_z, scale)
+    if model in ("reference", "mujoco") and terms_out is None and not fix:
+        if model == "mujoco":
+            tau = mujoco_reference.torques(prm, tr)
+        else:
+            tau = reference.build(prm).torques(tr)
+        files.write_torques(out, tr.t, tau)
+    else:
+        terms = model_terms(model, prm, tr, fix)
+        text_tau = files.format_csv(files.TORQUE_COLUMNS, np.column_stack([tr.t, terms.total]))
+        with files.output_set():  # the torques and the terms: both files or neither
+            if terms_out is not None:
+                terms.write(terms_out)
+            files.write_text_atomic(out, text_tau)
+    click.echo(f"wrote {out}" + (f" and {terms_out}" if terms_out else "") + f" ({len(tr)} samples, model {model})")
+
+
+@click.command()
+@click.option("--trajectory", "traj", required=True, help=TRAJ_HELP)
+@click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP)
+@click.option("--fix", default=None, help="ladder switches (rod-inertia, rod-metric change xi) or 'all'.")
+@click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Output CSV.")
+@placement_options
+@friendly
+def rod(traj: str, params_spec: str, fix: str | None, out: str, centre_z: float | None, scale: float | None) -> None:
+    """The rod's axis variables in coordinate systems 1 and 2, their rates and accelerations, xi and F (eqs. 3-33).
+
+    System 1's rates are NaN where it is singular (the rod vertical, on the z axis)."""
+    prm = P.resolve(params_spec)
+    tr = load_trajectory(traj, prm, centre_z, scale)
+    rs = paper_model.rod_state(prm, tr, paper_model.parse_fix(fix or ""))
+    header, cols = ["t"], [tr.t]
+    for sysname, arrs in (("s1", (rs.phi1, rs.dphi1, rs.ddphi1)), ("s2", (rs.phi2, rs.dphi2, rs.ddphi2))):
+        for prefix, arr in zip(("", "d", "dd"), arrs):
+            header += [f"{sysname}_{prefix}{v}" for v in ("l", "theta", "phi")]
+            cols.append(arr)
+    header += ["xi_l", "xi_theta", "xi_phi", "Fx", "Fy", "Fz"]
+    cols += [rs.xi, rs.F]
+    files.write_csv(out, header, np.column_stack(cols))
+    click.echo(f"wrote {out} ({len(tr)} samples)")

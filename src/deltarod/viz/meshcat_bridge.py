@@ -1,0 +1,59 @@
+"""meshcat's server bound to one host: the child process that :class:`deltarod.viz.Server` starts.
+
+Run by its path, ``python meshcat_bridge.py HOST PARENT_PID`` (so that the child imports meshcat only, not
+deltarod): meshcat's ``ZMQWebSocketBridge`` with both its ZeroMQ and its HTTP sockets bound to HOST (meshcat's
+own binds its HTTP port on every interface: tornado's ``listen(port)`` with no address). The child ends with its
+parent (Linux ``PR_SET_PDEATHSIG``), prints ``zmq_url=...`` and ``web_url=...`` and serves until stopped. It
+also fixes meshcat's "wait for a browser" reply, which otherwise leaves the server deaf to the next request.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import signal
+import sys
+
+from meshcat.servers import zmqserver
+
+
+class Bridge(zmqserver.ZMQWebSocketBridge):
+    """meshcat's bridge with its HTTP server listening on ``host`` only (its ZeroMQ socket already is)."""
+
+    def make_app(self):
+        app = super().make_app()
+        listen = app.listen
+
+        def listen_on_host(port, **kwargs):
+            kwargs["address"] = self.host
+            return listen(port, **kwargs)
+
+        app.listen = listen_on_host
+        return app
+
+    def wait_for_websockets(self):
+        # meshcat sends this late reply on the bare socket, outside the ZMQStream, whose edge-triggered
+        # poller then misses the next request (the client hangs): reply through the stream
+        if len(self.websocket_pool) > 0:
+            self.zmq_stream.send(b"ok")
+        else:
+            self.ioloop.call_later(0.1, self.wait_for_websockets)
+
+
+def main(argv: list[str]) -> None:
+    """Serve on ``argv[0]`` (the host) while the process ``argv[1]`` (the parent's pid) lives."""
+    host, parent = argv[0], int(argv[1])
+    try:
+        ctypes.CDLL(None).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG: end with the parent
+    except Exception:  # noqa: BLE001 - not Linux: the parent stops the child itself
+        pass
+    if os.getppid() != parent:
+        sys.exit(0)
+    bridge = Bridge(host=host)
+    print("zmq_url=" + bridge.zmq_url, flush=True)
+    print("web_url=" + bridge.web_url, flush=True)
+    bridge.run()
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
