@@ -54,6 +54,7 @@ nav:
   - Reference:
       - Validation metrics: metrics-schema.md
       - Robustness: robustness.md
+      - Architecture: architecture.md
       - API reference:
           - Overview: api/index.md
           - Parameters and motion: api/motion.md

@@ -1,4 +1,5 @@
-"""Option parsing shared by the command modules."""
+"""What the command modules share: option types and options (per-motor values, finite numbers, counts, seeds,
+``--max-samples``, the placement options), their help texts, and the trajectory argument (:func:`load_trajectory`)."""
 
 from __future__ import annotations
 

@@ -1,7 +1,9 @@
 """The SPEC's standard platform trajectories: quintic rest-to-rest segments sampled at 1 kHz.
 
 A :class:`Trajectory` holds samples; when it was made from segments it keeps them, so that the
-motion can be evaluated analytically between samples (used for exact derivatives in checks).
+motion can be evaluated analytically between samples (:func:`at_times`; used for exact derivatives in checks).
+A trajectory file is read by :func:`deltarod.core.files.read_trajectory`; a trajectory named by a user is placed in
+a robot's workspace by :func:`deltarod.robots.delta_rod.workspace.resolve`.
 """
 
 from __future__ import annotations
