@@ -7,9 +7,9 @@ reach (rest-to-rest quintic segments through random way-points around a pose whe
 from the legs' and the platform's singular poses, the rod's lengths chosen so that it can follow:
 ``max(l1, l2) <= |P| <= l1 + l2``). On it:
 
-* the reference (:mod:`deltarod.reference`) equals the paper's model with all four switches and MuJoCo
-  (:mod:`deltarod.mujoco_reference`, when installed), term by term, to 1e-9 N·m;
-* the reference's own checks (:func:`deltarod.checks.run_all`: closures, power balance to 1e-8 of the peak
+* the reference (:mod:`deltarod.models.reference`) equals the paper's model with all four switches and MuJoCo
+  (:mod:`deltarod.models.mujoco_reference`, when installed), term by term, to 1e-9 N·m;
+* the reference's own checks (:func:`deltarod.models.checks.run_all`: closures, power balance to 1e-8 of the peak
   power, the closed loop's forward dynamics -- Pinocchio's ``constraintDynamics`` -- with its torques gives
   back the planned accelerations) pass;
 * the closed-loop plant fed the exact, discrete-hold feedforward tracks to the presets' tolerances;
@@ -33,14 +33,17 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from deltarod import checks, control, kinematics, logs, measured, paper_model, params, reference, studies, trajectories
+from deltarod.core import params, trajectories
+from deltarod.robots.delta_rod import kinematics
+from deltarod.models import checks, paper_model, reference
+from deltarod.analysis import control, logs, measured, studies
 from deltarod import viz
-from deltarod import identification as I
-from deltarod.errors import DeltarodError, UnreachableError
-from deltarod.excitation import leg_margins
-from deltarod.params import Params
-from deltarod.terms import TERM_NAMES, TorqueTerms
-from deltarod.trajectories import Trajectory
+from deltarod.analysis import identification as I
+from deltarod.core.errors import DeltarodError, UnreachableError
+from deltarod.analysis.excitation import leg_margins
+from deltarod.core.params import Params
+from deltarod.core.terms import TERM_NAMES, TorqueTerms
+from deltarod.core.trajectories import Trajectory
 
 #: Examples per test scale with the profile's max_examples (100 in ``ci``, 2000 in ``long``).
 SCALE = settings().max_examples / 100
@@ -70,7 +73,7 @@ GEOMETRY = {"R": (0.08, 0.30), "r": (0.02, 0.12), "a": (0.15, 0.50), "b": (0.45,
 LOADS = {"m_a": (0.05, 2.0), "m_b": (0.02, 1.0), "m_p": (0.01, 2.0), "I_m": (1e-4, 0.02), "m_l1": (0.01, 1.0),
          "m_l2": (0.01, 1.0), "c_d": (0.01, 2.0), "f_v": (0.01, 1.0), "f_c": (0.01, 1.0)}
 NONZERO = ("m_a", "m_b")
-#: Smallest leg margin mu of :func:`deltarod.excitation.leg_margins` along the motion (0: a stretched or folded
+#: Smallest leg margin mu of :func:`deltarod.analysis.excitation.leg_margins` along the motion (0: a stretched or folded
 #: leg, singular; 1: the bar along the elbow's motion).
 LEG_MARGIN = 0.15
 #: Largest condition number of the three unit bar vectors (the platform's parallel singularity: coplanar bars).
@@ -248,7 +251,7 @@ def test_mujoco_equals_reference_term_by_term(case: Case):
     """MuJoCo's kinematics and tree dynamics on the generated MJCF give the reference's torques, term by term
     and in total (mj_inverse), to 1e-9 N·m; both against the reference as users get it (no inertia floors)."""
     pytest.importorskip("mujoco")
-    from deltarod import mujoco_reference as MR
+    from deltarod.models import mujoco_reference as MR
 
     prm, tr = case.params, case.traj
     ref = reference.build(prm)
@@ -272,7 +275,7 @@ def test_mujoco_accepts_every_robot(case: Case):
     its triangle inequality A + B >= C (even by round-off) or not positive, and a robot whose platform has no
     pose with horizontal arms used to fail before MuJoCo was reached."""
     mujoco = pytest.importorskip("mujoco")
-    from deltarod import mjcf
+    from deltarod.robots.delta_rod import mjcf
 
     model = mujoco.MjModel.from_xml_string(mjcf.build(case.params))
     counted("MJCF loads")
@@ -282,7 +285,7 @@ def test_mujoco_accepts_every_robot(case: Case):
 @settings(max_examples=examples(60), suppress_health_check=SLOW)
 @given(case=robots())
 def test_reference_checks_pass(case: Case):
-    """The reference's own checks with their tolerances (deltarod.checks): closures, power balance to 1e-8 of the
+    """The reference's own checks with their tolerances (deltarod.models.checks): closures, power balance to 1e-8 of the
     peak power (dE/dt of the analytic motion), constraintDynamics driven by the torques returns the planned
     accelerations (1e-8)."""
     prm, tr = case.params, case.traj
@@ -313,7 +316,7 @@ def test_power_balance_and_forward_checks_can_fail():
 def test_forward_dynamics_dense_equals_constraint_dynamics():
     """The dense KKT solve used where a body and all it carries are massless equals Pinocchio's constraintDynamics
     where both apply (a robot with every mass), on closed states and, with Baumgarte gains, off them."""
-    from deltarod import closed_loop as CL
+    from deltarod.models import closed_loop as CL
 
     prm = params.preset("paper-identified").replace(alpha_deg=(5.0, 118.0, 250.0))
     tr = trajectory([(0.0, 0.0, -0.8), (0.1, -0.05, -0.85)], (0.2,), 100)
@@ -473,7 +476,7 @@ def test_every_entry_point_uses_the_parameters_g(entry, g):
         return
     if entry.startswith("mujoco"):
         pytest.importorskip("mujoco")
-        from deltarod import mujoco_reference as MR
+        from deltarod.models import mujoco_reference as MR
 
         tau = MR.build(prm).torques(tr) if entry == "mujoco" else MR.matched_reference(prm).torques(tr)
     else:

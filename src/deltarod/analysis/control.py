@@ -2,7 +2,7 @@
 
 The plant is the reference's constrained forward dynamics (Pinocchio ``constraintDynamics`` on the closed-loop
 model, or the same KKT system solved densely for a massless platform or rod; see
-:class:`deltarod.closed_loop.ForwardDynamics`) integrated with RK4, with actuator friction and slide damping as
+:class:`deltarod.models.closed_loop.ForwardDynamics`) integrated with RK4, with actuator friction and slide damping as
 its parameters say, optional torque saturation, and the controller's torque held over each servo period
 (zero-order hold). The controller sees only the measured motor angles and rates (plus optional noise):
 joint-space PD on the desired joint trajectory plus a feedforward from a chosen model.

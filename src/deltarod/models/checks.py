@@ -110,7 +110,7 @@ def power_balance(ref: Reference, traj: Trajectory, st: States, tau: np.ndarray)
 
 def forward_consistency(ref: Reference, st: States, tau: np.ndarray) -> float:
     """Largest |a - planned a| when the closed loop's forward dynamics (Pinocchio's constraintDynamics, see
-    :class:`deltarod.closed_loop.ForwardDynamics`) is driven by the computed torques; NaN if it is not finite."""
+    :class:`deltarod.models.closed_loop.ForwardDynamics`) is driven by the computed torques; NaN if it is not finite."""
     model = ref.model
     forward = CL.ForwardDynamics(ref.loop, 1e-14)
     act = list(ref.loop.actuated_v)
