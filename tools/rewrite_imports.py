@@ -19,7 +19,8 @@ README.md. What is rewritten:
 
 A name that moved but is used as ``module.name`` after ``from deltarod import module`` (``trajectories.resolve``)
 is not rewritten (that needs another import): the tool prints where, to fix by hand. Running it twice changes
-nothing the second time. ``--check`` writes nothing and exits 1 when a file would change.
+nothing the second time. ``--check`` writes nothing and exits 1 when a file would change. A file that holds the
+text ``rewrite-imports: skip`` is left alone.
 """
 
 from __future__ import annotations
@@ -40,6 +41,8 @@ PATH = re.compile(r"(?<![\w.])deltarod/((?:[A-Za-z_]\w*/)*[A-Za-z_]\w*)\.py\b")
 MD_FROM = re.compile(r"^(?P<indent>[ \t>]*)from (?P<mod>deltarod(?:\.[\w.]+)?) import (?P<names>[\w ,]+?)(?P<rest>[ \t]*(?:#.*)?)$",
                      re.M)
 MAX_LINE = 120
+#: A file that holds this text is left as it is (one that shows flat-layout names on purpose, as the tool's test).
+SKIP_MARK = "rewrite-imports: " + "skip"
 
 
 @dataclass
@@ -299,6 +302,8 @@ class Rewriter:
 
     def file(self, path: Path, check: bool) -> bool:
         src = path.read_text(encoding="utf-8")
+        if SKIP_MARK in src:
+            return False
         new = self.python(path, src) if path.suffix == ".py" else self.markdown(src)
         if new != src and not check:
             path.write_text(new, encoding="utf-8")
