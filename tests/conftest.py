@@ -23,7 +23,7 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 @pytest.fixture(scope="session")
 def paper() -> params.Params:
-    """The SPEC's ``paper`` parameter set."""
+    """The specification's ``paper`` parameter set."""
     return params.preset("paper")
 
 

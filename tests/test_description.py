@@ -1,4 +1,4 @@
-"""The generated description: committed files up to date, loadable by Pinocchio and yourdfpy, the SPEC's
+"""The generated description: committed files up to date, loadable by Pinocchio and yourdfpy, the specification's
 inertias, visual geometry, and clear errors for a malformed description."""
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ def test_visual_geometry_present():
 
 @pytest.mark.parametrize("pset", ["paper", "paper-identified"])
 def test_inertias_as_spec(pset):
-    """Total mass, and each slender body's inertia about its joint as the SPEC says."""
+    """Total mass, and each slender body's inertia about its joint as the specification says."""
     prm = preset(pset)
     model = pin.buildModelFromXML(description.build(prm).urdf)
     total = sum(model.inertias[j].mass for j in range(1, model.njoints))

@@ -113,7 +113,7 @@ def trajectory(waypoints, durations, rate_hz: int) -> Trajectory:
 
 
 def rod_fits(prm: Params, traj: Trajectory, margin: float = 0.0) -> bool:
-    """max(l1, l2) + margin <= |P| <= l1 + l2 - margin along the motion (the SPEC's rule for the rod)."""
+    """max(l1, l2) + margin <= |P| <= l1 + l2 - margin along the motion (the specification's rule for the rod)."""
     L = np.linalg.norm(traj.p, axis=1)
     return bool(L.min() >= max(prm.l1, prm.l2) + margin and L.max() <= prm.l1 + prm.l2 - margin)
 

@@ -12,7 +12,7 @@ import pytest
 from deltarod.core import files, trajectories
 from deltarod.core.errors import DeltarodError
 
-# The SPEC's headers, typed in from SPEC.md.
+# The specification's headers, typed in from docs/specification.md.
 TRAJ_HEADER = "t,x,y,z,vx,vy,vz,ax,ay,az"
 JOINT_HEADER = "t,theta1,theta2,theta3,dtheta1,dtheta2,dtheta3,ddtheta1,ddtheta2,ddtheta3"
 TORQUE_HEADER = "t,tau1,tau2,tau3"

@@ -1,7 +1,7 @@
 """Parameter identification (the paper's Section 5.2) against the reference as the virtual robot.
 
 A short optimised excitation (3 harmonics, 3 s) keeps the module fast; the robot is ``paper-identified``
-(Table 2's values, with friction and slide damping, and the SPEC's platform mass)."""
+(Table 2's values, with friction and slide damping, and the specification's platform mass)."""
 
 from __future__ import annotations
 

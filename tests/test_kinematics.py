@@ -47,7 +47,7 @@ def test_ik_then_fk_returns_the_pose(paper, poses):
 
 
 def test_ik_satisfies_the_loop_constraint(paper, poses):
-    """|B_i - C_i| = b with B_i, C_i built from the SPEC's formulas directly."""
+    """|B_i - C_i| = b with B_i, C_i built from the specification's formulas directly."""
     theta = K.inverse_kinematics(paper, poses)
     al = np.radians([0.0, 120.0, 240.0])
     for i in range(3):

@@ -2,7 +2,7 @@
 
 Tolerance of the engine comparison: 1e-9 N·m (see docs/mujoco.md). Both sides solve the same problem (the
 MJCF's inertias, with 1e-12 kg·m² axial inertia, on both); their measured difference is ~1e-14 N·m on
-torques of ~10 N·m, and the floors themselves move the torques by < 5e-13 N·m from the SPEC's robot.
+torques of ~10 N·m, and the floors themselves move the torques by < 5e-13 N·m from the specification's robot.
 """
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ def refs():
 
 
 def _slender(model):
-    """MuJoCo ids of the bodies whose SPEC inertia has no axial moment (bars, rods)."""
+    """MuJoCo ids of the bodies whose specification inertia has no axial moment (bars, rods)."""
     names = [f"bar_{i}_{s}" for i in (1, 2, 3) for s in ("pos", "neg")] + ["upper_rod", "lower_rod"]
     return [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n) for n in names]
 
@@ -60,7 +60,7 @@ def _slender(model):
 @pytest.mark.parametrize("name", NAMES)
 def test_engines_agree(engines, matched, refs, pset, name):
     """MuJoCo and Pinocchio torques agree to 1e-9 N·m, both with axial inertia 1e-12 kg·m²; and against the
-    SPEC's own reference (axial inertia 0, massless crosses) to the same tolerance."""
+    the specification's own reference (axial inertia 0, massless crosses) to the same tolerance."""
     traj = trajectories.standard(name)
     eng, ref = engines[pset], matched[pset]
     assert mjcf.AXIAL <= 1e-12

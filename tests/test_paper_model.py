@@ -1,4 +1,4 @@
-"""The paper's model (SPEC ``paper``) and its four switches, against the exact reference and against the
+"""The paper's model (the ``paper`` model of docs/specification.md) and its four switches, against the exact reference and against the
 paper's own equations coded independently here."""
 
 from __future__ import annotations
@@ -64,7 +64,7 @@ def test_all_switches_equal_the_reference_term_by_term(ps, tn, ref_terms, refs):
 def test_upper_arm_and_gravity_terms_without_switches(ps, tn, ref_terms):
     """The upper arm is exact in the paper; every gravity part (the pose at rest) is exact too, the platform's
     apart (the paper has no platform mass): the half-and-half split is exact statics, and the rod's potential
-    uses the angle from vertical (SPEC repair)."""
+    uses the angle from vertical (specification repair)."""
     ref = ref_terms[(ps, tn)]
     model = pm.terms(preset(ps), trajectories.standard(tn))
     for name in ("arms_gravity", "arms_inertia", "bars_gravity", "rod_gravity", "rod_damping", "friction"):
@@ -132,7 +132,7 @@ def test_each_switch_moves_the_model_towards_the_reference_where_it_acts(ref_ter
 
 # ------------------------------------------------------------------------------------------ the paper's equations
 def eq39(params, tr):
-    """Eqs. (36)-(39) coded from the paper with the SPEC's repairs, using the kinematics module's J."""
+    """Eqs. (36)-(39) coded from the paper with the specification's repairs, using the kinematics module's J."""
     jm = kinematics.trajectory_joints(params, tr)
     I_u = params.I_m + params.m_a * params.a**2 / 3 + params.m_b * params.a**2  # eq. (36)
     F = 3 * params.m_b * (tr.a + params.g * EZ)  # eqs. (37)-(39): 3 m_b (a_p - g_vec)

@@ -1,4 +1,4 @@
-"""Parameter sets: the SPEC's presets, validation of every bad input, YAML load/save."""
+"""Parameter sets: the specification's presets, validation of every bad input, YAML load/save."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from deltarod.core import params, trajectories
 from deltarod.robots.delta_rod import kinematics
 from deltarod.core.errors import DeltarodError, UnreachableError
 
-# The SPEC's table, typed in from SPEC.md (not read from the library).
+# The specification's table, typed in from docs/specification.md (not read from the library).
 SPEC_PAPER = {
     "R": 0.200, "r": 0.060, "a": 0.385, "b": 0.900, "h": 0.040, "alpha_deg": (0.0, 120.0, 240.0),
     "m_a": 0.34, "I_m": 0.0075, "m_b": 0.22, "m_p": 0.20,
@@ -26,7 +26,7 @@ LENGTH_KEYS = ("R", "r", "a", "b", "h", "l1", "l2")
 
 
 def full_mapping(**changes):
-    """Every SPEC key, from the SPEC table (no ``base``), with some values changed."""
+    """Every specification key, from the specification table (no ``base``), with some values changed."""
     data = {k: (list(v) if k == "alpha_deg" else v) for k, v in SPEC_PAPER.items()}
     data.update(changes)
     return data
@@ -118,7 +118,7 @@ def test_negative_I_m():
 
 
 def test_I_u_of_table_2_leaves_negative_rotor_inertia():
-    # eq. (36) by hand: I_m = I_u - m_a a^2/3 - m_b a^2 with Table 2's values, about -0.0015 (SPEC).
+    # eq. (36) by hand: I_m = I_u - m_a a^2/3 - m_b a^2 with Table 2's values, about -0.0015 (docs/specification.md).
     a, m_a, m_b, I_u = 0.385, 0.524, 0.433, 0.0886
     I_m = I_u - a * a * (m_a / 3 + m_b)
     assert -0.0016 < I_m < -0.0014

@@ -10,7 +10,7 @@ from deltarod.core.errors import DeltarodError
 
 H = 1e-3  # sample step at 1 kHz
 
-# From SPEC.md, typed by hand: way-points (m), segment boundaries (sample index) and T (s).
+# From docs/specification.md, typed by hand: way-points (m), segment boundaries (sample index) and T (s).
 GATE = ((-0.1525, 0.0, -0.800), (-0.1525, 0.0, -0.775), (0.1525, 0.0, -0.775), (0.1525, 0.0, -0.800))
 SPEC = {
     "gate": (GATE, (0, 100, 500, 600), 0.6),
@@ -21,7 +21,7 @@ NAMES = tuple(SPEC)
 
 
 def s_law(tau):
-    """The SPEC's time law and its tau-derivatives, written out independently of the library."""
+    """The specification's time law and its tau-derivatives, written out independently of the library."""
     return (10 * tau**3 - 15 * tau**4 + 6 * tau**5,
             30 * tau**2 - 60 * tau**3 + 30 * tau**4,
             60 * tau - 180 * tau**2 + 120 * tau**3)
@@ -70,7 +70,7 @@ def test_starts_and_ends_at_rest(std):
 
 
 def test_path_and_time_law(std):
-    """Inside segment j, P = W_j + s(tau) (W_{j+1} - W_j) with the SPEC's quintic, and derivatives by the chain rule."""
+    """Inside segment j, P = W_j + s(tau) (W_{j+1} - W_j) with the specification's quintic, and derivatives by the chain rule."""
     name, tr = std
     pts, bounds, _ = SPEC[name]
     for j in range(len(bounds) - 1):

@@ -26,7 +26,7 @@ def error_stats(ref_total: np.ndarray, tau: np.ndarray) -> dict[str, list[float]
 
 
 def term_table(ref: TorqueTerms, model: TorqueTerms) -> list[dict]:
-    """One row per SPEC term and leg: the reference's and the model's peak and RMS, their difference
+    """One row per torque term and leg: the reference's and the model's peak and RMS, their difference
     (max, RMS) and the difference's max relative to the leg's peak total reference torque."""
     scale = peak(ref.total)
     rows = []

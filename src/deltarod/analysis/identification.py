@@ -65,7 +65,7 @@ DESCRIPTIONS = {"I_u": "upper-arm inertia about the motor axis, I_m + m_a a²/3 
 #: Parameters that a valid :class:`~deltarod.core.params.Params` needs strictly positive (the others non-negative).
 _POSITIVE = ("m_a", "m_b")
 
-#: The measurement CSV: the SPEC's joint trajectory columns, then the motor torques.
+#: The measurement CSV: the specification's joint trajectory columns, then the motor torques.
 MEASUREMENT_COLUMNS = files.JOINT_COLUMNS + ("tau1", "tau2", "tau3")
 MODELS = {"paper": frozenset(), "exact": frozenset(paper_model.SWITCHES)}
 
@@ -363,7 +363,7 @@ def _with_extra_cov(fit: Fit, cov_b_extra: np.ndarray) -> Fit:
 @dataclass(frozen=True)
 class Measurement:
     """What the robot records along a motion: ``t`` (N,) s, motor angles ``theta`` (N, 3) rad, rates
-    ``dtheta`` rad/s, accelerations ``ddtheta`` rad/s² and torques ``tau`` (N, 3) N·m (SPEC signs).
+    ``dtheta`` rad/s, accelerations ``ddtheta`` rad/s² and torques ``tau`` (N, 3) N·m (specification signs).
 
     ``info`` says how a virtual measurement was made (not stored in the CSV)."""
 
@@ -672,7 +672,7 @@ def to_params(ident: Identification, clamp_sigmas: float = 3.0, clamp: bool = Fa
 
     A value that must not be negative (I_m, m_p, the rod's masses, damping and friction) but is, by less than
     ``clamp_sigmas`` standard deviations (or round-off), is set to 0 and noted. A significantly negative one
-    raises :class:`~deltarod.core.errors.DeltarodError`, unless ``clamp``: then it is set to 0 too (as the SPEC's
+    raises :class:`~deltarod.core.errors.DeltarodError`, unless ``clamp``: then it is set to 0 too (as the specification's
     ``paper-identified`` does with Table 2's I_m), noted, and the file no longer reproduces the identified
     torques exactly. A mass m_a or m_b that is not positive always raises."""
     v = dict(ident.values)

@@ -24,7 +24,7 @@ parameters. Three kinds:
     study is built: an invalid one raises :class:`~deltarod.core.errors.DeltarodError` before any case runs.
 
 Each case computes the reference's torque terms and the paper model's at every rung of the ladder
-(:func:`deltarod.analysis.compare.ladder_rungs`), and keeps per rung, SPEC term (and ``total``) and leg: the reference's
+(:func:`deltarod.analysis.compare.ladder_rungs`), and keeps per rung, specification term (and ``total``) and leg: the reference's
 peak, the model's peak, the error's peak and RMS (all N·m; error = model - reference).
 
 Execution: a study is a tuple of independent :class:`Case` objects (frozen, JSON-serialisable, ``key`` = hash
@@ -78,7 +78,7 @@ from .compare import ladder_rungs
 SCHEMA = "deltarod-study/1"
 CASE_SCHEMA = "deltarod-study-case/1"
 KINDS = ("workspace", "speed", "sweep")
-#: The result's terms: the SPEC's ten, then their sum.
+#: The result's terms: the specification's ten, then their sum.
 RESULT_TERMS = TERM_NAMES + ("total",)
 #: (label, switches) of the ladder, in order: paper, +rod-inertia, +rod-metric, +platform-mass, +exact-bars, all four.
 RUNGS: tuple[tuple[str, frozenset[str]], ...] = tuple(ladder_rungs())
@@ -181,8 +181,8 @@ class Case:
     """One independent computation of a study: the paper model's ladder against the reference along one motion.
 
     ``kind``: the study kind; ``coords``: (name, value) pairs that place the case in its study (m for x, y, z;
-    the time scale and speed; or swept parameter values in their SPEC units); ``params``: (key, value) pairs of
-    the full parameter set (SPEC keys and units); the motion: rest-to-rest quintic segments through
+    the time scale and speed; or swept parameter values in their specification units); ``params``: (key, value) pairs of
+    the full parameter set (specification keys and units); the motion: rest-to-rest quintic segments through
     ``waypoints`` (K+1, 3) m lasting ``durations_ms`` (K,) whole ms, sampled at 1 kHz, then run at time scale
     ``time_scale`` at the corresponding instants (see the module docstring)."""
 
@@ -284,7 +284,7 @@ def _reference(prm: Params) -> reference.Reference:
 
 
 def _stack(terms) -> np.ndarray:
-    """(11, N, 3): the SPEC terms then the total."""
+    """(11, N, 3): the specification terms then the total."""
     return np.stack([terms[name] for name in TERM_NAMES] + [terms.total])
 
 

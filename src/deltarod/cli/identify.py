@@ -128,7 +128,7 @@ def measure(traj, params_spec, no_rod, noise, seed, quantization, cutoff, out, c
 @click.option("--rod-space", type=click.Choice(["torque", "xi"]), default="torque", show_default=True,
               help="Step 2 in torque space, or in the paper's xi-space (eq. 44).")
 @click.option("--clamp", is_flag=True, help="Write significantly negative I_m, m_p, rod masses, damping or friction "
-              "as 0 (as the SPEC's paper-identified does with Table 2's I_m) instead of failing.")
+              "as 0 (as the specification's paper-identified does with Table 2's I_m) instead of failing.")
 @click.option("--window", default=0.025, show_default=True, type=float,
               help="For joint logs (no acceleration columns): Savitzky-Golay window, s (docs/measured.md).")
 @click.option("--order", default=5, show_default=True, type=int, help="For joint logs: Savitzky-Golay order.")

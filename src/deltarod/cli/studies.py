@@ -99,7 +99,7 @@ def speed(traj, factors, out, params_spec, executor, scheduler, workers, batch, 
 
 @study.command()
 @click.option("--param", "changes", multiple=True, required=True, metavar="NAME=START:STOP:COUNT",
-              help="A parameter to vary (any parameter key but alpha_deg, SPEC units); repeat for a second one.")
+              help="A parameter to vary (any parameter key but alpha_deg, specification units); repeat for a second one.")
 @click.option("--trajectory", "traj", default="gate", show_default=True, help="A standard trajectory: gate, line, line-axis.")
 @placement_options
 @_common

@@ -1,4 +1,4 @@
-"""The SPEC's file formats (CSV at 17 significant digits), read with checks and written atomically (through
+"""The specification's file formats (CSV at 17 significant digits), read with checks and written atomically (through
 :mod:`deltarod.core.output`: deltarod never overwrites a file it did not write)."""
 
 from __future__ import annotations
@@ -132,7 +132,7 @@ def _raise_first_bad(path: Path, header: list[str], body: list[tuple[int, str]])
 
 
 def read_trajectory(path: str | Path):
-    """A platform trajectory from the SPEC's trajectory CSV."""
+    """A platform trajectory from the specification's trajectory CSV."""
     c = read_csv(path, TRAJECTORY_COLUMNS)
     stack = lambda *k: np.column_stack([c[x] for x in k])  # noqa: E731
     return Trajectory(c["t"], stack("x", "y", "z"), stack("vx", "vy", "vz"), stack("ax", "ay", "az"), name=Path(path).stem)
@@ -143,7 +143,7 @@ def write_trajectory(path: str | Path, traj) -> None:
 
 
 def write_joints(path: str | Path, t: np.ndarray, theta: np.ndarray, dtheta: np.ndarray, ddtheta: np.ndarray) -> None:
-    """The SPEC's joint trajectory: t (N,), and (N, 3) angles rad, rates rad/s, accelerations rad/s²."""
+    """The specification's joint trajectory: t (N,), and (N, 3) angles rad, rates rad/s, accelerations rad/s²."""
     write_csv(path, JOINT_COLUMNS, np.column_stack([t, theta, dtheta, ddtheta]))
 
 
@@ -153,7 +153,7 @@ def read_joints(path: str | Path) -> dict[str, np.ndarray]:
 
 
 def write_torques(path: str | Path, t: np.ndarray, tau: np.ndarray) -> None:
-    """The SPEC's torque file: t (N,), tau (N, 3) N·m."""
+    """The specification's torque file: t (N,), tau (N, 3) N·m."""
     write_csv(path, TORQUE_COLUMNS, np.column_stack([t, tau]))
 
 

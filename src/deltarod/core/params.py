@@ -1,4 +1,4 @@
-"""Robot parameters: the SPEC's keys and units, the presets, YAML load and save.
+"""Robot parameters: the specification's keys and units, the presets, YAML load and save.
 
 A :class:`Params` is frozen and validated on construction, so every model downstream can trust it.
 """
@@ -18,7 +18,7 @@ from . import limits
 from .errors import DeltarodError, number, shown
 from .files import read_text, exists, write_text_atomic
 
-#: Parameter keys in SPEC order, with their units (for tables and error messages).
+#: Parameter keys in specification order, with their units (for tables and error messages).
 UNITS: dict[str, str] = {
     "R": "m", "r": "m", "a": "m", "b": "m", "h": "m", "alpha_deg": "deg",
     "m_a": "kg", "I_m": "kg·m²", "m_b": "kg", "m_p": "kg",
@@ -58,7 +58,7 @@ NONNEGATIVE = ("I_m", "c_d", "f_v", "f_c", "g")
 
 @dataclass(frozen=True)
 class Params:
-    """The robot of the SPEC, SI units (see :data:`UNITS`)."""
+    """The robot of the specification, SI units (see :data:`UNITS`)."""
 
     R: float
     r: float
@@ -78,7 +78,7 @@ class Params:
     f_v: float
     f_c: float
     g: float
-    #: Keys whose value the SPEC marks "assumed" (shown in reports); not a physical parameter.
+    #: Keys whose value the specification marks "assumed" (shown in reports); not a physical parameter.
     assumed: tuple[str, ...] = field(default=(), compare=False)
     #: Optional: the upper arm's centre of mass, m from the motor axis along the arm (None: a/2). It may be
     #: negative (a counterweighted arm).
@@ -150,7 +150,7 @@ class Params:
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict[str, Any]:
-        """The SPEC's key names and values, ready for YAML."""
+        """The specification's key names and values, ready for YAML."""
         out: dict[str, Any] = {}
         for key in UNITS:
             value = getattr(self, key)
@@ -204,7 +204,7 @@ _PAPER: dict[str, Any] = {
     "l1": 0.600, "m_l1": 0.134, "l2": 0.523, "m_l2": 0.416,
     "c_d": 0.0, "f_v": 0.0, "f_c": 0.0, "g": 9.81,
 }
-# Table 2 of the paper; I_m = 0 because Table 2's I_u = 0.0886 leaves I_m < 0 by eq. (36) (SPEC).
+# Table 2 of the paper; I_m = 0 because Table 2's I_u = 0.0886 leaves I_m < 0 by eq. (36) (docs/specification.md).
 _PAPER_IDENTIFIED: dict[str, Any] = {
     **_PAPER, "m_a": 0.524, "m_b": 0.433, "f_v": 0.451, "f_c": 0.832,
     "m_l1": 0.134, "m_l2": 0.416, "c_d": 0.233, "I_m": 0.0,
@@ -214,7 +214,7 @@ PRESETS: dict[str, Mapping[str, Any]] = {"paper": _PAPER, "paper-identified": _P
 
 
 def preset(name: str) -> Params:
-    """One of the named parameter sets of the SPEC: ``paper`` or ``paper-identified``."""
+    """One of the named parameter sets of the specification: ``paper`` or ``paper-identified``."""
     try:
         values = PRESETS[name]
     except KeyError:
@@ -223,7 +223,7 @@ def preset(name: str) -> Params:
 
 
 def from_mapping(data: Mapping[str, Any], source: str = "parameters") -> Params:
-    """Build parameters from a mapping with the SPEC's keys.
+    """Build parameters from a mapping with the specification's keys.
 
     ``base: NAME`` takes the missing keys from preset NAME; without it every key is required.
     ``I_u`` may stand instead of ``I_m``: then ``I_m = I_u - m_a a²/3 - m_b a²`` (eq. 36).
@@ -332,7 +332,7 @@ def parse_yaml(text: str, source: str) -> Any:
 
 
 def load(path: str | Path) -> Params:
-    """Read a YAML parameter file (the SPEC's key names)."""
+    """Read a YAML parameter file (the specification's key names)."""
     path = Path(path)
 
     text = read_text(path, "parameter file", MAX_FILE_BYTES)

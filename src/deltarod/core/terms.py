@@ -1,4 +1,4 @@
-"""The one container both models fill: the actuator torques split into the SPEC's terms."""
+"""The one container both models fill: the actuator torques split into the specification's terms."""
 
 from __future__ import annotations
 
@@ -52,7 +52,7 @@ class TorqueTerms:
         return np.column_stack([self.t] + [self.terms[k][:, i] for i in range(3) for k in TERM_NAMES])
 
     def write(self, path: str | Path) -> None:
-        """The SPEC's torque-terms CSV, atomically."""
+        """The specification's torque-terms CSV, atomically."""
         write_csv(path, self.header, self.table())
 
 

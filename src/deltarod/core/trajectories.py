@@ -1,4 +1,4 @@
-"""The SPEC's standard platform trajectories: quintic rest-to-rest segments sampled at 1 kHz.
+"""The specification's standard platform trajectories: quintic rest-to-rest segments sampled at 1 kHz.
 
 A :class:`Trajectory` holds samples; when it was made from segments it keeps them, so that the
 motion can be evaluated analytically between samples (:func:`at_times`; used for exact derivatives in checks).
@@ -28,7 +28,7 @@ STANDARD_NAMES = tuple(STANDARD_WAYPOINTS)
 
 
 def quintic(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The SPEC's time law s = 10 tau^3 - 15 tau^4 + 6 tau^5 and its first three tau-derivatives."""
+    """The specification's time law s = 10 tau^3 - 15 tau^4 + 6 tau^5 and its first three tau-derivatives."""
     s = tau**3 * (10.0 + tau * (-15.0 + 6.0 * tau))
     ds = 30.0 * tau**2 * (1.0 - tau) ** 2
     dds = 60.0 * tau * (1.0 + tau * (-3.0 + 2.0 * tau))
@@ -154,7 +154,7 @@ def from_segments(name: str, waypoints, durations, rate_hz: int = RATE_HZ) -> Tr
 
 
 def standard(name: str) -> Trajectory:
-    """A standard trajectory of the SPEC: ``gate``, ``line``, ``line-axis``, or ``static:X,Y,Z``."""
+    """A standard trajectory of the specification: ``gate``, ``line``, ``line-axis``, or ``static:X,Y,Z``."""
     if name.startswith("static:"):
         return static(_parse_point(name[len("static:"):], name))
     if name not in STANDARD_WAYPOINTS:

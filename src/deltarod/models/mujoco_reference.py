@@ -25,10 +25,10 @@ soft-constraint model computes the equality forces from the constraint's residua
 the load, so it does not return the closed-loop torques (:func:`MujocoReference.inverse_with_equalities`;
 docs/mujoco.md gives the measured figure).
 
-The SPEC's torque terms are computed as by the reference: inverse dynamics is linear in the inertias, so
+The specification's torque terms are computed as by the reference: inverse dynamics is linear in the inertias, so
 each body group alone (the other bodies' masses and inertias set to zero in a copy of the model) gives its
 part, at rest for gravity and with g = 0 (and no damping) for inertia. The universal joints' crosses
-(massless in the SPEC, 1e-14 kg here) count with the body they carry, so the terms add up to the torque.
+(massless in the specification, 1e-14 kg here) count with the body they carry, so the terms add up to the torque.
 
 :func:`matched_reference` is the Pinocchio reference with exactly the MJCF's inertias (the same
 :func:`deltarod.robots.delta_rod.mjcf.floored_inertia` applied to the URDF's): with it, the two engines solve the same
@@ -92,7 +92,7 @@ class MujocoReference:
     model: object  # mujoco.MjModel
     states_from: reference.Reference
     xml: str
-    #: MuJoCo body ids of each SPEC term group (the crosses count with the body they carry).
+    #: MuJoCo body ids of each specification term group (the crosses count with the body they carry).
     groups: dict[str, tuple[int, ...]]
     motor_dofs: tuple[int, ...]
     sites: tuple[tuple[int, int], ...]
@@ -215,7 +215,7 @@ class MujocoReference:
         return G
 
     def torques(self, traj: Trajectory, states: MujocoStates | None = None) -> np.ndarray:
-        """Actuator torques (N, 3) N·m along ``traj`` (SPEC sign), from MuJoCo."""
+        """Actuator torques (N, 3) N·m along ``traj`` (specification sign), from MuJoCo."""
         ms = self.states(traj) if states is None else states
         tree, Jc = self._run(self._tree_model(), ms, jacobians=True, friction=True)
         tau = np.einsum("nvk,nv->nk", self.velocity_map(Jc), tree)
@@ -223,7 +223,7 @@ class MujocoReference:
         return tau
 
     def terms(self, traj: Trajectory, states: MujocoStates | None = None) -> TorqueTerms:
-        """The SPEC's torque terms (each (N, 3) N·m), from MuJoCo, one body group at a time."""
+        """The specification's torque terms (each (N, 3) N·m), from MuJoCo, one body group at a time."""
         ms = self.states(traj) if states is None else states
         _, Jc = self._run(self._tree_model(), ms, velocity=False, acceleration=False, jacobians=True)
         G = self.velocity_map(Jc)
@@ -308,12 +308,12 @@ def build(params: Params) -> MujocoReference:
 
 
 def torques(params: Params, traj: Trajectory) -> np.ndarray:
-    """Actuator torques (N, 3) N·m along ``traj``, computed with MuJoCo (SPEC sign)."""
+    """Actuator torques (N, 3) N·m along ``traj``, computed with MuJoCo (specification sign)."""
     return build(params).torques(traj)
 
 
 def terms(params: Params, traj: Trajectory) -> TorqueTerms:
-    """The SPEC's torque terms along ``traj``, computed with MuJoCo."""
+    """The specification's torque terms along ``traj``, computed with MuJoCo."""
     return build(params).terms(traj)
 
 

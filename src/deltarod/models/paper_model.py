@@ -1,11 +1,11 @@
-"""The paper's simplified dynamics model (Zhang et al. 2022, eqs. 6-40) as the SPEC defines ``paper``, and its
+"""The paper's simplified dynamics model (Zhang et al. 2022, eqs. 6-40) as the specification defines ``paper``, and its
 ladder of four switches to the exact physics.
 
-What is computed (SPEC sign conventions: theta_i positive below the horizontal, a torque positive towards
+What is computed (specification sign conventions: theta_i positive below the horizontal, a torque positive towards
 positive theta_i, so holding torques are negative; z up, gravity (0, 0, -g); dtheta = J v with J the
 paper's J_r of eq. 18, from :mod:`deltarod.robots.delta_rod.kinematics`):
 
-Delta (Section 3.2, eqs. 35-39, repaired per SPEC)::
+Delta (Section 3.2, eqs. 35-39, repaired per the specification)::
 
     tau_a,i = I_u ddtheta_i - g (m_a a_c + m_b l_a) cos theta_i + [J^-T 3 m_b (a_p - g_vec)]_i
               + f_v dtheta_i + f_c sign(dtheta_i)
@@ -21,7 +21,7 @@ identifies, Table 2; docs/modelling.md).
 eq. 37's ``3 (J_r^T)^-1 m_b a_p``). Eq. (39)'s ``dtheta`` is the gravity vector: the lumped masses need the
 force ``3 m_b (a_p - g_vec)`` with ``g_vec = (0, 0, -g)``, i.e. ``+3 m_b g e_z`` at rest (the sign the static
 reference confirms: -3.227 N·m per motor at P = (0, 0, -0.8) with the ``paper`` set). Eq. (35)'s ``k dtheta`` is
-the viscous friction f_v (SPEC). No platform mass (the paper has none) unless ``platform-mass`` is on.
+the viscous friction f_v (docs/specification.md). No platform mass (the paper has none) unless ``platform-mass`` is on.
 
 Rod (Section 3.1, eqs. 23-33, in system 2 of :mod:`deltarod.robots.delta_rod.rod`)::
 
@@ -31,9 +31,9 @@ Rod (Section 3.1, eqs. 23-33, in system 2 of :mod:`deltarod.robots.delta_rod.rod
     E1 + E2 = -(m_l1 l1/2 + m_l2 (l - l2/2)) g cos(psi),  cos(psi) = 1/s = -z/l      (eqs. 29-30, repaired:
               psi is the angle from vertical; s = sqrt(1 + tan^2 theta + tan^2 phi))
     xi = d/dt dL/d(dPhi) - dL/dPhi + (c_d dl, 0, 0)                                   (eqs. 24, 32)
-    F = J_t2^-T xi,  tau_rod = J^-T F                               (eq. 33; eq. 34 repaired per SPEC)
+    F = J_t2^-T xi,  tau_rod = J^-T F                               (eq. 33; eq. 34 repaired per the specification)
 
-The switches (SPEC table), each alone or together; ``rod-inertia`` and ``rod-metric`` change the rod's
+The switches (specification table), each alone or together; ``rod-inertia`` and ``rod-metric`` change the rod's
 Lagrangian and xi is derived again from it:
 
 * ``rod-inertia``: ``I_2 = m_l2 (l^2 - l l2 + l2^2/3)`` (exact for the slender lower rod about O).
@@ -43,7 +43,7 @@ Lagrangian and xi is derived again from it:
 * ``exact-bars``: each bar a slender uniform bar (centre at the midpoint of its ends, transverse inertia
   m_b b^2/12, none about its own axis) instead of the half-and-half split.
 
-All four on is the exact model of the SPEC, equal to :mod:`deltarod.models.reference` to round-off.
+All four on is the exact model of the specification, equal to :mod:`deltarod.models.reference` to round-off.
 
 Derivations (written out so that nothing is 0/0 on the rod's axis x = y = 0):
 
@@ -90,7 +90,7 @@ from ..core.terms import TERM_NAMES, TorqueTerms
 from ..core.trajectories import Trajectory
 from ..robots.delta_rod import kinematics, rod as rodkin
 
-#: The SPEC's switches from the paper's modelling choices to the exact physics, in SPEC order.
+#: The specification's switches from the paper's modelling choices to the exact physics, in specification order.
 SWITCHES = ("rod-inertia", "rod-metric", "platform-mass", "exact-bars")
 _ALL = frozenset(SWITCHES)
 
@@ -265,7 +265,7 @@ def _core(k: _Consts, xp, x, y, z, vx, vy, vz, ax, ay, az, fix: frozenset, rod: 
     sbx = sby = sbz = 0.0  # sum over legs of the elbow accelerations (exact bars)
     for i in range(3):
         ux, uy = k.ux[i], k.uy[i]
-        # inverse kinematics (eqs. 6-14, loop closed again per SPEC): E cos + F sin = G in tan(theta/2)
+        # inverse kinematics (eqs. 6-14, loop closed again per the specification): E cos + F sin = G in tan(theta/2)
         pu0 = x * ux + y * uy
         pu = pu0 + k.rR  # eq. (6): P in leg i's frame
         E = 2.0 * a * pu
@@ -393,7 +393,7 @@ def _stack(n: int, cols) -> np.ndarray:
 
 # --------------------------------------------------------------------------------------------- public API
 def terms(params: Params, traj: Trajectory, fix: Iterable[str] | str = frozenset(), rod: bool = True) -> TorqueTerms:
-    """The SPEC's torque terms (each (N, 3) N·m) of the paper's model along ``traj``.
+    """The specification's torque terms (each (N, 3) N·m) of the paper's model along ``traj``.
 
     ``fix``: switches of :data:`SWITCHES` (a set, or text for :func:`parse_fix`). ``rod=False`` is the paper's
     "traditional" model without the telescopic rod (eq. 39 alone): the rod terms are zero.
@@ -406,7 +406,7 @@ def terms(params: Params, traj: Trajectory, fix: Iterable[str] | str = frozenset
 
 
 def torques(params: Params, traj: Trajectory, fix: Iterable[str] | str = frozenset(), rod: bool = True) -> np.ndarray:
-    """Actuator torques (N, 3) N·m of the paper's model (eq. 40 with the SPEC's repairs); see :func:`terms`."""
+    """Actuator torques (N, 3) N·m of the paper's model (eq. 40 with the specification's repairs); see :func:`terms`."""
     T, _ = _evaluate(params, traj, fix, rod)
     cols = [sum(T[name][i] for name in TERM_NAMES) for i in range(3)]
     tau = _stack(traj.t.shape[0], cols)

@@ -1,4 +1,4 @@
-"""The exact reference: the SPEC's robot as a Pinocchio tree plus loop closures, solved for the
+"""The exact reference: the specification's robot as a Pinocchio tree plus loop closures, solved for the
 actuator torques, vectorized over trajectory samples.
 
 The closed-loop state of every joint is written in closed form per leg (numpy over all samples); the
@@ -134,7 +134,7 @@ class Reference:
                     a[:, iv[bar + "_swing"]], a[:, iv[bar + "_tilt"]] = acc[0][:, i], acc[1][:, i]
                 if q is not None:
                     q[:, iq[bar + "_swing"]], q[:, iq[bar + "_tilt"]] = q1[:, i], q2[:, i]
-        # telescopic rod: direction d = P / l, length l (the SPEC)
+        # telescopic rod: direction d = P / l, length l (docs/specification.md)
         P, l = geo["P"], geo["l"]
         dr = P / l[:, None]
         ldot = np.einsum("nk,nk->n", dr, vP)
@@ -177,7 +177,7 @@ class Reference:
         return np.einsum("nvk,nv->nk", st.G, tau_tree)
 
     def torques(self, traj: Trajectory, states: States | None = None) -> np.ndarray:
-        """Actuator torques (N, 3) N·m along ``traj`` (SPEC sign: positive towards positive theta)."""
+        """Actuator torques (N, 3) N·m along ``traj`` (specification sign: positive towards positive theta)."""
         st = self.states(traj) if states is None else states
         tau_tree = self._rnea(self.model, st) + closed_loop.generalized_loads(self.model, st.v)
         tau = self._project(st, tau_tree)
@@ -185,7 +185,7 @@ class Reference:
         return tau
 
     def terms(self, traj: Trajectory, states: States | None = None) -> TorqueTerms:
-        """The SPEC's torque terms (each (N, 3) N·m), from the reference itself: each body group's inertia alone
+        """The specification's torque terms (each (N, 3) N·m), from the reference itself: each body group's inertia alone
         (inverse dynamics is linear in the inertias), at rest for the gravity part and with g = 0 for the rest."""
         st = self.states(traj) if states is None else states
         out: dict[str, np.ndarray] = {}

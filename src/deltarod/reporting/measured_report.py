@@ -149,7 +149,7 @@ def _figures(r: MeasuredRun) -> list[tuple[str, str, object]]:
         ("errors_by_model", "RMS error of each model against the measurement, per leg", lambda: fig_errors(r, title)),
         ("residual_spectra", "Spectra of measured − predicted per leg (Welch)", lambda: fig_spectra(r, title)),
         ("fig12_with_without_rod", fig12, lambda: fig_with_without_rod(r, title)),
-        ("terms_reference", "The reference's torque along the recovered motion split into the SPEC's terms",
+        ("terms_reference", "The reference's torque along the recovered motion split into the specification's terms",
          lambda: plots.stacked_terms(tr.t, {k: r.ref_terms[k] for k in TERM_NAMES}, title)),
     ]
 

@@ -102,7 +102,7 @@ def reference_vs_model(t, ref, model, title, model_label="paper model"):
 
 
 def stacked_terms(t, terms: dict, title):
-    """Each leg's torque split into the SPEC's terms (reference), stacked."""
+    """Each leg's torque split into the specification's terms (reference), stacked."""
     names = [k for k in terms if np.abs(terms[k]).max() > 0]
     fig, axs = plt.subplots(1, 3, figsize=(14, 4), sharey=True, constrained_layout=True)
     cmap = plt.get_cmap("tab10")

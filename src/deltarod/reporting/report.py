@@ -183,7 +183,7 @@ def _figures(r: Run) -> list[tuple[str, str, object]]:
          lambda: plots.with_without_rod(t, r.ref_terms.total, compare.without_rod(r.ref_terms), title)),
         ("reference_vs_paper", "Reference against the paper's model, per leg, with the error",
          lambda: plots.reference_vs_model(t, r.ref_terms.total, r.paper_terms.total, title)),
-        ("terms_reference", "The reference's torque split into the SPEC's terms",
+        ("terms_reference", "The reference's torque split into the specification's terms",
          lambda: plots.stacked_terms(t, {k: r.ref_terms[k] for k in TERM_NAMES}, title)),
         ("ladder", "Largest error of each rung of the ladder, per leg",
          lambda: plots.ladder(ladder_labels, errs, title)),

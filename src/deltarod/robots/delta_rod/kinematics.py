@@ -1,7 +1,7 @@
 """Delta kinematics, vectorized over N samples: inverse (eqs. 6-14), forward (eq. 1), the Jacobian J_r
 (eq. 18) and joint rates and accelerations.
 
-Conventions (SPEC): ``A_i = R u_i``; ``B_i = A_i + a (cos theta_i u_i - sin theta_i e_z)``;
+Conventions (docs/specification.md): ``A_i = R u_i``; ``B_i = A_i + a (cos theta_i u_i - sin theta_i e_z)``;
 ``C_i = P + r u_i``; ``|B_i - C_i| = b``. Arrays of legs put the leg on axis -2: (N, 3 legs, 3 xyz).
 """
 
@@ -53,7 +53,7 @@ def inverse_kinematics(params: Params, p: np.ndarray, t: np.ndarray | None = Non
     d = p[:, None, :] + (params.r - params.R) * u  # C_i - A_i, eq. (6): P in leg i's frame U_i V_i W_i
     pu = np.einsum("nij,ij->ni", d, u)
     pw = d[..., 2]
-    # |B_i - C_i|^2 = b^2 as E cos(theta) + F sin(theta) = G (eqs. 7-11, closed again: see SPEC)
+    # |B_i - C_i|^2 = b^2 as E cos(theta) + F sin(theta) = G (eqs. 7-11, closed again: see docs/paper-errata.md)
     E = 2.0 * a * pu
     F = -2.0 * a * pw
     G = a * a + np.einsum("nij,nij->ni", d, d) - b * b

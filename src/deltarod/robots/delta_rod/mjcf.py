@@ -2,7 +2,7 @@
 :mod:`deltarod.robots.delta_rod.description`, with the loop closures as MuJoCo equality constraints.
 
 What is the same as the URDF: the tree, the body and joint names, the joint axes and placements, the masses,
-centres of mass and inertias (written here again from the SPEC's formulas, not copied from the URDF, so that
+centres of mass and inertias (written here again from the specification's formulas, not copied from the URDF, so that
 the cross-check of :mod:`deltarod.models.mujoco_reference` also checks the URDF), the rod slide's damping ``c_d``
 and the motors' friction (``damping = f_v``, ``frictionloss = f_c``), and the seven 3D point closures, as
 ``<equality><connect site1 site2/></equality>`` between sites at the closure points (sites, not
@@ -12,7 +12,7 @@ What MuJoCo forces to differ, and how little it weighs:
 
 * **Positive inertia.** MuJoCo refuses a moving body whose mass or any principal moment is below
   ``mjMINVAL = 1e-15``, and requires ``A + B >= C``. The slender bodies (bars, rods; the upper arm too
-  when ``I_m = 0``) have no inertia about their own axis in the SPEC: they get :data:`AXIAL` = 1e-12 kg·m².
+  when ``I_m = 0``) have no inertia about their own axis in the specification: they get :data:`AXIAL` = 1e-12 kg·m².
   The massless cross of each universal joint (the body between its two hinges) gets :data:`CROSS_MASS`
   = 1e-14 kg at the joint centre and :data:`CROSS_INERTIA` = 1e-14 kg·m² about each axis (ten times
   MuJoCo's floor; a zero platform or rod mass, allowed by the parameters, would become the same). Measured
@@ -53,9 +53,9 @@ from . import kinematics
 from .description import PLATFORM_ROT_INERTIA, SIDES, _f, _vec
 
 MJCF_NAME = "deltarod.xml"
-#: Inertia (kg·m²) given to a slender body about its own axis, where the SPEC has none (MuJoCo refuses 0).
+#: Inertia (kg·m²) given to a slender body about its own axis, where the specification has none (MuJoCo refuses 0).
 AXIAL = 1e-12
-#: Mass (kg) of the cross of a universal joint, massless in the SPEC, at the joint centre (MuJoCo refuses 0,
+#: Mass (kg) of the cross of a universal joint, massless in the specification, at the joint centre (MuJoCo refuses 0,
 #: and anything up to mjMINVAL = 1e-15; this is ten times that).
 CROSS_MASS = 1e-14
 #: Principal moments (kg·m²) of the cross of a universal joint.
@@ -83,7 +83,7 @@ def floored_inertia(mass: float, diag) -> tuple[float, tuple[float, float, float
 
 
 def inertials(params: Params) -> dict[str, Inertial]:
-    """Every moving body's inertia from the SPEC (before :func:`floored_inertia`), by body name."""
+    """Every moving body's inertia from the specification (before :func:`floored_inertia`), by body name."""
     p = params
     out: dict[str, Inertial] = {}
     ac = p.a / 2 if p.a_c is None else p.a_c  # the arm's centre of mass and inertia about it (default: uniform rod)
@@ -148,7 +148,7 @@ def _home(params: Params) -> np.ndarray:
 
 
 def build(params: Params) -> str:
-    """The MJCF text of the SPEC's robot for ``params`` (loads in MuJoCo; see the module docstring)."""
+    """The MJCF text of the specification's robot for ``params`` (loads in MuJoCo; see the module docstring)."""
     p = params
     inert = inertials(p)
     half_pi = math.pi / 2

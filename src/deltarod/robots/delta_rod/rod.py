@@ -195,7 +195,7 @@ def forward_2_printed(phi: np.ndarray) -> np.ndarray:
 
 
 def jacobian_t2(phi: np.ndarray) -> np.ndarray:
-    """J_t2 = dP/dPhi (N, 3, 3) of system 2 (:func:`forward_2`): v = J_t2 dPhi/dt (eq. 21, repaired per SPEC).
+    """J_t2 = dP/dPhi (N, 3, 3) of system 2 (:func:`forward_2`): v = J_t2 dPhi/dt (eq. 21, repaired per the specification).
 
     With t1 = tan(theta), t2 = tan(phi), s = sqrt(1 + t1^2 + t2^2) and the rod direction d = (t1, t2, -1)/s,
     P = l d and the columns are d, l dd/dtheta, l dd/dphi with
