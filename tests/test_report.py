@@ -1,5 +1,5 @@
 """Validation reports: metrics agree with the CSVs behind them, the HTML renders, failures leave nothing, and
-the committed campaign report is current."""
+the committed campaign report reproduces."""
 
 from __future__ import annotations
 
@@ -12,11 +12,12 @@ import pytest
 from click.testing import CliRunner
 
 import browser
-import import_graph
 from deltarod.core import files
 from deltarod.models import checks
-from deltarod.analysis import compare, provenance
-from deltarod.reporting import campaign
+from deltarod.analysis import compare
+from deltarod.core import params as params_mod
+from deltarod.reporting import campaign, report
+from deltarod.robots.delta_rod.workspace import resolve
 from deltarod.cli import main
 from deltarod.core.terms import TERM_NAMES, read_terms
 
@@ -116,25 +117,59 @@ def test_bad_campaign_file(tmp_path):
     assert res.exit_code != 0 and "non-empty list 'runs'" in res.output
 
 
-def test_committed_campaign_report_is_current():
-    """validation/latest was made by the current code from validation/campaign.yaml (regenerate:
+#: Fields of metrics.json that say when, where and how a run was made, not what it computed.
+PROVENANCE = {"command", "date", "versions"}
+#: Reproduction tolerance for the committed campaign's numbers: they are recomputed on this machine with the
+#: same code path (no figure or animation); the libraries' round-off (BLAS, Pinocchio, MuJoCo versions) may
+#: move the last digits, never more than this. A change of the physics moves them by far more (1e-3 N·m for a
+#: g of 9.80665 instead of 9.81).
+RTOL, ATOL = 1e-9, 1e-12
+
+
+def _numbers_agree(old, new, where: str, bad: list[str]) -> None:
+    if isinstance(old, dict) and isinstance(new, dict):
+        if set(old) != set(new):
+            bad.append(f"{where}: keys {sorted(set(old) ^ set(new))}")
+        for k in sorted(set(old) & set(new)):
+            if k not in PROVENANCE:
+                _numbers_agree(old[k], new[k], f"{where}.{k}", bad)
+    elif isinstance(old, list) and isinstance(new, list):
+        if len(old) != len(new):
+            bad.append(f"{where}: {len(old)} items, now {len(new)}")
+        for i, (a, b) in enumerate(zip(old, new)):
+            _numbers_agree(a, b, f"{where}[{i}]", bad)
+    elif isinstance(old, (int, float)) and isinstance(new, (int, float)) and not isinstance(old, bool):
+        if not np.isclose(old, new, rtol=RTOL, atol=ATOL):
+            bad.append(f"{where}: committed {old!r}, now {new!r}")
+    elif old != new:
+        bad.append(f"{where}: committed {str(old)[:80]!r}, now {str(new)[:80]!r}")
+
+
+def test_committed_campaign_reproduces():
+    """validation/latest holds what the current code computes from validation/campaign.yaml: every number of
+    every run's metrics.json is recomputed and compared (regenerate with
     deltarod validate --campaign validation/campaign.yaml --out validation/latest)."""
     specs, text = campaign.load(ROOT / "validation" / "campaign.yaml")
-    want = provenance.inputs_hash(text)
-    index = json.loads((ROOT / "validation" / "latest" / "index.json").read_text())
+    latest = ROOT / "validation" / "latest"
+    index = json.loads((latest / "index.json").read_text())
     names = campaign.slugs(specs)
-    assert [e["run"] for e in index] == names
-    for slug in names:
-        m = json.loads((ROOT / "validation" / "latest" / slug / "metrics.json").read_text())
-        assert m["run"]["inputs_hash"] == want, f"validation/latest/{slug} is stale: regenerate the campaign report"
-        assert m["checks_passed"]
+    assert [e["run"] for e in index] == names, "the committed campaign's runs are not the campaign file's"
+    bad: list[str] = []
+    for spec, slug in zip(specs, names):
+        committed = json.loads((latest / slug / "metrics.json").read_text())
+        prm = params_mod.resolve(spec.params)
+        r = report.run(prm, spec.params, resolve(spec.trajectory, prm), extra_hash=text)
+        fresh = json.loads(json.dumps(r.metrics))  # as metrics.json holds it
+        _numbers_agree(committed, fresh, slug, bad)
+        assert committed["checks_passed"]
+    assert not bad, "validation/latest does not match the code (regenerate it):\n" + "\n".join(bad[:20])
 
 
-def test_report_modules_cover_the_import_closure():
-    """Every package module the report imports (directly or through another) is in the input hash."""
-    graph = import_graph.build()
-    seen = graph.closure(["deltarod.reporting.report", "deltarod.reporting.campaign"])
-    assert {"deltarod.reporting.report", "deltarod.analysis.compare", "deltarod.models.reference",
-            "deltarod.core.errors", "deltarod.viz"} <= seen  # the walk sees the layers
-    assert seen <= set(provenance.REPORT_MODULES), sorted(seen - set(provenance.REPORT_MODULES))
-    assert all(provenance.module_file(m).is_file() for m in provenance.REPORT_MODULES)
+def test_the_number_check_sees_a_change():
+    """The comparison above fails on a number that moved beyond the tolerance, and on a changed text."""
+    bad: list[str] = []
+    _numbers_agree({"a": [1.0, 2.0], "s": "x", "date": 1}, {"a": [1.0, 2.0 + 1e-6], "s": "y", "date": 2}, "m", bad)
+    assert len(bad) == 2 and "m.a[1]" in bad[0] and "m.s" in bad[1]
+    bad = []
+    _numbers_agree({"a": 1.0}, {"a": 1.0 + 1e-13}, "m", bad)
+    assert bad == []

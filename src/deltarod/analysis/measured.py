@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import datetime as _dt
 import hashlib
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -304,8 +303,8 @@ def metrics(r: MeasuredRun, command: str) -> dict:
         "run": {"log": m.log.source, "log_sha256": _sha256(m.log.source), "params": r.params_name,
                 "samples": int(len(r.t)), "duration_s": float(r.t[-1] - r.t[0]), "command": command,
                 "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"), "versions": provenance.versions(),
-                "inputs_hash": provenance.inputs_hash(json.dumps([_sha256(m.log.source), prm.to_dict(), m.filter["window_s"],
-                                                              m.filter["order"]], sort_keys=True))},
+                "inputs_hash": provenance.inputs_hash(_sha256(m.log.source), prm.to_dict(), m.filter["window_s"],
+                                                     m.filter["order"])},
         "sampling": m.sampling,
         "filter": m.filter,
         "parameters": {k: {"value": (list(v) if isinstance(v, tuple) else v), "unit": UNITS[k], "assumed": k in prm.assumed}

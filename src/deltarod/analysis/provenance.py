@@ -1,9 +1,10 @@
 """Where a run's numbers come from: the versions of deltarod and of the libraries that computed them, and a hash
-of the code that makes a report (a committed report whose hash differs from the code's is stale)."""
+of the run's inputs (parameters, motion, campaign file)."""
 
 from __future__ import annotations
 
 import hashlib
+import json
 import platform
 from pathlib import Path
 
@@ -16,33 +17,23 @@ from ..core import optional
 #: The package's folder (src/deltarod).
 PACKAGE_DIR = Path(__file__).resolve().parents[1]
 
-#: The modules whose code makes a report: the import closure of :mod:`deltarod.reporting.report` and
-#: :mod:`deltarod.reporting.campaign` (a test checks the list against the sources), and the meshcat server that
-#: draws its animation. A committed report is stale when their hash changes.
-REPORT_MODULES = (
-    "deltarod", "deltarod.core.errors", "deltarod.core.figures", "deltarod.core.files", "deltarod.core.limits",
-    "deltarod.core.optional", "deltarod.core.output", "deltarod.core.params", "deltarod.core.terms",
-    "deltarod.core.trajectories", "deltarod.robots.delta_rod.description", "deltarod.robots.delta_rod.kinematics",
-    "deltarod.robots.delta_rod.mjcf", "deltarod.robots.delta_rod.rod", "deltarod.robots.delta_rod.workspace",
-    "deltarod.models.checks", "deltarod.models.closed_loop", "deltarod.models.mujoco_reference",
-    "deltarod.models.paper_model", "deltarod.models.reference", "deltarod.analysis.compare",
-    "deltarod.analysis.provenance", "deltarod.viz", "deltarod.viz.meshcat_bridge", "deltarod.reporting.campaign",
-    "deltarod.reporting.plots", "deltarod.reporting.report", "deltarod.reporting.tables")
 
-
-def module_file(name: str) -> Path:
-    """The source file of a module of deltarod (``deltarod.core.errors`` -> ``.../deltarod/core/errors.py``)."""
-    path = PACKAGE_DIR.joinpath(*name.split(".")[1:])
-    return path / "__init__.py" if path.is_dir() else path.with_suffix(".py")
-
-
-def inputs_hash(extra: str = "") -> str:
-    """SHA-256 of the code that makes a report (:data:`REPORT_MODULES`) and ``extra`` (e.g. a campaign file)."""
+def inputs_hash(*parts: object) -> str:
+    """SHA-256 of what a run was computed from (not of the code): each part is text, bytes, a numpy array (its
+    dtype, shape and bytes) or anything JSON can write (e.g. a parameter mapping). Two runs with the same hash
+    had the same inputs; whether the code still gives the same numbers is checked by regenerating them
+    (tests/test_report.py compares the committed campaign's metrics with a fresh run's)."""
     h = hashlib.sha256()
-    for name in sorted(REPORT_MODULES):
-        path = module_file(name)
-        h.update(path.relative_to(PACKAGE_DIR).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
-    h.update(extra.encode())
+    for part in parts:
+        if isinstance(part, np.ndarray):
+            data = f"{part.dtype.str}{part.shape}".encode() + np.ascontiguousarray(part).tobytes()
+        elif isinstance(part, bytes):
+            data = part
+        elif isinstance(part, str):
+            data = part.encode()
+        else:
+            data = json.dumps(part, sort_keys=True).encode()
+        h.update(len(data).to_bytes(8, "little") + data)
     return h.hexdigest()
 
 
