@@ -14,6 +14,7 @@ from click.testing import CliRunner
 
 from deltarod.analysis import excitation as X
 from deltarod.analysis import identification as I
+from deltarod.reporting import identification as identification_report
 import deltarod
 from deltarod.core import params, trajectories
 from deltarod.robots.delta_rod import kinematics
@@ -134,7 +135,7 @@ def test_paper_model_is_biased(robot, excite, clean, truth, tmp_path):
         rows = {r["name"]: r for r in I.estimate_table(ident, robot)}
         assert {"m_a", "m_b", "I_u"} <= {k for k, r in rows.items() if r["significant"]}
         assert abs(rows["m_b"]["bias_sigmas"]) > 3 and rows["m_b"]["bias"] > 0  # the bars take the platform's mass
-    prm, error = I.write_report(ident, tmp_path, truth=robot, truth_name="paper-identified")
+    prm, error = identification_report.write_report(ident, tmp_path, truth=robot, truth_name="paper-identified")
     assert prm is None and "I_m" in error and "significantly negative" in error  # like Table 2, I_u < m_a a²/3 + m_b a²
     text = (tmp_path / "report.md").read_text()
     assert "| parameter | unit | estimate | std | truth | bias | bias / std | bias / truth |" in text
@@ -206,7 +207,7 @@ def test_excitation_options_and_errors(robot):
 # ------------------------------------------------------------------------------------------- files
 def test_parameter_file_reproduces_the_identified_torques(robot, excite, clean, tmp_path):
     ident = I.identify(clean[0], robot, "all", without_rod=clean[1])
-    prm, error = I.write_report(ident, tmp_path, truth=robot)
+    prm, error = identification_report.write_report(ident, tmp_path, truth=robot)
     assert error is None
     loaded = params.load(tmp_path / "identified.yaml")
     assert loaded == prm

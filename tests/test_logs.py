@@ -16,7 +16,7 @@ import browser
 from deltarod.core import figures, files, params, trajectories
 from deltarod.robots.delta_rod import kinematics
 from deltarod.models import reference
-from deltarod.analysis import logs, measured
+from deltarod.analysis import filters, logs, measured
 from deltarod.reporting import measured_report
 from deltarod.cli.measured import parse_kt, synthetic_log, validate_measured
 from deltarod.core.trajectories import at_times
@@ -98,7 +98,7 @@ def test_noisy_quantised_log_stays_within_the_documented_bounds(pname, tname, re
     clean = logs.synthetic(prm, tr)
     q = 2 * np.pi / NOISE["counts_per_rev"]
     sigma = np.hypot(NOISE["angle_noise"], q / np.sqrt(12))
-    g2 = logs.noise_gains(1e-3)[2]
+    g2 = filters.noise_gains(1e-3)[2]
     assert g2 == pytest.approx(30543.66, rel=1e-6)
     for seed in SEEDS:
         log = logs.synthetic(prm, tr, **NOISE, seed=seed)

@@ -6,7 +6,8 @@ Log format (CSV, one header line, columns found by name):
   with a torque constant per motor). A unit may follow a name in brackets: ``theta1[deg]``, ``dtheta1[deg/s]``,
   ``t[ms]``; ``--deg`` reads unbracketed angles and rates in degrees. Sampling may be non-uniform (reported).
 
-Smoothing and differentiation (the default, chosen for servo logs): a Savitzky-Golay filter of polynomial order
+Smoothing and differentiation (the default, chosen for servo logs; :mod:`deltarod.analysis.filters` has the filters): a
+Savitzky-Golay filter of polynomial order
 ``order`` (default 5) over a window of ``window`` s (default 0.025 s, 25 samples at 1 kHz), applied to the angles
 on a uniform grid (the log is resampled by cubic-spline interpolation of the angles and torques, at its median
 step, if it is not uniform) and differentiated analytically: it is zero-phase (a symmetric, non-causal filter),
@@ -27,7 +28,7 @@ norm of the error vector over the peak norm of the true quantity; docs/measured.
   instant of rest the recovered rate is a small number of either sign, and ``f_c sign(dtheta)`` jumps by up to
   2 f_c there.
 * white angle noise of standard deviation s (plus quantisation, q / sqrt(12) for a count of q rad): the joint
-  accelerations carry noise of RMS ``G2 s``, G2 = :func:`noise_gains` ``[2]`` = 30544 s^-2 for the default at
+  accelerations carry noise of RMS ``G2 s``, G2 = :func:`deltarod.analysis.filters.noise_gains` ``[2]`` = 30544 s^-2 for the default at
   1 kHz (the rate's gain is 123 s^-1), everywhere but within half a window of the log's ends, where the fit is
   one-sided and the gain grows up to 14 times (the validation report leaves those samples out). With s = 1e-5
   rad, 2^20 counts/rev and 0.02 N·m of torque noise, over 8 seeds: joint-acceleration RMS error <= 1.5 G2 s
@@ -47,7 +48,6 @@ from pathlib import Path
 
 import numpy as np
 from scipy.interpolate import CubicSpline
-from scipy.signal import savgol_coeffs, savgol_filter
 
 from ..core import limits
 from ..core.errors import DeltarodError, UnreachableError, cut, shown
@@ -56,6 +56,7 @@ from ..core.params import Params
 from ..core.trajectories import Trajectory, at_times
 from ..models import reference
 from ..robots.delta_rod import kinematics
+from . import filters
 
 _UNITS = {"rad": 1.0, "deg": math.pi / 180, "rad/s": 1.0, "deg/s": math.pi / 180, "s": 1.0, "ms": 1e-3,
           "N·m": 1.0, "Nm": 1.0, "N.m": 1.0, "A": 1.0, "mNm": 1e-3}
@@ -175,32 +176,6 @@ def _read_renamed(path: Path, text: str, names: list[str]) -> dict[str, np.ndarr
         tmp.unlink(missing_ok=True)
 
 
-def window_samples(dt: float, window: float = 0.025, order: int = 5) -> int:
-    """The odd number of samples :func:`savgol` uses for a ``window`` s at step ``dt`` s (at least order + 2)."""
-    if not (window > 0 and math.isfinite(window)):
-        raise DeltarodError(f"the smoothing window must be a positive time in s, got {shown(window)}")
-    if not (isinstance(order, (int, np.integer)) and not isinstance(order, bool) and 2 <= order <= 12):
-        raise DeltarodError(f"the filter's polynomial order must be an integer from 2 to 12 (accelerations need 2), got {shown(order)}")
-    n = int(round(window / dt)) | 1
-    return max(n, order + 2 + (order % 2 == 0))
-
-
-def noise_gains(dt: float, window: float = 0.025, order: int = 5) -> tuple[float, float, float]:
-    """How much white noise of standard deviation 1 on the angles becomes on the filter's value, rate and
-    acceleration away from the log's ends: the 2-norms of the filter's three impulse responses (1, 1/s, 1/s²)."""
-    n = window_samples(dt, window, order)
-    return tuple(float(np.linalg.norm(savgol_coeffs(n, order, deriv=d, delta=dt))) for d in (0, 1, 2))  # type: ignore[return-value]
-
-
-def savgol(y: np.ndarray, dt: float, window: float = 0.025, order: int = 5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Zero-phase Savitzky-Golay smoothing of ``y`` (N, k) on a uniform grid of step ``dt``: value, first and second
-    derivatives. Ends use the filter's polynomial fit (``mode='interp'``)."""
-    n = window_samples(dt, window, order)
-    if n > y.shape[0]:
-        raise DeltarodError(f"the log is too short ({y.shape[0]} samples) for a {window:g} s smoothing window")
-    return tuple(savgol_filter(y, n, order, deriv=d, delta=dt, axis=0, mode="interp") for d in (0, 1, 2))  # type: ignore[return-value]
-
-
 @dataclass(frozen=True)
 class Recovered:
     """Motion recovered from a log: the platform trajectory and the smoothed joint motion (uniform grid)."""
@@ -252,8 +227,10 @@ def check_reach(params: Params, log: JointLog) -> None:
         fail(i, f"the platform would be at or above the base (z = {p[i, 2]:.6g} m; it hangs below, z < 0)")
 
 
-def recover(params: Params, log: JointLog, window: float = 0.025, order: int = 5) -> Recovered:
-    """Smooth and differentiate the log's angles, then the platform motion (every model can be evaluated on it)."""
+def recover(params: Params, log: JointLog, filt: filters.Filter = filters.SavitzkyGolay()) -> Recovered:
+    """Smooth and differentiate the log's angles with ``filt`` (:mod:`deltarod.analysis.filters`; the
+    Savitzky-Golay filter of the module's docstring by default), then the platform motion (every model can be
+    evaluated on it)."""
     check_reach(params, log)
     t, theta, tau = log.t, log.theta, log.tau
     resampled = not log.uniform
@@ -263,9 +240,8 @@ def recover(params: Params, log: JointLog, window: float = 0.025, order: int = 5
         theta = CubicSpline(t, theta, axis=0)(grid)
         tau = None if tau is None else CubicSpline(t, tau, axis=0)(grid)
         t = grid
-    dt = float(np.mean(np.diff(t)))
-    _, dth, ddth = savgol(theta, dt, window, order)
     # the pose from the measured angles themselves (exact on a noise-free log), the rates from the filter
+    theta, dth, ddth = filters.joint_motion(t, theta, filt)
     p, v, a = platform_motion(params, theta, dth, ddth, t)
     return Recovered(Trajectory(t, p, v, a, name=Path(log.source).stem), theta, dth, ddth, tau, resampled)
 

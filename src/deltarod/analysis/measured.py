@@ -30,7 +30,7 @@ from ..core.params import UNITS, Params
 from ..core.terms import TorqueTerms
 from ..core.trajectories import Trajectory
 from ..models import mujoco_reference, paper_model, reference
-from . import compare, logs, provenance
+from . import compare, filters, logs, provenance
 
 SCHEMA = "deltarod-measured/1"
 DEFAULT_WINDOW = 0.025
@@ -129,18 +129,19 @@ def prepare(params: Params, log: logs.JointLog, window: float = DEFAULT_WINDOW, 
         raise DeltarodError(f"{log.source}: {log.t.shape[0]} samples: too short a log to validate")
     steps = np.diff(log.t)
     dt0 = float(np.median(steps))
-    n = logs.window_samples(dt0, window, order)
+    sg = filters.SavitzkyGolay(window, order)
+    n = sg.samples(dt0)
     if log.t.shape[0] < 2 * n:
         raise DeltarodError(f"{log.source}: {log.t.shape[0]} samples: a {window:g} s smoothing window takes {n} samples and "
                             f"the log needs at least twice as many")
-    full = logs.recover(params, log, window, order)
+    full = logs.recover(params, log, sg)
     t = full.traj.t
     dt = float(np.mean(np.diff(t)))
-    n = logs.window_samples(dt, window, order)
+    n = sg.samples(dt)
     k = (n - 1) // 2
     rec = _trim(full, k)
-    g0, g1, g2 = logs.noise_gains(dt, window, order)
-    smooth = logs.savgol(full.theta, dt, window, order)[0]
+    g0, g1, g2 = sg.noise_gains(dt)
+    smooth = sg.apply(t, full.theta)[0]
     resid = (full.theta - smooth)[k:len(t) - k]
     sigma = (np.std(resid, axis=0) / math.sqrt(max(1.0 - g0 * g0, 1e-12))).tolist()
     sampling = {

@@ -14,6 +14,7 @@ import click
 
 from ..analysis import excitation as X, identification as I
 from ..core import files, params as P
+from ..reporting import identification as identification_report
 from ..core.errors import DeltarodError
 from ..core.limits import MAX_SAMPLES
 from .measured import parse_kt
@@ -161,7 +162,7 @@ def identify(measured, without, no_rod, model, fix, params_spec, truth_spec, ver
             vm = I.measure(truth, _trajectory(verify_spec, truth, centre_z, scale), rod=not no_rod)
     ident = I.identify(m, base, fixset, without_rod=m0, rod=not no_rod, rod_space=rod_space)
     ver = I.verify(ident, vm) if vm is not None else None
-    prm, error = I.write_report(ident, out, truth=truth, truth_name=truth_spec or "", base_name=params_spec,
+    prm, error = identification_report.write_report(ident, out, truth=truth, truth_name=truth_spec or "", base_name=params_spec,
                                 verification=ver, command=_command_line(), clamp=clamp)
     click.echo(summary(ident, truth, ver))
     click.echo(f"report: {out}/report.md" + (f", parameters: {out}/identified.yaml" if prm is not None else ""))

@@ -1,0 +1,149 @@
+"""Linear least squares with identifiability: base parameters by QR with column pivoting of the column-normalised
+regressor, standard deviations from the residual, condition numbers."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Mapping, Sequence
+
+import numpy as np
+import scipy.linalg
+
+from ...core.errors import DeltarodError
+
+
+@dataclass(frozen=True)
+class BaseParameter:
+    """An identifiable combination ``name + sum(coefficients[k] * k)``, its estimate and standard deviation."""
+
+    name: str
+    coefficients: dict[str, float]
+    value: float
+    std: float
+
+    @property
+    def expression(self) -> str:
+        out = self.name
+        for k, c in self.coefficients.items():
+            out += f" {'+' if c >= 0 else '-'} {abs(c):.4g} {k}"
+        return out
+
+
+@dataclass(frozen=True)
+class Fit:
+    """A least-squares fit ``y ≈ Y pi`` with its identifiability.
+
+    ``estimate`` (p,): identified parameters, and the dependent ones (not identifiable alone) at their prior
+    value; ``cov`` (p, p): covariance of ``estimate`` (zero rows for the dependent ones); ``base``: one
+    :class:`BaseParameter` per independent column; ``rank``; ``cond`` the condition number of Y and
+    ``cond_normalized`` of Y with unit columns (``inf`` when rank deficient), ``cond_base`` of its independent
+    columns; ``sigma`` the residual standard deviation (N·m), ``dof`` = rows - rank."""
+
+    names: tuple[str, ...]
+    estimate: np.ndarray
+    cov: np.ndarray
+    identifiable: tuple[bool, ...]
+    base: tuple[BaseParameter, ...]
+    rank: int
+    cond: float
+    cond_normalized: float
+    cond_base: float
+    sigma: float
+    residual_rms: float
+    rows: int
+    singular_values: np.ndarray
+
+    @property
+    def std(self) -> np.ndarray:
+        return np.sqrt(np.maximum(np.diag(self.cov), 0.0))
+
+    def value(self, name: str) -> float:
+        return float(self.estimate[self.names.index(name)])
+
+
+def _safe_cond(s: np.ndarray) -> float:
+    return float(s[0] / s[-1]) if s.size and s[-1] > 0 else math.inf
+
+
+def conditioning(Y: np.ndarray) -> tuple[float, float]:
+    """(cond of Y, cond of Y with unit-norm columns); ``inf`` when rank deficient."""
+    norms = np.linalg.norm(Y, axis=0)
+    s = np.linalg.svd(Y, compute_uv=False)
+    sn = np.linalg.svd(Y / np.where(norms > 0, norms, 1.0), compute_uv=False)
+    rtol = max(Y.shape) * np.finfo(float).eps
+    c = _safe_cond(s) if s.size and s[-1] > rtol * s[0] else math.inf
+    cn = _safe_cond(sn) if sn.size and sn[-1] > rtol * sn[0] else math.inf
+    return c, cn
+
+
+def least_squares(Y: np.ndarray, y: np.ndarray, names: Sequence[str], prior: Mapping[str, float] | None = None,
+                  rtol: float = 1e-9) -> Fit:
+    """Fit ``y (n,) ≈ Y (n, p) pi``, finding the base parameters by QR with column pivoting of the
+    column-normalised Y (a column is dependent when its pivot is below ``rtol`` times the first).
+
+    A column whose norm is below ``rtol`` times the largest one's (in the parameters' SI units) is round-off, not
+    excitation -- the upper rod's mass on a motion along the rod's axis, where the rod does not turn -- and is not
+    identified: normalised to unit norm it would look independent and be given a made-up value."""
+    names = tuple(names)
+    Y = np.asarray(Y, dtype=float)
+    y = np.asarray(y, dtype=float).reshape(-1)
+    n, p = Y.shape
+    if not (np.all(np.isfinite(Y)) and np.all(np.isfinite(y))):
+        raise DeltarodError("identification: the regressor or the measured torques are not finite")
+    norms = np.linalg.norm(Y, axis=0)
+    excited = norms > rtol * norms.max(initial=0.0)
+    scale = np.where(excited, norms, 1.0)
+    Yn = np.where(excited, Y / scale, 0.0)
+    _, R, piv = scipy.linalg.qr(Yn, mode="economic", pivoting=True)
+    d = np.abs(np.diag(R))
+    if d.size == 0 or d[0] == 0:
+        raise DeltarodError("identification: the regressor is zero — the trajectory excites none of "
+                            f"{', '.join(names)}")
+    rank = int(np.sum(d > rtol * d[0]))
+    if n <= rank:
+        raise DeltarodError(f"identification: {n} torque samples cannot identify {rank} parameters (need more than {rank})")
+    ind = sorted(int(i) for i in piv[:rank])
+    dep = [i for i in range(p) if i not in ind]
+    prior = dict(prior or {})
+    missing = [names[i] for i in dep if names[i] not in prior]
+    if missing:
+        raise DeltarodError(f"identification: {', '.join(missing)} cannot be identified alone and have no prior value")
+    Yi = Yn[:, ind]
+    xn, *_ = np.linalg.lstsq(Yi, y, rcond=None)
+    theta = xn / scale[ind]
+    r = y - Yi @ xn
+    dof = n - rank
+    sigma2 = float(r @ r) / dof
+    G = np.linalg.inv(Yi.T @ Yi)
+    cov_b = sigma2 * G / np.outer(scale[ind], scale[ind])
+    beta = np.zeros((rank, len(dep)))
+    if dep:
+        bn, *_ = np.linalg.lstsq(Yi, Yn[:, dep], rcond=None)
+        beta = bn * scale[dep][None, :] / scale[ind][:, None]
+        beta[np.abs(bn) < 1e-9] = 0.0
+    pri = np.array([prior[names[i]] for i in dep]) if dep else np.zeros(0)
+    est = np.zeros(p)
+    est[ind] = theta - beta @ pri
+    est[dep] = pri
+    cov = np.zeros((p, p))
+    cov[np.ix_(ind, ind)] = cov_b
+    bases = tuple(BaseParameter(names[i], {names[dep[k]]: float(beta[j, k]) for k in range(len(dep)) if beta[j, k] != 0},
+                                float(theta[j]), float(math.sqrt(max(cov_b[j, j], 0.0)))) for j, i in enumerate(ind))
+    c, cn = conditioning(Y)
+    s = np.linalg.svd(Yn, compute_uv=False)
+    sb = np.linalg.svd(Yi, compute_uv=False)
+    return Fit(names, est, cov, tuple(i in ind for i in range(p)), bases, rank, c, cn, _safe_cond(sb),
+               math.sqrt(sigma2), float(np.sqrt(np.mean(r * r))), n, s)
+
+
+def with_extra_cov(fit: Fit, cov_b_extra: np.ndarray) -> Fit:
+    """The fit with ``cov_b_extra`` (rank, rank) added to its base parameters' covariance."""
+    ind = [i for i, ok in enumerate(fit.identifiable) if ok]
+    cov = fit.cov.copy()
+    cov[np.ix_(ind, ind)] += cov_b_extra
+    bases = tuple(BaseParameter(b.name, b.coefficients, b.value, float(math.sqrt(max(cov[i, i], 0.0))))
+                  for b, i in zip(fit.base, ind))
+    return Fit(fit.names, fit.estimate, cov, fit.identifiable, bases, fit.rank, fit.cond, fit.cond_normalized,
+               fit.cond_base, fit.sigma, fit.residual_rms, fit.rows, fit.singular_values)
+

@@ -1,0 +1,245 @@
+"""The identification report: ``identified.yaml``, ``report.md`` with its figures (the paper's Figure 13, the
+estimates against the truth, the regressors' singular values, the fit's residuals), ``identification.json`` and
+``verification.csv``, for an identification of :mod:`deltarod.analysis.identification`."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from ..analysis.identification import Identification, Verification, base_table, estimate_table, to_params
+from ..core import figures, files, params as P
+from ..core.errors import DeltarodError
+from ..core.figures import LEG_COLORS, plt
+from ..core.params import Params
+
+
+def _fmt(x: float, digits: int = 4) -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "—"
+    if isinstance(x, float) and math.isinf(x):
+        return "∞"
+    if x == 0 or 1e-3 <= abs(x) < 1e5:
+        return f"{x:.{digits}g}"
+    return f"{x:.{max(digits - 1, 1)}e}"
+
+
+def _md_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    out = ["| " + " | ".join(header) + " |", "| " + " | ".join("---" for _ in header) + " |"]
+    out += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return "\n".join(out)
+
+
+def _figure_verification(v: Verification, title: str):
+    fig, axs = plt.subplots(2, 3, figsize=(13, 5.5), sharex=True, constrained_layout=True,
+                            gridspec_kw={"height_ratios": [2, 1]})
+    for i in range(3):
+        ax = axs[0, i]
+        ax.plot(v.t, v.predicted[:, i], color=LEG_COLORS[i], label=f"1: predicted τ{i + 1}")
+        ax.plot(v.t, v.measured[:, i], "--", color="k", lw=1, label=f"2: measured τ{i + 1}")
+        ax.set_title(f"({'abc'[i]}) joint {i + 1}: RMS error {v.rms[i]:.3g} N·m")
+        ax.set_ylabel("τ (N·m)")
+        ax.legend(fontsize=8)
+        axs[1, i].plot(v.t, v.error[:, i], color=LEG_COLORS[i])
+        axs[1, i].set_ylabel("predicted − measured (N·m)")
+        axs[1, i].set_xlabel("t (s)")
+        for a in axs[:, i]:
+            a.grid(alpha=0.3)
+    fig.suptitle(f"Predicted against measured actuator torques (the paper's Figure 13) — {title}")
+    return fig
+
+
+def _figure_estimates(rows: list[dict], title: str):
+    rows = [r for r in rows if r.get("truth") not in (None, 0.0) and math.isfinite(r.get("relative", math.nan))]
+    fig, ax = plt.subplots(figsize=(9, 3.8), constrained_layout=True)
+    x = np.arange(len(rows))
+    rel = np.array([100 * r["relative"] for r in rows])
+    err = np.array([300 * r["std"] / abs(r["truth"]) if math.isfinite(r["std"]) else 0.0 for r in rows])
+    ax.bar(x, rel, color=["tab:red" if r["significant"] else "tab:blue" for r in rows])
+    ax.errorbar(x, rel, yerr=err, fmt="none", ecolor="k", capsize=4, label="± 3 std")
+    ax.axhline(0, color="k", lw=0.8)
+    ax.set_xticks(x, [r["name"] for r in rows])
+    ax.set_ylabel("(estimate − truth) / truth (%)")
+    ax.grid(alpha=0.3, axis="y")
+    ax.legend()
+    ax.set_title(f"Identified against true values (red: beyond 3 std) — {title}", fontsize=10)
+    return fig
+
+
+def _figure_conditioning(ident: Identification, title: str):
+    fig, ax = plt.subplots(figsize=(8, 3.6), constrained_layout=True)
+    for step in ident.steps:
+        s = step.fit.singular_values
+        ax.semilogy(np.arange(1, s.size + 1), np.maximum(s / s[0], 1e-17), "o-",
+                    label=f"{step.label.split(':')[0]}: cond {_fmt(step.fit.cond_normalized, 3)}")
+    ax.set_xlabel("singular value #")
+    ax.set_ylabel("σ_k / σ_1 (unit-norm columns)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(f"Singular values of the regressors — {title}", fontsize=10)
+    return fig
+
+
+def _figure_fit(ident: Identification, title: str):
+    n = len(ident.data)
+    fig, axs = plt.subplots(n, 1, figsize=(11, 3.0 * n), squeeze=False, constrained_layout=True)
+    for ax, (Y, tau), step in zip(axs[:, 0], ident.data, ident.steps):
+        pred = Y.predict(ident.values)
+        for i in range(3):
+            ax.plot(Y.t, tau[:, i] - pred[:, i], color=LEG_COLORS[i], lw=0.8, label=f"leg {i + 1}")
+        ax.set_title(f"{step.label}: measured − identified model on the identification data "
+                     f"(RMS {np.sqrt(np.mean((tau - pred) ** 2)):.3g} N·m)", fontsize=9)
+        ax.set_ylabel("residual (N·m)")
+        ax.set_xlabel("t (s)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(f"Residuals of the fit — {title}")
+    return fig
+
+
+def report_data(ident: Identification, truth: Params | None = None, verification: Verification | None = None,
+                params_result: tuple[Params | None, list[str], str | None] | None = None, command: str = "") -> dict:
+    """Every number of the identification report, machine-readable (``identification.json``)."""
+    rows = estimate_table(ident, truth)
+    out = {
+        "schema": "deltarod-identification/1",
+        "command": command,
+        "model": ident.model,
+        "fix": sorted(ident.fix),
+        "steps": [{"label": s.label, "measurement": s.measurement, "samples": s.samples, "space": s.space,
+                   "parameters": list(s.names), "rows": s.fit.rows, "rank": s.fit.rank,
+                   "cond": s.fit.cond, "cond_normalized": s.fit.cond_normalized, "cond_base": s.fit.cond_base,
+                   "sigma": s.fit.sigma, "residual_rms": s.fit.residual_rms,
+                   "identifiable": dict(zip(s.names, s.fit.identifiable)),
+                   "base_parameters": [{"expression": b.expression, "value": b.value, "std": b.std}
+                                       for b in s.fit.base]} for s in ident.steps],
+        "estimates": rows,
+    }
+    if verification is not None:
+        out["verification"] = {"measurement": verification.name, "rms": verification.rms.tolist(),
+                               "max": verification.max.tolist(), "peak": verification.peak.tolist()}
+    if params_result is not None:
+        prm, notes, error = params_result
+        out["params_file"] = {"written": prm is not None, "notes": notes, "error": error}
+    return out
+
+
+def write_report(ident: Identification, out_dir: str | Path, *, truth: Params | None = None,
+                 truth_name: str = "truth", base_name: str = "base", verification: Verification | None = None,
+                 command: str = "", clamp: bool = False) -> tuple[Params | None, str | None]:
+    """Write ``out_dir``: ``identified.yaml`` (when the result is a valid parameter set), ``report.md`` with
+    ``figures/*.png``, ``identification.json`` and ``verification.csv``. Returns the identified parameters
+    (or None) and the error that prevented them (or None). Written as a whole or not at all; a run into
+    the folder of an earlier one replaces it completely (:func:`deltarod.core.output.atomic_dir`)."""
+    with files.atomic_dir(out_dir) as out:
+        return _write_report_into(out, ident, truth, truth_name, base_name, verification, command, clamp)
+
+
+def _write_report_into(out: Path, ident: Identification, truth: Params | None, truth_name: str, base_name: str,
+                       verification: Verification | None, command: str, clamp: bool) -> tuple[Params | None, str | None]:
+    (out / "figures").mkdir()
+    try:
+        prm, notes = to_params(ident, clamp=clamp)
+        error = None
+    except DeltarodError as exc:
+        prm, notes, error = None, [], str(exc)
+    if prm is not None:
+        P.save(prm, out / "identified.yaml")
+    title = f"model {ident.model}" + (f", virtual robot {truth_name}" if truth is not None else "")
+    rows = estimate_table(ident, truth)
+    figs = []
+    if verification is not None:
+        figures.save(_figure_verification(verification, f"{verification.name}, {title}"), out / "figures" / "verification.png")
+        figs.append(("verification.png", f"Verification on `{verification.name}` (the paper's Figure 13)"))
+        files.write_csv(out / "verification.csv", ("t", "tau1_measured", "tau2_measured", "tau3_measured",
+                                                    "tau1_predicted", "tau2_predicted", "tau3_predicted"),
+                        np.column_stack([verification.t, verification.measured, verification.predicted]))
+    if truth is not None:
+        figures.save(_figure_estimates(rows, title), out / "figures" / "estimates.png")
+        figs.append(("estimates.png", "Identified against true values, with ± 3 standard deviations"))
+    figures.save(_figure_conditioning(ident, title), out / "figures" / "conditioning.png")
+    figs.append(("conditioning.png", "Singular values of the (column-normalised) regressors"))
+    figures.save(_figure_fit(ident, title), out / "figures" / "residuals.png")
+    figs.append(("residuals.png", "Residuals of the fit on the identification data"))
+
+    md = [f"# Identification — model `{ident.model}`", ""]
+    if command:
+        md += [f"Command: `{command}`", ""]
+    md += [f"Model: `{ident.model}` (switches: {', '.join(sorted(ident.fix)) or 'none'}). Base parameter set "
+           f"(geometry, g, and every value not identified): `{base_name}`."
+           + (f" Virtual robot (truth): `{truth_name}`." if truth is not None else ""), ""]
+    md += ["Steps: " + "; ".join(f"{s.label} from `{s.measurement}` ({s.samples} samples"
+                                  + (", xi-space of eq. 44" if s.space == "xi" else "") + ")" for s in ident.steps) + ".", ""]
+    md += ["## Estimates", "",
+           "I_u is identified (the paper's Table 2); I_m = I_u − m_a a²/3 − m_b a² (eq. 36) is derived. A "
+           "standard deviation is σ √diag((YᵀY)⁻¹) with σ from the residual; step 2's includes step 1's, propagated. "
+           "'—' marks a parameter that is not identifiable alone (it keeps the base set's value; see the base "
+           "parameters).", ""]
+    head = ["parameter", "unit", "estimate", "std"]
+    if truth is not None:
+        head += ["truth", "bias", "bias / std", "bias / truth"]
+    table = []
+    for r in rows:
+        row = [r["name"] + (" (derived)" if r["derived"] else ""), r["unit"], _fmt(r["estimate"], 6), _fmt(r["std"], 3)]
+        if truth is not None:
+            row += [_fmt(r["truth"], 6), _fmt(r["bias"], 3), _fmt(r["bias_sigmas"], 3),
+                    "—" if not math.isfinite(r["relative"]) else f"{100 * r['relative']:.3g} %"]
+        table.append(row)
+    md += [_md_table(head, table), ""]
+    if truth is not None:
+        biased = [r["name"] for r in rows if r["identified"] and r["significant"]]
+        md += [("Biased (beyond 3 standard deviations and round-off): " + ", ".join(biased) + ".") if biased
+               else "Every identified value is within 3 standard deviations (or round-off) of the truth.", ""]
+    md += ["## Identifiability", ""]
+    md += [_md_table(["step", "parameters", "rows", "rank", "cond(Y)", "cond(Y), unit columns", "cond, base columns",
+                      "residual σ (N·m)"],
+                     [[s.label, ", ".join(s.names), str(s.fit.rows), f"{s.fit.rank} of {len(s.names)}", _fmt(s.fit.cond, 4),
+                       _fmt(s.fit.cond_normalized, 4), _fmt(s.fit.cond_base, 4),
+                       _fmt(s.fit.sigma, 3) + (" (ξ: N and N·m)" if s.space == "xi" else "")]
+                      for s in ident.steps]), ""]
+    combos = [b for b in base_table(ident) if b["combination"]]
+    if combos:
+        md += ["Only these combinations are identifiable (base parameters, by QR with column pivoting):", "",
+               _md_table(["step", "base parameter", "value", "std"],
+                         [[b["step"], b["expression"], _fmt(b["value"], 6), _fmt(b["std"], 3)] for b in combos]), ""]
+    else:
+        md += ["Every parameter is identifiable alone (full rank).", ""]
+    if verification is not None:
+        v = verification
+        md += [f"## Verification on `{v.name}` (the paper's Figure 13)", "",
+               "The identified model predicts the torques of a trajectory it was not fitted to.", "",
+               _md_table(["leg", "RMS error (N·m)", "max error (N·m)", "peak |τ| (N·m)", "RMS / peak"],
+                         [[str(i + 1), _fmt(float(v.rms[i]), 3), _fmt(float(v.max[i]), 3), _fmt(float(v.peak[i]), 4),
+                           f"{100 * v.rms[i] / v.peak[i]:.3g} %"] for i in range(3)]), ""]
+    md += ["## Parameter file", ""]
+    if prm is not None:
+        md += ["`identified.yaml`: the base set with the identified values (usable as `--params` by every command)."]
+        md += [f"- {n}" for n in notes]
+    else:
+        md += [f"Not written: {error}"]
+    md += ["", "## Figures", ""]
+    for name, caption in figs:
+        md += [f"### {caption}", "", f"![{caption}](figures/{name})", ""]
+    files.write_text_atomic(out / "report.md", "\n".join(md))
+    data = report_data(ident, truth, verification, (prm, notes, error), command)
+    files.write_text_atomic(out / "identification.json", json.dumps(_jsonable(data), indent=1, allow_nan=False))
+    return prm, error
+
+
+def _jsonable(x):
+    """Plain JSON: numpy scalars as numbers, non-finite numbers as null."""
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (bool, np.bool_)):
+        return bool(x)
+    if isinstance(x, (int, np.integer)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        return float(x) if math.isfinite(x) else None
+    return x
