@@ -31,21 +31,21 @@ Standard deviations are ``sigma sqrt(diag((Y^T Y)^-1))`` with ``sigma² = |r|²/
 step 2's covariance adds the propagated uncertainty of step 1's estimates.
 
 The package's modules, one idea each: :mod:`~deltarod.analysis.identification.parameters` (the parameters and the
-models), :mod:`~deltarod.analysis.identification.regressor`, :mod:`~deltarod.analysis.identification.least_squares`,
-:mod:`~deltarod.analysis.identification.measurements` and :mod:`~deltarod.analysis.identification.identify` (the
+models), :mod:`~deltarod.analysis.identification.regressors`, :mod:`~deltarod.analysis.identification.fitting`,
+:mod:`~deltarod.analysis.identification.measurements` and :mod:`~deltarod.analysis.identification.steps` (the
 steps, the parameter set, the verification). Their public names are importable from the package too. The report
 and its figures are written by :mod:`deltarod.reporting.identification`.
 """
 
 from __future__ import annotations
 
-from .identify import Identification, Step, Verification, base_table, estimate_table, identify, to_params, verify
-from .least_squares import BaseParameter, Fit, conditioning, least_squares
+from .steps import Identification, Step, Verification, base_table, estimate_table, identify, to_params, verify
+from .fitting import BaseParameter, Fit, conditioning, least_squares
 from .measurements import (MEASUREMENT_COLUMNS, Measurement, is_measurement_file, measure, platform_motion, quantize,
                            read_measurement, virtual_robot, write_measurement)
 from .parameters import (DELTA, DESCRIPTIONS, MODELS, PARAMETERS, ROD, UNITS, model_fix, model_label, parameter_names,
                          parameter_values)
-from .regressor import Regressor, eq45_K, regressor, rod_regressor_xi, xi_map
+from .regressors import Regressor, eq45_K, regressor, rod_regressor_xi, xi_map
 
 __all__ = ["BaseParameter", "DELTA", "DESCRIPTIONS", "Fit", "Identification", "MEASUREMENT_COLUMNS", "MODELS",
            "Measurement", "PARAMETERS", "ROD", "Regressor", "Step", "UNITS", "Verification", "base_table",

@@ -13,10 +13,10 @@ from ...core.errors import DeltarodError
 from ...core.params import UNITS as _PARAM_UNITS, Params, arm_inertia
 from ...core.trajectories import Trajectory
 from ...models import paper_model
-from .least_squares import Fit, least_squares, with_extra_cov
+from .fitting import Fit, least_squares, with_extra_cov
 from .measurements import Measurement
 from .parameters import POSITIVE, PARAMETERS, UNITS, model_label, parameter_names, parameter_values
-from .regressor import Regressor, regressor, rod_regressor_xi, xi_map
+from .regressors import Regressor, regressor, rod_regressor_xi, xi_map
 
 
 @dataclass(frozen=True)
