@@ -24,6 +24,7 @@ Feedforward timing (``hold``): a held torque acts over [t_k, t_k + T].
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,7 +37,8 @@ from ..core.figures import LEG_COLORS, plt
 from ..core.files import write_csv
 from ..core.params import Params
 from ..core.trajectories import Trajectory, at_times, from_segments
-from ..models import closed_loop as CL, reference, paper_model
+from ..models import closed_loop as CL
+from ..models import paper_model, reference
 from ..robots.delta_rod import kinematics
 from . import compare
 
@@ -215,9 +217,7 @@ def simulate(plant: Plant, traj: Trajectory, ff_kind: str = "exact", ff_params: 
     K = len(t)
     log = {k: np.zeros((K, 3)) for k in ("theta", "dtheta", "tau")}
     res = np.zeros(K)
-    it = range(K)
-    if progress:
-        it = tqdm(it, desc="simulating", unit="servo", leave=False)
+    it: Iterable[int] = tqdm(range(K), desc="simulating", unit="servo", leave=False) if progress else range(K)
     for k in it:
         th, dth = plant.motors(q, v)
         log["theta"][k], log["dtheta"][k] = th, dth

@@ -94,7 +94,7 @@ class FourierSeries:
         return 1.0 / self.period
 
     @staticmethod
-    def from_free(x: np.ndarray, period: float, start, harmonics: int) -> "FourierSeries":
+    def from_free(x: np.ndarray, period: float, start, harmonics: int) -> FourierSeries:
         """From the 6 (H - 1) free coefficients (A_k2..A_kH, B_k2..B_kH for k = x, y, z)."""
         H = harmonics
         x = np.asarray(x, dtype=float).reshape(3, 2, H - 1)
@@ -104,13 +104,14 @@ class FourierSeries:
         A[:, 1:], B[:, 1:] = x[:, 0], x[:, 1]
         A[:, 0] = -(A[:, 1:] * l).sum(axis=1)
         B[:, 0] = -(B[:, 1:] * l**2).sum(axis=1)
-        return FourierSeries(float(period), tuple(float(s) for s in start), A, B)
+        x0, y0, z0 = (float(s) for s in start)
+        return FourierSeries(float(period), (x0, y0, z0), A, B)
 
     @property
     def free(self) -> np.ndarray:
         return np.stack([self.A[:, 1:], self.B[:, 1:]], axis=1).reshape(-1)
 
-    def scaled(self, c: float) -> "FourierSeries":
+    def scaled(self, c: float) -> FourierSeries:
         return FourierSeries(self.period, self.start, self.A * c, self.B * c)
 
     def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -275,7 +276,8 @@ def design(params: Params, harmonics: int = 5, period: float | None = 10.0, *, b
            samples: int | None = None, name: str = "fourier", max_samples: int = limits_mod.MAX_SAMPLES) -> Design:
     """An excitation trajectory (see the module). ``harmonics`` H >= 2; ``period`` T s (or ``base_frequency``
     1/T Hz), a whole number of ms; ``start`` the pose it starts and ends at, at rest (default: (0, 0, z_c), the
-    placement centre of the standard trajectories in this robot's workspace, :func:`deltarod.robots.delta_rod.workspace.centre_height`:
+    placement centre of the standard trajectories in this robot's workspace,
+    :func:`deltarod.robots.delta_rod.workspace.centre_height`:
     (0, 0, -0.8) for the paper's robot); ``bound`` m the largest
     |coefficient|; ``fix`` the model whose regressor is conditioned (``"all"``: exact, ``""``: the paper's);
     ``samples`` the coarse grid of the optimisation (default max(300, 60 H)).

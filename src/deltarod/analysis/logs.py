@@ -51,7 +51,7 @@ from scipy.signal import savgol_coeffs, savgol_filter
 
 from ..core import limits
 from ..core.errors import DeltarodError, UnreachableError, cut, shown
-from ..core.files import read_text, read_csv, write_csv
+from ..core.files import read_csv, read_text, write_csv
 from ..core.params import Params
 from ..core.trajectories import Trajectory, at_times
 from ..models import reference
@@ -198,7 +198,8 @@ def savgol(y: np.ndarray, dt: float, window: float = 0.025, order: int = 5) -> t
     n = window_samples(dt, window, order)
     if n > y.shape[0]:
         raise DeltarodError(f"the log is too short ({y.shape[0]} samples) for a {window:g} s smoothing window")
-    return tuple(savgol_filter(y, n, order, deriv=d, delta=dt, axis=0, mode="interp") for d in (0, 1, 2))  # type: ignore[return-value]
+    value, rate, accel = (savgol_filter(y, n, order, deriv=d, delta=dt, axis=0, mode="interp") for d in (0, 1, 2))
+    return value, rate, accel
 
 
 @dataclass(frozen=True)
@@ -288,7 +289,8 @@ def synthetic(params: Params, traj: Trajectory, rate_hz: float = 1000.0, torque_
         raise DeltarodError(
             f"time offset {shown(time_offset)} s: time stamps near {end:.3g} s are "
             + (f"beyond ±{limits.MAX_TIME:g} s" if end > limits.MAX_TIME else
-               f"{float(np.spacing(end)):.3g} s apart in double precision, too coarse for samples {1 / rate_hz:.3g} s apart "
+               f"{float(np.spacing(end)):.3g} s apart in double precision, "
+               f"too coarse for samples {1 / rate_hz:.3g} s apart "
                "(they would repeat or jitter)"))
     n = int(round(traj.duration * rate_hz)) + 1
     if n < 2:

@@ -9,7 +9,8 @@ from __future__ import annotations
 import math
 import numbers
 import reprlib
-from typing import Callable, Mapping
+from collections.abc import Callable, Mapping
+from typing import SupportsFloat
 
 import numpy as np
 
@@ -68,7 +69,7 @@ _repr.maxstring = _repr.maxother = ECHO_LIMIT
 _repr.maxlong = 24
 
 
-def number(x: float) -> str:
+def number(x: SupportsFloat) -> str:
     """A number as a person writes it: ``0.5``, ``1e+308``, ``nan`` (never ``np.float64(0.5)``); the shortest
     text that reads back as the same double."""
     x = float(x)
@@ -115,7 +116,7 @@ def shown(value: object, limit: int = ECHO_LIMIT) -> str:
     return cut(text, limit)
 
 
-def require_finite(what: str, values: "np.ndarray | Mapping[str, np.ndarray]", t: np.ndarray | None = None,
+def require_finite(what: str, values: np.ndarray | Mapping[str, np.ndarray], t: np.ndarray | None = None,
                    inputs: Callable[[int], str] | None = None) -> None:
     """Raise :class:`NonFiniteError` if any value of a computed result is NaN or infinite.
 

@@ -4,14 +4,13 @@
 from __future__ import annotations
 
 import io
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
 from .errors import DeltarodError, cut, shown
-from .output import (  # noqa: F401  (the one way outputs are written)
-    MANIFEST, atomic_dir, atomic_path, claim_dir, output_set, remove_stale_temporaries, write_cached)
+from .output import MANIFEST, atomic_dir, atomic_path, claim_dir, output_set, remove_stale_temporaries, write_cached  # noqa: F401  (the one way outputs are written)
 from .trajectories import Trajectory
 
 TRAJECTORY_COLUMNS = ("t", "x", "y", "z", "vx", "vy", "vz", "ax", "ay", "az")
@@ -109,7 +108,8 @@ def read_csv(path: str | Path, required: Sequence[str], *, time_column: str | No
         if bad.size:
             j = int(bad[0]) + 1
             raise DeltarodError(
-                f"{path} line {body[j][0]}, column {time_column}: time {float(t[j])!r} s is not after the previous {float(t[j - 1])!r} s "
+                f"{path} line {body[j][0]}, column {time_column}: "
+                f"time {float(t[j])!r} s is not after the previous {float(t[j - 1])!r} s "
                 "(time must strictly increase)")
     return cols
 

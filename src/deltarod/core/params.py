@@ -8,15 +8,16 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import yaml
 
 from . import limits
 from .errors import DeltarodError, number, shown
-from .files import read_text, exists, write_text_atomic
+from .files import exists, read_text, write_text_atomic
 
 #: Parameter keys in specification order, with their units (for tables and error messages).
 UNITS: dict[str, str] = {
@@ -44,7 +45,8 @@ DESCRIPTIONS: dict[str, str] = {
     "f_v": "actuator viscous friction", "f_c": "actuator Coulomb friction",
     "g": "gravity",
     "a_c": "upper arm's centre of mass: distance from the motor axis along the arm (optional; default a/2, a uniform arm)",
-    "I_ac": "upper arm's inertia about its centre of mass, about the motor-axis direction (optional; default m_a a²/12, a uniform thin rod)",
+    "I_ac": "upper arm's inertia about its centre of mass, about the motor-axis direction "
+            "(optional; default m_a a²/12, a uniform thin rod)",
 }
 #: Keys a parameter file may leave out: absent means the uniform upper arm of docs/modelling.md.
 OPTIONAL = ("a_c", "I_ac")
@@ -145,7 +147,7 @@ class Params:
         the arm's own inertia ``I_ac + m_a a_c²`` in place of m_a a²/3 when those keys are given)."""
         return self.I_m + self.arm_inertia + self.m_b * self.a**2  # eq. (36)
 
-    def replace(self, **changes: Any) -> "Params":
+    def replace(self, **changes: Any) -> Params:
         """A copy with some values changed (validated again)."""
         return dataclasses.replace(self, **changes)
 
@@ -340,7 +342,7 @@ def load(path: str | Path) -> Params:
     return from_mapping(data if data is not None else {}, source=str(path))
 
 
-def resolve(spec: "str | Path | Params") -> Params:
+def resolve(spec: str | Path | Params) -> Params:
     """A preset name, a YAML file path, or Params as they are."""
     if isinstance(spec, Params):
         return spec

@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Mapping
 
 import numpy as np
 
 from .errors import DeltarodError
-from .files import write_csv, read_csv
+from .files import read_csv, write_csv
 
 TERM_NAMES = ("arms_gravity", "arms_inertia", "bars_gravity", "bars_inertia", "platform_gravity",
               "platform_inertia", "rod_gravity", "rod_inertia", "rod_damping", "friction")

@@ -117,7 +117,7 @@ class Trajectory:
         ends = np.array([s.t0 + s.duration for s in self.segments])
         return np.minimum(np.searchsorted(ends, self.t - 1e-12), len(self.segments) - 1)
 
-    def time_scaled(self, factor: float) -> "Trajectory":
+    def time_scaled(self, factor: float) -> Trajectory:
         """The same path run ``factor`` times slower (factor > 1) or faster, sampled at 1 kHz."""
         if not factor > 0 or not self.segments:
             raise DeltarodError("time scaling needs a positive factor and an analytic trajectory")
@@ -182,7 +182,7 @@ def _parse_point(text: str, name: str) -> tuple[float, float, float]:
         values = ()
     if len(values) != 3 or not all(np.isfinite(values)):
         raise DeltarodError(f"static pose {shown(name)}: expected static:X,Y,Z with three finite numbers in m")
-    return values  # type: ignore[return-value]
+    return values[0], values[1], values[2]
 
 
 def at_times(traj: Trajectory, t: np.ndarray) -> Trajectory:
@@ -200,5 +200,5 @@ def at_times(traj: Trajectory, t: np.ndarray) -> Trajectory:
             v[np.flatnonzero(sel)[rest]] = 0.0
             a[np.flatnonzero(sel)[rest]] = 0.0
         return Trajectory(t, p, v, a, name=traj.name, segments=traj.segments)
-    cols = [np.column_stack([np.interp(t, traj.t, x[:, k]) for k in range(3)]) for x in (traj.p, traj.v, traj.a)]
-    return Trajectory(t, *cols, name=traj.name)
+    p, v, a = (np.column_stack([np.interp(t, traj.t, x[:, k]) for k in range(3)]) for x in (traj.p, traj.v, traj.a))
+    return Trajectory(t, p, v, a, name=traj.name)

@@ -9,8 +9,8 @@ All functions work on one sample (1-D arrays); the Delta's fast path batches the
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -40,7 +40,7 @@ class ClosedLoop:
     def n_closure_rows(self) -> int:
         return 3 * len(self.points1)
 
-    def constraint_models(self) -> tuple["pin.StdVec_RigidConstraintModel", "pin.StdVec_RigidConstraintData"]:
+    def constraint_models(self) -> tuple[pin.StdVec_RigidConstraintModel, pin.StdVec_RigidConstraintData]:
         """Pinocchio's rigid 3D constraint models (and datas) for ``constraintDynamics``."""
         cms = pin.StdVec_RigidConstraintModel()
         for f1, f2 in zip(self.points1, self.points2):

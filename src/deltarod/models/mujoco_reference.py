@@ -40,6 +40,8 @@ from __future__ import annotations
 import copy
 import dataclasses
 from dataclasses import dataclass, field
+from types import ModuleType
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -57,7 +59,7 @@ INSTALL_HINT = optional.install_hint("mujoco")
 SINGULAR_COND = 1e10
 
 
-def import_mujoco():
+def import_mujoco() -> ModuleType:
     """The ``mujoco`` module, or a :class:`DeltarodError` that says how to install it."""
     return optional.require("mujoco", "the MuJoCo engine")
 
@@ -89,14 +91,16 @@ class MujocoReference:
     with :func:`build`."""
 
     params: Params
-    model: object  # mujoco.MjModel
+    #: The ``mujoco.MjModel`` (typed Any: the mujoco package ships no type information).
+    model: Any
     states_from: reference.Reference
     xml: str
     #: MuJoCo body ids of each specification term group (the crosses count with the body they carry).
     groups: dict[str, tuple[int, ...]]
     motor_dofs: tuple[int, ...]
     sites: tuple[tuple[int, int], ...]
-    _mj: object = field(repr=False, default=None)
+    #: The ``mujoco`` module (:func:`import_mujoco`).
+    _mj: ModuleType = field(repr=False, default_factory=import_mujoco)
 
     # ------------------------------------------------------------------ states
     def convert(self, st: reference.States) -> MujocoStates:
@@ -133,12 +137,12 @@ class MujocoReference:
         return self.convert(self.states_from.states(traj))
 
     # ------------------------------------------------------------------ dynamics
-    def _flags(self, model, *bits) -> None:
+    def _flags(self, model: Any, *bits: int) -> None:
         model.opt.disableflags = 0
         for b in bits:
             model.opt.disableflags |= int(b)
 
-    def _tree_model(self, masses_of: tuple[int, ...] | None = None, gravity: bool = True):
+    def _tree_model(self, masses_of: tuple[int, ...] | None = None, gravity: bool = True) -> Any:
         """A copy of the model for tree inverse dynamics: every constraint off; only the bodies
         ``masses_of`` keep their inertia (all when None); optionally no gravity."""
         mj = self._mj
@@ -154,10 +158,10 @@ class MujocoReference:
                     m.body_inertia[b] = 0.0
         return m
 
-    def _run(self, model, ms: MujocoStates, velocity: bool = True, acceleration: bool = True,
-             jacobians: bool = False, friction: bool = False, rne_only: bool = False):
+    def _run(self, model: Any, ms: MujocoStates, velocity: bool = True, acceleration: bool = True,
+             jacobians: bool = False, friction: bool = False, rne_only: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Tree inverse dynamics of ``model`` at every sample (N, nv), with the dry friction if asked, and the
-        closure Jacobians (N, 21, nv) if asked.
+        closure Jacobians (N, 21, nv) if asked (else an empty (N, 0, nv) array).
 
         ``mj_inverse`` by default; ``rne_only``: MuJoCo's recursive Newton-Euler alone (``mj_kinematics``,
         ``mj_comPos``, ``mj_comVel``, ``mj_rne``), without passive forces. The term groups need the latter: with
@@ -167,7 +171,7 @@ class MujocoReference:
         d = mj.MjData(model)
         N, nv = ms.qpos.shape[0], model.nv
         out = np.empty((N, nv))
-        Jc = np.empty((N, 3 * len(self.sites), nv)) if jacobians else None
+        Jc = np.empty((N, 3 * len(self.sites) if jacobians else 0, nv))
         ja, jb = np.empty((3, nv)), np.empty((3, nv))
         res = np.empty(nv)
         for n in range(N):
@@ -278,7 +282,7 @@ class MujocoReference:
                 mj.mj_objectAcceleration(m, d, site, sb, ab, 0)
                 worst = np.maximum(worst, [np.abs(d.site_xpos[sa] - d.site_xpos[sb]).max(),
                                            np.abs(va[3:] - vb[3:]).max(), np.abs(aa[3:] - ab[3:]).max()])
-        return tuple(float(x) for x in worst)  # type: ignore[return-value]
+        return float(worst[0]), float(worst[1]), float(worst[2])
 
 
 def build(params: Params) -> MujocoReference:

@@ -10,7 +10,8 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from ..core import files, params as params_mod
+from ..core import files
+from ..core import params as params_mod
 from ..core.errors import DeltarodError, shown
 from ..core.params import MAX_FILE_BYTES, parse_yaml
 from ..core.trajectories import STANDARD_NAMES
@@ -72,7 +73,7 @@ def load(path: str | Path) -> tuple[list[RunSpec], str]:
     doc = parse_yaml(text, str(path))
     if not isinstance(doc, dict) or not isinstance(doc.get("runs"), list) or not doc["runs"]:
         raise DeltarodError(f"{path}: expected a mapping with a non-empty list 'runs' of {{trajectory, params}}")
-    runs = []
+    runs: list[RunSpec] = []
     for k, entry in enumerate(doc["runs"]):
         if not isinstance(entry, dict) or "trajectory" not in entry:
             raise DeltarodError(f"{path}: run {k} needs a 'trajectory' (and optionally 'params')")

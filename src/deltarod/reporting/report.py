@@ -14,6 +14,7 @@ import html
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -24,10 +25,13 @@ from ..core import figures, files
 from ..core.params import DESCRIPTIONS, UNITS, Params
 from ..core.terms import TERM_NAMES, TorqueTerms
 from ..core.trajectories import Trajectory
-from ..models import checks as checks_mod, closed_loop as CL, mujoco_reference, paper_model, reference
+from ..models import checks as checks_mod
+from ..models import closed_loop as CL
+from ..models import mujoco_reference, paper_model, reference
 from ..robots.delta_rod import kinematics, rod
 from . import plots
-from .tables import fmt as _fmt, html_table, md_table, page
+from .tables import fmt as _fmt
+from .tables import html_table, md_table, page
 
 SCHEMA = "deltarod-validation/1"
 ERRATA = provenance.PACKAGE_DIR / "paper-errata.md"  # docs/paper-errata.md, shipped with the package
@@ -116,7 +120,7 @@ def metrics(r: Run, command: str, extra_hash: str) -> dict:
     """Every number of the report, machine-readable (see docs/metrics-schema.md)."""
     prm, traj = r.params, r.traj
     ref_total = r.ref_terms.total
-    ladder = {}
+    ladder: dict[str, dict[str, Any]] = {}
     for label, fix in report_rungs():
         ladder[label] = {"fix": sorted(fix), **compare.error_stats(ref_total, r.ladder[label].total)}
     base = np.array(ladder["paper"]["max"])
@@ -298,7 +302,8 @@ def _write_into(r: Run, d: Path, links: dict[str, str]) -> None:
            "`metrics.json` (schema: docs/metrics-schema.md).",
            "", "## 7. Errata of the paper", "", errata]
     files.write_text_atomic(d / "report.md", "\n".join(md) + "\n")
-    body = [f"<h1>Validation: <code>{html.escape(m['run']['trajectory'])}</code> with <code>{html.escape(m['run']['params'])}</code></h1>",
+    body = [f"<h1>Validation: <code>{html.escape(m['run']['trajectory'])}</code> "
+            f"with <code>{html.escape(m['run']['params'])}</code></h1>",
             f"<p class='{'pass' if r.passed else 'fail'}'><b>{html.escape(status.strip('*'))}</b></p>",
             f"<p class='headline'>{html.escape(_headline(r))}</p>",
             f"<p class='meta'>{html.escape(md[6])}</p>"]

@@ -27,7 +27,8 @@ def page(title: str, body: list[str]) -> str:
     """A self-contained HTML page of the ``body`` elements, with the reports' style and a self-check a headless
     browser can read back."""
     css = ("body{font-family:system-ui,sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;color:#222}"
-           "table{border-collapse:collapse;margin:1em 0;font-size:0.85em}td,th{border:1px solid #ccc;padding:3px 7px;text-align:right}"
+           "table{border-collapse:collapse;margin:1em 0;font-size:0.85em}"
+           "td,th{border:1px solid #ccc;padding:3px 7px;text-align:right}"
            "th{background:#f0f0f0}td:first-child{text-align:left}.pass{color:#161}.fail{color:#b00;font-weight:bold}"
            "img{max-width:100%}figure{margin:1em 0}figcaption{font-style:italic;color:#555}.headline{font-size:1.1em;"
            "background:#f6f6ff;padding:0.6em;border-left:4px solid #447}.errata{white-space:pre-wrap;font-size:0.8em}")

@@ -25,7 +25,7 @@ import yaml
 
 from ...core.errors import DeltarodError
 from ...core.files import atomic_dir, read_text
-from ...core.params import Params, MAX_FILE_BYTES, parse_yaml
+from ...core.params import MAX_FILE_BYTES, Params, parse_yaml
 from ...core.terms import GROUPS
 
 URDF_NAME = "deltarod.urdf"
@@ -226,8 +226,8 @@ def read_sidecar(path: str | Path) -> tuple[tuple[Closure, ...], tuple[str, ...]
         try:
             if c.get("type", "point") != "point":
                 raise DeltarodError(f"{path}: closure {k} has type {c.get('type')!r}; only 'point' is supported")
-            closures.append(Closure(str(c["name"]), str(c["link1"]), tuple(float(x) for x in c["xyz1"]),
-                                    str(c["link2"]), tuple(float(x) for x in c["xyz2"])))
+            (x1, y1, z1), (x2, y2, z2) = (float(x) for x in c["xyz1"]), (float(x) for x in c["xyz2"])
+            closures.append(Closure(str(c["name"]), str(c["link1"]), (x1, y1, z1), str(c["link2"]), (x2, y2, z2)))
         except (KeyError, TypeError, ValueError) as exc:
             raise DeltarodError(f"{path}: closure {k} is malformed ({exc}); expected name, link1, xyz1, link2, xyz2") from None
         if len(closures[-1].xyz1) != 3 or len(closures[-1].xyz2) != 3:

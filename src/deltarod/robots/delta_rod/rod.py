@@ -348,9 +348,10 @@ def singularity_report(traj) -> SingularityReport:
     ph1 = inverse_1(p)
     ph1p = inverse_1_printed(p)
     ph2 = inverse_2(p)
-    s1 = tuple(_max_step(ph1[:, k])[0] for k in range(3))
-    s1p = tuple(_max_step(ph1p[:, k])[0] for k in range(3))
-    s2 = tuple(_max_step(ph2[:, k])[0] for k in range(3))
+    def steps(ph: np.ndarray) -> tuple[float, float, float]:
+        return _max_step(ph[:, 0])[0], _max_step(ph[:, 1])[0], _max_step(ph[:, 2])[0]
+
+    s1, s1p, s2 = steps(ph1), steps(ph1p), steps(ph2)
     sin1 = np.abs(np.sin(ph1[:, 1]))
     k1 = int(np.argmin(sin1))
     _, d1, dd1 = rates_1(p, traj.v, traj.a)

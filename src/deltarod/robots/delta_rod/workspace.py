@@ -40,7 +40,14 @@ from ...core import figures, files
 from ...core.errors import DeltarodError, UnreachableError, shown
 from ...core.params import Params, preset
 from ...core.trajectories import (
-    RATE_HZ, STANDARD_NAMES, STANDARD_SAMPLES, STANDARD_WAYPOINTS, Trajectory, from_segments, standard)
+    RATE_HZ,
+    STANDARD_NAMES,
+    STANDARD_SAMPLES,
+    STANDARD_WAYPOINTS,
+    Trajectory,
+    from_segments,
+    standard,
+)
 from . import kinematics
 
 #: Height of the paper's way-points, m: the placement centre of every standard trajectory is (0, 0, this).
@@ -167,11 +174,10 @@ def place(name: str, params: Params, centre_z: float | None = None, scale: float
             raise DeltarodError(f"the placement centre's height must be below the base (z < 0), got {centre_z!r} m")
     if scale is not None:
         scale = _finite(scale, "the trajectory's scale", positive=True)
-    axis = None
-    if centre_z is None or scale is None:
-        axis = axial_reach(params)
+    axis = axial_reach(params) if centre_z is None or scale is None else None
     P = _PAPER_AXIS
     if centre_z is None:
+        assert axis is not None  # computed just above whenever the height is the rule's
         dz = _rule_dz(axis)
         height_rule = "proportional"
         why_z = (f"the paper's z = {PAPER_HEIGHT:g} m lies {100 * PAPER_FRACTION:.1f} % of the way down the paper robot's "
@@ -381,9 +387,11 @@ def table(ws: Workspace) -> str:
     lines = [f"# Workspace of `{ws.params_name}`" if ws.params_name else "# Workspace", "",
              "| quantity | value |", "|---|---|",
              f"| z range of the workspace (below the base) | {_m(ws.top)} to {_m(ws.bottom)} m |",
-             f"| reach along the axis (x = y = 0) | z from {_m(a.top)} m (set by the {a.top_by}) to {_m(a.bottom)} m (set by the {a.bottom_by}) |",
+             f"| reach along the axis (x = y = 0) | z from {_m(a.top)} m (set by the {a.top_by}) "
+             f"to {_m(a.bottom)} m (set by the {a.bottom_by}) |",
              f"| legs alone, on the axis | \\|z\\| from {_m(a.legs[0])} to {_m(a.legs[1])} m |",
-             f"| the rod's limits | max(l1, l2) = {_m(lo)} m <= \\|P\\| <= l1 + l2 = {_m(hi)} m (the outer tube may not pass the platform, the inner may not leave the outer) |",
+             f"| the rod's limits | max(l1, l2) = {_m(lo)} m <= \\|P\\| <= l1 + l2 = {_m(hi)} m "
+             "(the outer tube may not pass the platform, the inner may not leave the outer) |",
              "", "## The largest horizontal disc reachable at each height", "",
              "Centred on the axis, every point of it reachable; over the reach along the axis (above and below it the "
              "axis point itself is out of reach: no disc).", "",
