@@ -51,7 +51,7 @@ from scipy.interpolate import CubicSpline
 
 from ..core import limits
 from ..core.errors import DeltarodError, UnreachableError, cut, shown
-from ..core.files import read_text, read_csv, write_csv
+from ..core.files import read_csv, read_text, write_csv
 from ..core.params import Params
 from ..core.trajectories import Trajectory, at_times
 from ..models import reference
@@ -264,7 +264,8 @@ def synthetic(params: Params, traj: Trajectory, rate_hz: float = 1000.0, torque_
         raise DeltarodError(
             f"time offset {shown(time_offset)} s: time stamps near {end:.3g} s are "
             + (f"beyond ±{limits.MAX_TIME:g} s" if end > limits.MAX_TIME else
-               f"{float(np.spacing(end)):.3g} s apart in double precision, too coarse for samples {1 / rate_hz:.3g} s apart "
+               f"{float(np.spacing(end)):.3g} s apart in double precision, "
+               f"too coarse for samples {1 / rate_hz:.3g} s apart "
                "(they would repeat or jitter)"))
     n = int(round(traj.duration * rate_hz)) + 1
     if n < 2:
