@@ -22,7 +22,7 @@ import pytest
 from click.testing import CliRunner
 
 import safety
-from deltarod.core import figures, files, output, params, trajectories
+from deltarod.core import figures, files, output, params, signals, trajectories
 from deltarod.robots.delta_rod import description
 from deltarod.analysis import studies
 from deltarod.reporting import campaign, report
@@ -55,7 +55,7 @@ def own_files(d: Path) -> dict[str, dict]:
     present = sorted(p.relative_to(d).as_posix() for p in d.rglob("*") if p.is_file() and p.name != MANIFEST)
     assert present == sorted(listed), (present, sorted(listed))
     for rel, e in listed.items():
-        assert e == output._entry(d / rel), rel
+        assert e == output.manifest._entry(d / rel), rel
     return listed
 
 
@@ -452,7 +452,7 @@ def test_outputs_written_at_once_into_one_folder_are_all_listed(tmp_path):
 @pytest.mark.parametrize("exchange", [True, False], ids=["renameat2", "two-renames"])
 def test_a_folder_holding_only_its_earlier_output_is_swapped(tmp_path, monkeypatch, exchange):
     if not exchange:
-        monkeypatch.setattr(output, "_exchange", lambda a, b: False)
+        monkeypatch.setattr(output.commit, "_exchange", lambda a, b: False)
     d = tmp_path / "d"
     for text in ("1", "2"):
         with files.atomic_dir(d) as tmp:
@@ -481,7 +481,7 @@ def test_a_commit_cut_short_is_finished_by_the_next_run(tmp_path, monkeypatch):
                 moved.append(dst)
             return real(src, dst)
 
-        monkeypatch.setattr(output.os, "replace", cut)
+        monkeypatch.setattr(output.commit.os, "replace", cut)
         with pytest.raises(SystemExit):
             with files.atomic_dir(d) as tmp:
                 for n in ("a", "b", "c"):
@@ -512,9 +512,9 @@ def test_stale_temporaries_of_dead_processes_are_removed_live_ones_kept(tmp_path
 
 def test_signals_are_held_back_during_a_commit():
     reached = []
-    with output.raising():
-        with pytest.raises(output.Interrupted) as info:
-            with output.deferred():
+    with signals.raising():
+        with pytest.raises(signals.Interrupted) as info:
+            with signals.deferred():
                 os.kill(os.getpid(), signal.SIGTERM)
                 time.sleep(0.05)
                 reached.append(True)

@@ -13,7 +13,7 @@ import sys
 
 import click
 
-from ..core import output
+from ..core import signals
 from . import control, identify, measured, motion, robot, studies, validate, viz
 from .wrapper import add_into_existing, fail, friendly_copy
 
@@ -25,11 +25,11 @@ class _Main(click.Group):
     like every other error."""
 
     def invoke(self, ctx: click.Context):
-        with output.raising():
+        with signals.raising():
             try:
                 return super().invoke(ctx)
             except KeyboardInterrupt as exc:
-                signum = exc.signum if isinstance(exc, output.Interrupted) else int(signal.SIGINT)
+                signum = exc.signum if isinstance(exc, signals.Interrupted) else int(signal.SIGINT)
                 click.echo(f"deltarod: stopped by {signal.Signals(signum).name}; nothing half-written was left", err=True)
                 raise click.exceptions.Exit(128 + signum) from None
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import click
 
 from .. import viz as V
-from ..core import output, params as P
+from ..core import params as P, signals
 from ..core.errors import DeltarodError
 from ..core.limits import MAX_FRAMES
 from ..models import reference
@@ -49,4 +49,4 @@ def viz(traj: str, params_spec: str, speed: float, loop: bool, color_by: str, sh
         return
     if V.live(ref, q, tr.t, speed=speed, loop=loop, fps=fps, torque=torque, rod_force=force, out=click.echo,
               max_samples=max_samples):
-        raise output.Interrupted(output.last_signal or 2)  # stopped by Ctrl-C (or SIGTERM): the shell's status
+        raise signals.Interrupted(signals.last_signal or 2)  # stopped by Ctrl-C (or SIGTERM): the shell's status

@@ -66,7 +66,7 @@ from meshcat.animation import Animation
 from ..core import limits, optional
 from ..core.errors import DeltarodError, shown
 from ..core.files import write_text_atomic
-from ..core.output import raising
+from ..core.signals import raising
 from ..models import paper_model, reference
 
 #: Host every server of this module binds to. Not configurable on purpose.
