@@ -219,7 +219,7 @@ def test_arm_colours_follow_the_torque(ref, gate, page):
             shown = [lv for lv, (times, values) in tracks.items() if value_at(times, values, k)]
             assert shown == [levels[sample, i]], (i, k)
         for lv in tracks:
-            assert colors[f"{prefix}{lv:02d}"] == viz._hex(viz.level_rgb(lv))
+            assert colors[f"{prefix}{lv:02d}"] == viz.drawing._hex(viz.level_rgb(lv))
     assert viz.level_rgb((viz.COLOR_LEVELS - 1) // 2) == pytest.approx(viz.level_rgb(16))  # zero torque: middle
 
 

@@ -1,0 +1,137 @@
+"""The scene: what is drawn of the robot (the URDF's visuals, through Pinocchio's geometry model), and where:
+the world transform of every link and the points of every loop closure, by Pinocchio's forward kinematics."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import meshcat
+import numpy as np
+import pinocchio as pin
+
+from ..core.errors import DeltarodError
+
+PREFIX = "deltarod"
+
+
+@dataclass(frozen=True)
+class Visual:
+    """One visual element: ``kind`` (cylinder along the link's local z, sphere or box), ``size`` (cylinder:
+    length, radius; sphere: radius; box: lengths), ``local`` (4, 4) its placement in the link frame, ``rgba``."""
+
+    name: str
+    link: str
+    kind: str
+    size: tuple[float, ...]
+    local: np.ndarray
+    rgba: tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class Scene:
+    """What is drawn: the model, its links with visuals (and their frame ids), the visuals, the closure
+    point frames (name, frame of point a, frame of point b), and the three motor-driven links (legs 1-3)."""
+
+    model: pin.Model
+    links: tuple[str, ...]
+    link_frames: tuple[int, ...]
+    visuals: tuple[Visual, ...]
+    closures: tuple[tuple[str, int, int], ...]
+    arms: tuple[str, ...]
+
+    def node(self, link: str) -> str:
+        """The meshcat path (relative to the visualizer) of a link's node."""
+        return f"{PREFIX}/robot/{link}"
+
+
+def scene_from_urdf(model: pin.Model, urdf: str, closures: Sequence[tuple[str, int, int]] = (),
+                    actuated: Sequence[str] = ()) -> Scene:
+    """The scene of a URDF (string) whose tree is ``model``; ``closures`` as (name, frame a, frame b),
+    ``actuated`` the joints whose child links are coloured by torque."""
+    try:
+        gm = pin.buildGeomFromUrdfString(model, urdf, pin.GeometryType.VISUAL)
+    except (ValueError, RuntimeError) as exc:
+        raise DeltarodError(f"URDF visuals could not be loaded by Pinocchio: {exc}") from None
+    visuals, links, frames = [], [], []
+    for g in gm.geometryObjects:
+        frame = model.frames[g.parentFrame]
+        geom = g.geometry
+        kind = type(geom).__name__
+        if kind == "Cylinder":
+            shape, size = "cylinder", (2.0 * float(geom.halfLength), float(geom.radius))
+        elif kind == "Sphere":
+            shape, size = "sphere", (float(geom.radius),)
+        elif kind == "Box":
+            shape, size = "box", tuple(float(x) for x in 2.0 * np.asarray(geom.halfSide))
+        else:
+            raise DeltarodError(f"visual {g.name!r} of link {frame.name!r}: geometry {kind} is not supported "
+                                "(cylinders, spheres and boxes are)")
+        local = (frame.placement.inverse() * g.placement).homogeneous
+        rgba = tuple(float(x) for x in g.meshColor)
+        visuals.append(Visual(g.name, frame.name, shape, size, local, rgba))  # type: ignore[arg-type]
+        if frame.name not in links:
+            links.append(frame.name)
+            frames.append(int(g.parentFrame))
+    arms = []
+    for jname in actuated:
+        jid = model.getJointId(jname)
+        arms += [f.name for f in model.frames if f.parentJoint == jid and f.type == pin.FrameType.BODY
+                 and f.name in links][:1]
+    return Scene(model, tuple(links), tuple(frames), tuple(visuals), tuple(closures), tuple(arms))
+
+
+def scene(ref) -> Scene:
+    """The scene of a :class:`deltarod.models.reference.Reference` (its URDF, model and loop closures)."""
+    loop = ref.loop
+    closures = tuple(zip(loop.names, loop.points1, loop.points2))
+    return scene_from_urdf(ref.model, ref.description.urdf, closures, ref.description.actuated)
+
+
+def _as_scene(model) -> Scene:
+    if isinstance(model, Scene):
+        return model
+    if hasattr(model, "description") and hasattr(model, "loop"):
+        return scene(model)
+    raise DeltarodError(f"expected a viz.Scene or a reference.Reference, got {type(model).__name__}")
+
+
+def _vis(viewer_or_vis):
+    """A meshcat.Visualizer from itself or from a Pinocchio MeshcatVisualizer (its ``viewer``)."""
+    if isinstance(viewer_or_vis, meshcat.Visualizer):
+        return viewer_or_vis
+    inner = getattr(viewer_or_vis, "viewer", None)
+    if isinstance(inner, meshcat.Visualizer):
+        return inner
+    raise DeltarodError(f"expected a meshcat.Visualizer (or pinocchio's MeshcatVisualizer), got {type(viewer_or_vis).__name__}")
+
+
+def link_transforms(model, q: np.ndarray) -> dict[str, np.ndarray]:
+    """World transforms of every link with a visual, exactly as sent to meshcat: ``{link: (4, 4)}`` for one
+    configuration ``q`` (nq,), ``{link: (N, 4, 4)}`` for ``q`` (N, nq)."""
+    sc = _as_scene(model)
+    Q = np.atleast_2d(np.asarray(q, dtype=float))
+    out = np.empty((Q.shape[0], len(sc.links), 4, 4))
+    data = sc.model.createData()
+    for n, qn in enumerate(Q):
+        pin.framesForwardKinematics(sc.model, data, qn)
+        for k, f in enumerate(sc.link_frames):
+            out[n, k] = data.oMf[f].homogeneous
+    single = np.asarray(q).ndim == 1
+    return {link: out[0, k] if single else out[:, k] for k, link in enumerate(sc.links)}
+
+
+def closure_points(model, q: np.ndarray) -> dict[str, np.ndarray]:
+    """World positions of both points of each closure, as drawn: ``{"<name>_a": (3,), "<name>_b": (3,)}``
+    for q (nq,), (N, 3) arrays for q (N, nq)."""
+    sc = _as_scene(model)
+    Q = np.atleast_2d(np.asarray(q, dtype=float))
+    out = {f"{name}_{s}": np.empty((Q.shape[0], 3)) for name, *_ in sc.closures for s in "ab"}
+    data = sc.model.createData()
+    for n, qn in enumerate(Q):
+        pin.framesForwardKinematics(sc.model, data, qn)
+        for name, fa, fb in sc.closures:
+            out[f"{name}_a"][n] = data.oMf[fa].translation
+            out[f"{name}_b"][n] = data.oMf[fb].translation
+    single = np.asarray(q).ndim == 1
+    return {k: v[0] if single else v for k, v in out.items()}
