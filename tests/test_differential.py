@@ -458,7 +458,7 @@ ENTRY_POINTS = {
     "logs.synthetic": lambda prm, tr: logs.synthetic(prm, tr).tau,
     "viz.arm_torques": lambda prm, tr: viz.arm_torques("reference", prm, tr),
     "measured.predictions": lambda prm, tr: measured.predictions(prm, tr, mujoco=False)[0]["reference"].tau,
-    "studies reference": lambda prm, tr: studies._reference(prm).torques(tr),
+    "studies reference": lambda prm, tr: studies.cases._reference(prm).torques(tr),
 }
 
 

@@ -25,6 +25,7 @@ import safety
 from deltarod.core import figures, files, output, params, signals, trajectories
 from deltarod.robots.delta_rod import description
 from deltarod.analysis import studies
+from deltarod.reporting import study_report
 from deltarod.reporting import campaign, report
 from deltarod.cli import main
 from deltarod.core.errors import DeltarodError
@@ -299,7 +300,7 @@ def test_study_outputs_are_one_set_and_its_cases_a_cache(tmp_path, monkeypatch):
     st = studies.workspace("paper", "0", "0", "-0.8")
     out = tmp_path / "ws"
     with cf.ThreadPoolExecutor(1) as ex:
-        res = studies.run(st, out, ex, progress=False)
+        res = study_report.run(st, out, ex, progress=False)
     assert res.table_path.parent == out and res.summary == out / "summary.md" and all(p.parent == out / "figures" for p in res.figures)
     doc = json.loads((out / MANIFEST).read_text())
     assert doc["caches"] == ["cases"] and "summary.md" in doc["sets"]["."]["files"]
@@ -308,9 +309,9 @@ def test_study_outputs_are_one_set_and_its_cases_a_cache(tmp_path, monkeypatch):
     def broken(*args, **kwargs):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(studies, "write_summary", broken)
+    monkeypatch.setattr(study_report, "write_summary", broken)
     with pytest.raises(OSError), cf.ThreadPoolExecutor(1) as ex:
-        studies.run(st, out, ex, progress=False)
+        study_report.run(st, out, ex, progress=False)
     safety.assert_unchanged(before, tmp_path)  # every case was stored already: nothing at all changed
 
 

@@ -16,8 +16,9 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from deltarod.analysis import studies
+from deltarod.analysis import provenance, studies
 from deltarod.cli.studies import study
+from deltarod.reporting import study_report
 from deltarod.core.errors import DeltarodError
 from deltarod.core.terms import TERM_NAMES
 
@@ -194,10 +195,10 @@ def test_interrupted_study_resumes_without_recomputing(tmp_path):
 def test_results_do_not_depend_on_the_executor(tmp_path):
     distributed = pytest.importorskip("distributed")
     st = studies.workspace("paper", x="-0.1:0.1:2", y="0", z="-1.15:-0.8:2")  # two reachable, two not
-    a = studies.run(st, tmp_path / "pool", workers=2, progress=False, figures=False)
+    a = study_report.run(st, tmp_path / "pool", workers=2, progress=False, figures=False)
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster, \
             distributed.Client(cluster) as client:
-        b = studies.run(st, tmp_path / "dask", client.get_executor(), progress=False, figures=False)
+        b = study_report.run(st, tmp_path / "dask", client.get_executor(), progress=False, figures=False)
     assert a.computed == b.computed == 4
     assert a.table.equals(b.table)
     assert studies.read_table(a.table_path).equals(studies.read_table(b.table_path))
@@ -220,3 +221,13 @@ def test_case_keys_are_hashes_of_their_json():
         assert back == c and back.key == c.key
     assert studies.workspace("paper", x="-0.1:0.1:3", y="0", z="-0.8").cases[1].key == keys[1]  # stable
     assert studies.workspace("paper-identified", x="-0.1:0.1:3", y="0", z="-0.8").cases[1].key != keys[1]
+
+
+def test_the_code_hash_covers_every_module_that_makes_a_cases_numbers():
+    # each named module is read (a missing one is an error, not an empty hash), and the list holds the case's own
+    # computation and the models it runs
+    files = [provenance.module_file(m) for m in studies.NUMERIC_MODULES]
+    assert all(f.is_file() for f in files), [str(f) for f in files if not f.is_file()]
+    assert {"deltarod.analysis.studies.cases", "deltarod.models.reference", "deltarod.models.paper_model",
+            "deltarod.analysis.compare"} <= set(studies.NUMERIC_MODULES)
+    assert len(studies.code_hash()) == 16 and studies.code_hash() == studies.cases._hash_modules()

@@ -13,6 +13,7 @@ import click
 from ..analysis import studies
 from ..core.errors import DeltarodError
 from ..core.limits import MAX_CASES
+from ..reporting import study_report
 from .options import PARAMS_HELP, Finite, max_samples_option, placement_options
 RANGE_HELP = "START:STOP:COUNT (m, inclusive) or one value"
 
@@ -51,10 +52,10 @@ def _execute(st, out, executor, scheduler, workers, batch, quiet) -> None:
     if batch is not None and batch < 1:
         raise DeltarodError(f"--batch must be at least 1, got {batch}")
     if executor == "process":
-        res = studies.run(st, out, workers=workers, batch=batch, progress=not quiet)
+        res = study_report.run(st, out, workers=workers, batch=batch, progress=not quiet)
     else:
         with studies.open_executor("dask", None if scheduler else workers, scheduler) as ex:
-            res = studies.run(st, out, ex, batch=batch, progress=not quiet)
+            res = study_report.run(st, out, ex, batch=batch, progress=not quiet)
     c = res.status_counts
     click.echo(f"{st.kind} study: {len(st.cases)} cases ({res.computed} computed, {res.reused} already stored); "
                f"{c['ok']} ok, {c['unreachable']} unreachable" + (f", {c['error']} error" if c["error"] else "")

@@ -1,0 +1,85 @@
+"""Running a study: its cases not stored yet computed on an executor, in batches, each stored as it comes back
+(an interrupted run loses none; a re-run skips them), then all read back."""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import sys
+import uuid
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+from tqdm import tqdm
+
+from ...core import files
+from ...core.errors import DeltarodError, shown
+from .cases import _run_batch, code_hash
+from .executors import _executor_size, process_pool
+from .kinds import Study
+from .store import Collected, _store, collect, pending
+
+
+@dataclass(frozen=True)
+class Computed:
+    """What :func:`compute` did: every case read back (``collected``), and how many were ``computed`` now or
+    ``reused`` (stored by an earlier run of this code)."""
+
+    collected: Collected
+    computed: int
+    reused: int
+
+
+def compute(study: Study, out: str | Path, executor: cf.Executor | None = None, *, workers: int | None = None,
+            batch: int | None = None, progress: bool = True) -> Computed:
+    """Compute the cases of ``study`` not stored yet in directory ``out`` (on ``executor``, or on a local
+    process pool of ``workers`` processes, default every core), ``batch`` cases per task (default: enough tasks
+    to keep every worker busy, at most 8 cases each), storing each as it finishes; then read them all back.
+    A tqdm bar on stderr shows cases done and the rate unless ``progress`` is false. The study's report
+    (table, figures, summary) is written by :func:`deltarod.reporting.study_report.run`."""
+    out = Path(out)
+    files.claim_dir(out, "cases")  # refuses a folder of foreign files; cases/ is deltarod's cache, kept across runs
+    files.remove_stale_temporaries(out / "cases")  # left by a run killed while writing
+    todo = pending(study, out)
+    n_unique = len({c.key for c in study.cases})
+    reused = n_unique - len(todo)
+    run_id = uuid.uuid4().hex[:12]
+    code = code_hash()
+    foreign = 0
+    if todo:
+        own = executor is None
+        ex = process_pool(workers) if own else executor
+        size = _executor_size(ex)
+        if batch is None:
+            batch = max(1, min(8, len(todo) // (4 * size)))
+        if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
+            raise DeltarodError(f"batch must be a whole number >= 1, got {shown(batch)}")
+        by_key = {c.key: c for c in todo}
+        chunks = [todo[i:i + batch] for i in range(0, len(todo), batch)]
+        bar = tqdm(total=n_unique, initial=reused, desc=f"{study.kind} study", unit="case", disable=not progress,
+                   file=sys.stderr, smoothing=0.05, dynamic_ncols=True)
+        futures: list[cf.Future] = []
+        try:
+            futures = [ex.submit(_run_batch, [c.to_dict() for c in chunk]) for chunk in chunks]
+            for fut in cf.as_completed(futures):
+                try:
+                    results = fut.result()
+                except cf.process.BrokenProcessPool as exc:
+                    raise DeltarodError(f"a worker process died ({exc}); the finished cases are stored in {out / 'cases'}: "
+                                        "run the study again to resume") from None
+                for res in results:
+                    if res.get("code") != code:
+                        foreign += 1
+                    _store(out, by_key[res["key"]], res, run_id)
+                bar.update(len(results))
+        finally:
+            bar.close()
+            for f in futures:
+                f.cancel()
+            if own:
+                ex.shutdown(wait=True, cancel_futures=True)
+    if foreign:
+        warnings.warn(f"{foreign} case(s) were computed by workers running other deltarod code than this process; "
+                      "they will be computed again on the next run", stacklevel=2)
+    col = collect(study, out)
+    return Computed(col, len(todo), reused)
