@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from deltarod.analysis import provenance, studies
+from deltarod.analysis import studies
 from deltarod.cli.studies import study
 from deltarod.reporting import study_report
 from deltarod.core.errors import DeltarodError
@@ -226,7 +226,7 @@ def test_case_keys_are_hashes_of_their_json():
 def test_the_code_hash_covers_every_module_that_makes_a_cases_numbers():
     # each named module is read (a missing one is an error, not an empty hash), and the list holds the case's own
     # computation and the models it runs
-    files = [provenance.module_file(m) for m in studies.NUMERIC_MODULES]
+    files = [studies.cases.module_file(m) for m in studies.NUMERIC_MODULES]
     assert all(f.is_file() for f in files), [str(f) for f in files if not f.is_file()]
     assert {"deltarod.analysis.studies.cases", "deltarod.models.reference", "deltarod.models.paper_model",
             "deltarod.analysis.compare"} <= set(studies.NUMERIC_MODULES)

@@ -12,6 +12,7 @@ import os
 import socket
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
@@ -22,7 +23,6 @@ from ...core.params import Params
 from ...core.terms import TERM_NAMES
 from ...core.trajectories import Segment, Trajectory
 from ...models import paper_model, reference
-from .. import provenance
 from ..compare import ladder_rungs
 
 CASE_SCHEMA = "deltarod-study-case/1"
@@ -173,10 +173,16 @@ NUMERIC_MODULES = ("deltarod.analysis.studies.cases", "deltarod.analysis.compare
                    "deltarod.core.params", "deltarod.core.terms", "deltarod.core.limits", "deltarod.core.errors")
 
 
+def module_file(name: str) -> Path:
+    """The source file of a module of deltarod (``deltarod.core.errors`` -> ``.../deltarod/core/errors.py``)."""
+    path = Path(__file__).resolve().parents[2].joinpath(*name.split(".")[1:])
+    return path / "__init__.py" if path.is_dir() else path.with_suffix(".py")
+
+
 def _hash_modules() -> str:
     h = hashlib.sha256()
     for name in NUMERIC_MODULES:
-        h.update(name.encode() + b"\0" + provenance.module_file(name).read_bytes() + b"\0")
+        h.update(name.encode() + b"\0" + module_file(name).read_bytes() + b"\0")
     return h.hexdigest()[:16]
 
 
