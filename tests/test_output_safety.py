@@ -22,9 +22,10 @@ import pytest
 from click.testing import CliRunner
 
 import safety
-from deltarod.core import figures, files, output, params, trajectories
+from deltarod.core import figures, files, output, params, signals, trajectories
 from deltarod.robots.delta_rod import description
 from deltarod.analysis import studies
+from deltarod.reporting import study_report
 from deltarod.reporting import campaign, report
 from deltarod.cli import main
 from deltarod.core.errors import DeltarodError
@@ -55,7 +56,7 @@ def own_files(d: Path) -> dict[str, dict]:
     present = sorted(p.relative_to(d).as_posix() for p in d.rglob("*") if p.is_file() and p.name != MANIFEST)
     assert present == sorted(listed), (present, sorted(listed))
     for rel, e in listed.items():
-        assert e == output._entry(d / rel), rel
+        assert e == output.manifest._entry(d / rel), rel
     return listed
 
 
@@ -299,7 +300,7 @@ def test_study_outputs_are_one_set_and_its_cases_a_cache(tmp_path, monkeypatch):
     st = studies.workspace("paper", "0", "0", "-0.8")
     out = tmp_path / "ws"
     with cf.ThreadPoolExecutor(1) as ex:
-        res = studies.run(st, out, ex, progress=False)
+        res = study_report.run(st, out, ex, progress=False)
     assert res.table_path.parent == out and res.summary == out / "summary.md" and all(p.parent == out / "figures" for p in res.figures)
     doc = json.loads((out / MANIFEST).read_text())
     assert doc["caches"] == ["cases"] and "summary.md" in doc["sets"]["."]["files"]
@@ -308,9 +309,9 @@ def test_study_outputs_are_one_set_and_its_cases_a_cache(tmp_path, monkeypatch):
     def broken(*args, **kwargs):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(studies, "write_summary", broken)
+    monkeypatch.setattr(study_report, "write_summary", broken)
     with pytest.raises(OSError), cf.ThreadPoolExecutor(1) as ex:
-        studies.run(st, out, ex, progress=False)
+        study_report.run(st, out, ex, progress=False)
     safety.assert_unchanged(before, tmp_path)  # every case was stored already: nothing at all changed
 
 
@@ -452,7 +453,7 @@ def test_outputs_written_at_once_into_one_folder_are_all_listed(tmp_path):
 @pytest.mark.parametrize("exchange", [True, False], ids=["renameat2", "two-renames"])
 def test_a_folder_holding_only_its_earlier_output_is_swapped(tmp_path, monkeypatch, exchange):
     if not exchange:
-        monkeypatch.setattr(output, "_exchange", lambda a, b: False)
+        monkeypatch.setattr(output.commit, "_exchange", lambda a, b: False)
     d = tmp_path / "d"
     for text in ("1", "2"):
         with files.atomic_dir(d) as tmp:
@@ -481,7 +482,7 @@ def test_a_commit_cut_short_is_finished_by_the_next_run(tmp_path, monkeypatch):
                 moved.append(dst)
             return real(src, dst)
 
-        monkeypatch.setattr(output.os, "replace", cut)
+        monkeypatch.setattr(output.commit.os, "replace", cut)
         with pytest.raises(SystemExit):
             with files.atomic_dir(d) as tmp:
                 for n in ("a", "b", "c"):
@@ -512,9 +513,9 @@ def test_stale_temporaries_of_dead_processes_are_removed_live_ones_kept(tmp_path
 
 def test_signals_are_held_back_during_a_commit():
     reached = []
-    with output.raising():
-        with pytest.raises(output.Interrupted) as info:
-            with output.deferred():
+    with signals.raising():
+        with pytest.raises(signals.Interrupted) as info:
+            with signals.deferred():
                 os.kill(os.getpid(), signal.SIGTERM)
                 time.sleep(0.05)
                 reached.append(True)
