@@ -48,7 +48,8 @@ def noise_gains(dt: float, window: float = 0.025, order: int = 5) -> tuple[float
     """How much white noise of standard deviation 1 on the angles becomes on the filter's value, rate and
     acceleration away from the log's ends: the 2-norms of the filter's three impulse responses (1, 1/s, 1/s²)."""
     n = window_samples(dt, window, order)
-    return tuple(float(np.linalg.norm(savgol_coeffs(n, order, deriv=d, delta=dt))) for d in (0, 1, 2))  # type: ignore[return-value]
+    g0, g1, g2 = (float(np.linalg.norm(savgol_coeffs(n, order, deriv=d, delta=dt))) for d in (0, 1, 2))
+    return g0, g1, g2
 
 
 def savgol(y: np.ndarray, dt: float, window: float = 0.025, order: int = 5) -> Triple:
@@ -57,7 +58,8 @@ def savgol(y: np.ndarray, dt: float, window: float = 0.025, order: int = 5) -> T
     n = window_samples(dt, window, order)
     if n > y.shape[0]:
         raise DeltarodError(f"the log is too short ({y.shape[0]} samples) for a {window:g} s smoothing window")
-    return tuple(savgol_filter(y, n, order, deriv=d, delta=dt, axis=0, mode="interp") for d in (0, 1, 2))  # type: ignore[return-value]
+    value, rate, accel = (savgol_filter(y, n, order, deriv=d, delta=dt, axis=0, mode="interp") for d in (0, 1, 2))
+    return value, rate, accel
 
 
 @dataclass(frozen=True)

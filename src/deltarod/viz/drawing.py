@@ -45,6 +45,7 @@ def _level_node(sc: Scene, v: Visual, level: int) -> str:
 
 def _used_levels(fr: Frames, arm: int) -> list[int]:
     """The colour levels arm ``arm`` (0-2) takes in some frame: only those get a coloured copy."""
+    assert fr.levels is not None, "only frames coloured by torque have levels"
     return [int(x) for x in np.unique(fr.levels[:, arm])]
 
 
@@ -150,7 +151,7 @@ def _pose(sink: _Sink, fr: Frames, k: int, previous: int | None, last: bool = Fa
                 elif before != now:
                     sink.visible(_level_node(sc, v, before), False)
                     sink.visible(_level_node(sc, v, now), True)
-    if fr.arrow is not None:
+    if fr.arrow is not None and fr.arrow_length is not None:
         sink.transform(f"{PREFIX}/rod_force", fr.arrow[k])
         S, H = _arrow_parts(float(fr.arrow_length[k]))
         sink.scaled(f"{PREFIX}/rod_force/shaft", S)

@@ -58,6 +58,7 @@ def scene_from_urdf(model: pin.Model, urdf: str, closures: Sequence[tuple[str, i
         frame = model.frames[g.parentFrame]
         geom = g.geometry
         kind = type(geom).__name__
+        size: tuple[float, ...]
         if kind == "Cylinder":
             shape, size = "cylinder", (2.0 * float(geom.halfLength), float(geom.radius))
         elif kind == "Sphere":

@@ -12,6 +12,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import typing
 from pathlib import Path
 from typing import Any, Callable
 from urllib.parse import urlparse
@@ -41,7 +42,7 @@ class Server:
         self.timeout = timeout
         self.proc: subprocess.Popen | None = None
         self.zmq_url = self.web_url = ""
-        self._log = None
+        self._log: typing.IO[bytes] | None = None
         self._sockets: list = []
 
     # -- life cycle
@@ -73,6 +74,8 @@ class Server:
         return self
 
     def _output(self) -> str:
+        if self._log is None:
+            return ""
         self._log.seek(0)
         return self._log.read().decode("utf-8", "replace")
 
@@ -83,6 +86,8 @@ class Server:
                 raise DeltarodError(f"the meshcat server is on {host!r}, not {HOST}: refusing it ({url})")
         psutil = optional.available("psutil")
         if psutil is None:  # pragma: no cover - psutil is only a cross-check
+            return
+        if self.proc is None:  # pragma: no cover - called after start
             return
         try:
             conns = psutil.Process(self.proc.pid).net_connections(kind="inet")

@@ -59,6 +59,7 @@ def process_pool(workers: int | None = None) -> cf.ProcessPoolExecutor:
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise DeltarodError(f"workers must be a whole number >= 1, got {shown(workers)}")
     with _environ(_ONE_THREAD):  # inherited by the fork server, hence by every worker
+        ctx: mp.context.BaseContext
         try:
             ctx = mp.get_context("forkserver")
             ctx.set_forkserver_preload(["deltarod.analysis.studies"])

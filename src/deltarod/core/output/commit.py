@@ -204,6 +204,7 @@ class _DirTarget(_Target):
     def _commit_in_place(self, cmd: str, caches: list[str]) -> None:
         """List old and new, move the new files in, delete the old ones, then list the new only."""
         d, scan = self.final, self.scan
+        assert scan is not None, "the folder is scanned before it is committed"
         doc = read_manifest(d) or _empty_manifest()
         doc.setdefault("pending", {})
         (self.tmp / MANIFEST).unlink(missing_ok=True)
@@ -299,10 +300,9 @@ def output_set() -> Iterator[None]:
 @contextlib.contextmanager
 def _joined(make: Callable[[], _Target]) -> Iterator[_Target]:
     """Prepare a target, yield it, and commit it at the end of the current output set (or now)."""
-    s = _current_set.get()
-    own = s is None
-    if own:
-        s = _Set()
+    current = _current_set.get()
+    own = current is None
+    s = _Set() if current is None else current
     target = make()
     try:
         yield target

@@ -60,7 +60,7 @@ def _pid_alive(pid: int) -> bool:
 def remove_stale_temporaries(directory: str | Path) -> list[Path]:
     """Remove the temporaries (files or directories) that deltarod processes no longer running left in
     ``directory`` (a killed run's); return what was removed."""
-    removed = []
+    removed: list[Path] = []
     try:
         entries = list(os.scandir(directory))
     except OSError:
