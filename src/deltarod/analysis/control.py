@@ -38,11 +38,11 @@ from ..core.files import write_csv
 from ..core.params import Params
 from ..core.trajectories import Trajectory, at_times, from_segments
 from ..models import closed_loop as CL
-from ..models import paper_model, reference
+from ..models import reference, registry
 from ..robots.delta_rod import kinematics
-from . import compare
 
-FEEDFORWARDS = ("none", "traditional", "paper", "exact")
+#: The feedforward without a model.
+NONE = "none"
 HOLDS = ("midpoint", "discrete")
 #: The paper's "roughly reduced by half" (Section 5.3), read as an RMS-error ratio paper/traditional in this window.
 ABOUT_HALF = (0.4, 0.6)
@@ -127,17 +127,20 @@ def _first(traj: Trajectory) -> Trajectory:
     return Trajectory(traj.t[:1], traj.p[:1], traj.v[:1], traj.a[:1], name=traj.name)
 
 
+def feedforwards() -> tuple[str, ...]:
+    """The feedforwards: none, then every model of :mod:`deltarod.models.registry` (the reference, the paper's
+    model with its switches, the traditional model of eq. 39, ...)."""
+    return (NONE,) + registry.names()
+
+
 def feedforward(kind: str, params: Params, traj: Trajectory, fix: frozenset[str] = frozenset()) -> np.ndarray:
-    """Feedforward torques (N, 3) N·m along ``traj`` from a model: none, traditional (eq. 39, no rod),
-    paper (eq. 40, with ``fix`` switches) or exact (the reference)."""
-    if kind == "none":
+    """Feedforward torques (N, 3) N·m along ``traj`` from a model: none, or a registered model (``fix``: its
+    switches, e.g. the paper's model's)."""
+    if kind == NONE:
         return np.zeros((len(traj), 3))
-    if kind == "exact":
-        return reference.build(params).torques(traj)
-    if kind in ("traditional", "paper"):
-        terms = paper_model.terms(params, traj, fix)
-        return compare.without_rod(terms) if kind == "traditional" else terms.total
-    raise DeltarodError(f"unknown feedforward {kind!r}; expected one of {', '.join(FEEDFORWARDS)}")
+    if kind not in registry.names() and kind not in registry.RENAMED:
+        raise DeltarodError(f"unknown feedforward {kind!r}; expected one of {', '.join(feedforwards())}")
+    return registry.get(kind).total(params, traj, fix)
 
 
 def discrete_feedforward(params: Params, traj: Trajectory, theta_d: np.ndarray, T: float, substeps: int = 1,
@@ -178,7 +181,7 @@ def discrete_feedforward(params: Params, traj: Trajectory, theta_d: np.ndarray, 
     return u_all, rates
 
 
-def simulate(plant: Plant, traj: Trajectory, ff_kind: str = "exact", ff_params: Params | None = None,
+def simulate(plant: Plant, traj: Trajectory, ff_kind: str = registry.EXACT, ff_params: Params | None = None,
              fix: frozenset[str] = frozenset(), gains: Gains = Gains(), servo_rate: float = 1000.0,
              plant_dt: float = 1e-3, saturation: float | None = None, noise: tuple[float, float] = (0.0, 0.0),
              seed: int = 0, progress: bool = False, hold: str = "midpoint", ff_substeps: int = 1,
@@ -189,8 +192,9 @@ def simulate(plant: Plant, traj: Trajectory, ff_kind: str = "exact", ff_params: 
     servo samples are refused (:class:`~deltarod.core.errors.SizeError`) before any is computed."""
     if hold not in HOLDS:
         raise DeltarodError(f"unknown hold {hold!r}; expected one of {', '.join(HOLDS)}")
-    if hold == "discrete" and ff_kind != "exact":
-        raise DeltarodError("the discrete hold compensation needs the model's forward dynamics: use it with the exact feedforward")
+    if hold == "discrete" and ff_kind != registry.EXACT:
+        raise DeltarodError("the discrete hold compensation needs the model's forward dynamics: use it with the "
+                            f"{registry.EXACT} (exact) feedforward")
     for what, x, lo in (("servo rate (Hz)", servo_rate, 0.0), ("plant step (s)", plant_dt, 0.0)):
         if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) or not x > lo:
             raise DeltarodError(f"the {what} must be a positive finite number, got {shown(x)}")

@@ -29,7 +29,8 @@ from ..core.errors import DeltarodError
 from ..core.params import UNITS, Params
 from ..core.terms import TorqueTerms
 from ..core.trajectories import Trajectory
-from ..models import mujoco_reference, paper_model, reference
+from ..core import optional
+from ..models import registry
 from . import compare, filters, logs, provenance
 
 SCHEMA = "deltarod-measured/1"
@@ -72,32 +73,44 @@ class Prediction:
     terms: TorqueTerms | None = None
 
 
-def _mujoco(params: Params, traj: Trajectory) -> tuple[np.ndarray | None, str]:
-    """MuJoCo's torques, or None and why not (the engine is optional: a missing one is skipped quietly)."""
+_ENGINE_NAMES = {"mujoco": "MuJoCo"}
+
+
+def _engine_status(model: registry.Model) -> str | None:
+    """None when the optional engine ``model`` needs imports, else why not (a missing one is skipped quietly)."""
     try:
-        mj = mujoco_reference.import_mujoco()
+        model.require()
     except (DeltarodError, ImportError) as exc:
-        return None, str(exc)
-    return mujoco_reference.torques(params, traj), f"MuJoCo {getattr(mj, '__version__', '?')}"
+        return str(exc)
+    return None
 
 
 def predictions(params: Params, traj: Trajectory, mujoco: bool = True) -> tuple[dict[str, Prediction], str]:
-    """Every model's prediction along ``traj`` (labels in report order) and what became of MuJoCo."""
+    """Every registered model's prediction along ``traj`` (labels in report order: the paper's model as the rungs
+    of its ladder) and what became of the models with an optional engine (MuJoCo): evaluated, skipped as not
+    installed, or not asked for (``mujoco=False``)."""
     out: dict[str, Prediction] = {}
-    ref = reference.build(params)
-    rt = ref.terms(traj)
-    out["reference"] = Prediction("reference", "reference", "exact (Pinocchio closed loop)", (), rt.total, rt)
-    for label, fix in compare.ladder_rungs():
-        pt = paper_model.terms(params, traj, fix)
-        kind = "paper's model" + (" with " + ", ".join(sorted(fix)) if fix else "")
-        out[label] = Prediction(label, compare.rung_slug(label), kind, tuple(sorted(fix)), pt.total, pt)
-    tt = paper_model.terms(params, traj, rod=False)
-    out["traditional"] = Prediction("traditional", "traditional", "paper's model without the rod (eq. 39)", (), tt.total, tt)
     status = "not asked for"
-    if mujoco:
-        tau, status = _mujoco(params, traj)
-        if tau is not None:
-            out["mujoco"] = Prediction("mujoco", "mujoco", "exact (MuJoCo)", (), tau)
+    for model in registry.models():
+        if model.name == "paper":
+            for label, fix in compare.ladder_rungs():
+                pt = model.compute(params, traj, fix)
+                kind = model.kind + (" with " + ", ".join(sorted(fix)) if fix else "")
+                out[label] = Prediction(label, compare.rung_slug(label), kind, tuple(sorted(fix)), pt.total, pt)
+            continue
+        if model.needs:
+            if not mujoco:
+                continue
+            why = _engine_status(model)
+            if why is not None:
+                status = why
+                continue
+            engine = optional.require(model.needs[0], f"the {model.name} model")
+            status = f"{_ENGINE_NAMES.get(model.needs[0], model.needs[0])} {getattr(engine, '__version__', '?')}"
+            out[model.name] = Prediction(model.name, model.name, model.kind, (), model.total(params, traj))
+            continue
+        mt = model.compute(params, traj)
+        out[model.name] = Prediction(model.name, model.name, model.kind, (), mt.total, mt)
     return out, status
 
 
@@ -237,7 +250,7 @@ class MeasuredRun:
 
     @property
     def ref_terms(self) -> TorqueTerms:
-        return self.predictions["reference"].terms  # type: ignore[return-value]
+        return self.predictions[registry.EXACT].terms  # type: ignore[return-value]
 
     @property
     def paper_terms(self) -> TorqueTerms:
@@ -260,10 +273,9 @@ def run(params: Params, params_name: str, log: logs.JointLog, window: float = DE
     if without_rod_log is not None:
         m2 = prepare(params, without_rod_log, window, order)
         nr = no_rod(params)
-        rt = reference.build(nr).torques(m2.rec.traj)
-        p2 = {"reference": Prediction("reference", "reference", "exact, rod removed", (), rt),
-              "traditional": Prediction("traditional", "traditional", "paper's model without the rod (eq. 39)", (),
-                                        paper_model.torques(params, m2.rec.traj, rod=False))}
+        exact, trad = registry.get(registry.EXACT), registry.get("traditional")
+        p2 = {exact.name: Prediction(exact.name, exact.name, "exact, rod removed", (), exact.total(nr, m2.rec.traj)),
+              trad.name: Prediction(trad.name, trad.name, trad.kind, (), trad.total(params, m2.rec.traj))}
         wr = WithoutRod(m2, p2)
     r = MeasuredRun(params, params_name, m, preds, status, spectra, wr)
     r.metrics.update(metrics(r, command))
@@ -282,7 +294,7 @@ def metrics(r: MeasuredRun, command: str) -> dict:
                "models": {lab: spectrum_summary(f, P) for lab, (f, P) in r.spectra.items()}}
     mean_rms = {lab: float(np.mean(v["rms_error"])) for lab, v in models.items()}
     best = min(mean_rms, key=mean_rms.get)  # type: ignore[arg-type]
-    rod_fx = {"reference": compare.rod_effect(r.ref_terms)}
+    rod_fx = {registry.EXACT: compare.rod_effect(r.ref_terms)}
     if r.without_rod is not None:
         w = r.without_rod
         effect = {"source": "measured", **_rod_effect(m.tau, w.measured.tau)}

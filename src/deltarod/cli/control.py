@@ -12,8 +12,8 @@ from ..analysis import control as C
 from ..core import figures, files, params as P
 from ..core.errors import DeltarodError, shown
 from ..core.limits import MAX_SAMPLES
-from ..models import paper_model
-from .options import PARAMS_HELP, SEED, Finite, load_trajectory, max_samples_option, per_motor, placement_options
+from ..models import paper_model, registry
+from .options import PARAMS_HELP, SEED, Finite, ModelChoice, load_trajectory, max_samples_option, per_motor, placement_options
 
 
 def _floats3(text: str | None, name: str, default: tuple[float, float, float]) -> tuple[float, float, float]:
@@ -23,7 +23,8 @@ def _floats3(text: str | None, name: str, default: tuple[float, float, float]) -
 @click.command()
 @click.option("--trajectory", "traj", default="gate", show_default=True, help="gate, line, line-axis, or a trajectory CSV")
 @click.option("--plant", "plant_spec", default="paper-identified", show_default=True, help="the simulated robot: " + PARAMS_HELP)
-@click.option("--feedforward", "ff", type=click.Choice(["none", "traditional", "paper", "exact"]), default="paper", show_default=True)
+@click.option("--feedforward", "ff", type=ModelChoice(before=(C.NONE,)), default="paper", show_default=True,
+              help="the model whose torques are fed forward: none, or " + registry.help_text() + ".")
 @click.option("--fix", default=None, help="ladder switches for --feedforward paper (comma-separated or 'all').")
 @click.option("--ff-params", "ff_spec", default=None, help="parameters of the feedforward model (default: the plant's). " + PARAMS_HELP)
 @click.option("--kp", default=None, help="proportional gains N·m/rad (one or three, default 600).")
@@ -53,8 +54,8 @@ def control(traj, plant_spec, ff, fix, ff_spec, kp, kd, cycles, servo_rate, plan
     if cycles > 1:
         tr = C.cycles(tr, cycles)
     gains = C.Gains(_floats3(kp, "kp", C.Gains().kp), _floats3(kd, "kd", C.Gains().kd))
-    if hold == "discrete" and (ff != "exact" or compare_mode):
-        raise DeltarodError("--hold discrete needs --feedforward exact (the sampled-data inverse uses the exact model's "
+    if hold == "discrete" and (ff != registry.EXACT or compare_mode):
+        raise DeltarodError(f"--hold discrete needs --feedforward {registry.EXACT} (the sampled-data inverse uses the exact model's "
                             "forward dynamics); the other feedforwards take the mid-period torque (--hold midpoint)")
     nz = (0.0, 0.0)
     if noise is not None:
@@ -74,7 +75,7 @@ def control(traj, plant_spec, ff, fix, ff_spec, kp, kd, cycles, servo_rate, plan
     results, metrics = {}, {}
     for kind in kinds:
         r = C.simulate(plant, tr, kind, ff_prm, fixset if kind == "paper" else frozenset(), gains, servo_rate, plant_step,
-                       saturation, nz, seed, progress=not quiet, hold=hold if kind == "exact" else "midpoint",
+                       saturation, nz, seed, progress=not quiet, hold=hold if kind == registry.EXACT else "midpoint",
                        ff_substeps=ff_substeps, max_samples=max_samples)
         label = kind + (f" (fix {','.join(sorted(fixset))})" if kind == "paper" and fixset else "")
         results[label] = r

@@ -17,8 +17,9 @@ from ..core import files, params as P
 from ..reporting import identification as identification_report
 from ..core.errors import DeltarodError
 from ..core.limits import MAX_SAMPLES
+from ..models import registry
 from .measured import parse_kt
-from .options import PARAMS_HELP, SEED, Finite, load_trajectory, max_samples_option, placement_options
+from .options import PARAMS_HELP, SEED, Finite, ModelChoice, load_trajectory, max_samples_option, placement_options
 
 
 def _trajectory(spec: str, prm=None, centre_z=None, scale=None):
@@ -43,6 +44,11 @@ def _fix(model: str, fix: str | None):
     return I.model_fix(model, fix)
 
 
+def _identifiable(model: registry.Model) -> bool:
+    """Whether the identification can fit ``model`` (the paper's model with a set of switches)."""
+    return model.name in I.MODELS
+
+
 @click.command("excite")
 @click.option("--harmonics", default=5, show_default=True, type=int, help="Number of harmonics H (>= 2).")
 @click.option("--period", default=None, type=Finite(min=0, min_open=True), help="Period T in s, a whole number of ms (default 10; the base frequency is 1/T).")
@@ -51,7 +57,7 @@ def _fix(model: str, fix: str | None):
               help="Minimise the regressor's condition number (--no-optimize: the seeded starting guess).")
 @click.option("--seed", default=0, show_default=True, type=SEED, help="Seed of the starting guesses.")
 @click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP + " (geometry).")
-@click.option("--model", type=click.Choice(["exact", "paper"]), default="exact", show_default=True,
+@click.option("--model", type=ModelChoice(only=_identifiable), default=registry.EXACT, show_default=True,
               help="Model whose regressor is conditioned.")
 @click.option("--fix", default=None, help="With --model paper: switches (comma-separated) or 'all'.")
 @click.option("--max-speed", default=3.0, show_default=True, type=Finite(min=0, min_open=True), help="Joint speed limit, rad/s.")
@@ -116,8 +122,9 @@ def measure(traj, params_spec, no_rod, noise, seed, quantization, cutoff, out, c
 @click.option("--measured-without-rod", "without", default=None,
               help="Measurement CSV without the rod: then the paper's two steps (Delta, then rod).")
 @click.option("--no-rod", is_flag=True, help="--measured is without the rod: identify the Delta only.")
-@click.option("--model", type=click.Choice(["paper", "exact"]), default="paper", show_default=True,
-              help="paper: the paper's model (with --fix switches); exact: all four switches.")
+@click.option("--model", type=ModelChoice(only=_identifiable), default="paper", show_default=True,
+              help=f"paper: the paper's model (with --fix switches); {registry.EXACT}: the exact model (the paper's "
+              "with all four switches).")
 @click.option("--fix", default=None, help="With --model paper: switches to exact physics, comma-separated "
               "(rod-inertia, rod-metric, platform-mass, exact-bars) or 'all'.")
 @click.option("--params", "params_spec", default="paper", show_default=True,

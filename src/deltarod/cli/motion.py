@@ -7,10 +7,10 @@ import numpy as np
 
 from ..core import files, params as P, trajectories
 from ..core.errors import DeltarodError, cut, shown
-from ..models import mujoco_reference, paper_model, reference
+from ..models import paper_model, registry
 from ..robots.delta_rod import kinematics
 from .identify import excite
-from .options import PARAMS_HELP, TRAJ_HELP, load_trajectory, placement_options
+from .options import PARAMS_HELP, TRAJ_HELP, ModelChoice, load_trajectory, placement_options
 from .wrapper import friendly
 
 
@@ -62,29 +62,19 @@ def joints(traj: str, params_spec: str, out: str, centre_z: float | None, scale:
     click.echo(f"wrote {out} ({len(tr)} samples)")
 
 
-
-MODELS = ("reference", "paper", "mujoco")
-
-
 def model_terms(model: str, prm, tr, fix: str | None):
-    """Torque terms of ``model`` along ``tr`` (library dispatch shared by the commands)."""
-    if model in ("reference", "mujoco"):
-        if fix:
-            raise DeltarodError("--fix applies to --model paper only")
-        if model == "mujoco":
-            return mujoco_reference.terms(prm, tr)
-
-        return reference.build(prm).terms(tr)
-
-    return paper_model.terms(prm, tr, paper_model.parse_fix(fix or ""))
+    """Torque terms of the registered ``model`` along ``tr`` (``fix``: its switches, as text)."""
+    m = registry.get(model)
+    if fix and not m.switches:
+        raise DeltarodError(f"--fix applies to --model {', '.join(x.name for x in registry.models() if x.switches)} only")
+    return m.compute(prm, tr, fix)
 
 
 @click.command()
 @click.option("--trajectory", "traj", required=True, help=TRAJ_HELP)
 @click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP)
-@click.option("--model", type=click.Choice(MODELS), default="reference", show_default=True,
-              help="reference: exact Pinocchio closed-loop model; paper: Zhang et al.'s model; "
-              "mujoco: the exact model computed with MuJoCo (needs deltarod[mujoco]).")
+@click.option("--model", type=ModelChoice(), default=registry.EXACT, show_default=True,
+              help=registry.help_text() + ".")
 @click.option("--fix", default=None, help="paper model only: switches to exact physics, comma-separated "
               "(rod-inertia, rod-metric, platform-mass, exact-bars) or 'all'.")
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Output torque CSV (t,tau1,tau2,tau3).")
@@ -93,15 +83,12 @@ def model_terms(model: str, prm, tr, fix: str | None):
 @friendly
 def torques(traj: str, params_spec: str, model: str, fix: str | None, out: str, terms_out: str | None,
             centre_z: float | None, scale: float | None) -> None:
-    """Actuator torques along a trajectory, from the reference or the paper's model."""
+    """Actuator torques along a trajectory, from the reference, the paper's model or another registered model."""
     prm = P.resolve(params_spec)
     tr = load_trajectory(traj, prm, centre_z, scale)
-    if model in ("reference", "mujoco") and terms_out is None and not fix:
-        if model == "mujoco":
-            tau = mujoco_reference.torques(prm, tr)
-        else:
-            tau = reference.build(prm).torques(tr)
-        files.write_torques(out, tr.t, tau)
+    m = registry.get(model)
+    if terms_out is None and not fix:
+        files.write_torques(out, tr.t, m.total(prm, tr))
     else:
         terms = model_terms(model, prm, tr, fix)
         text_tau = files.format_csv(files.TORQUE_COLUMNS, np.column_stack([tr.t, terms.total]))

@@ -4,10 +4,12 @@
 from __future__ import annotations
 
 import math
+from typing import Callable
 
 import click
 
 from ..core.errors import DeltarodError, shown
+from ..models import registry
 from ..robots.delta_rod.workspace import resolve
 
 
@@ -24,6 +26,32 @@ def per_motor(text: str, option: str, what: str, positive: bool = False) -> tupl
         kind = "positive" if positive else "non-negative"
         raise DeltarodError(f"--{option} expects one or three {kind} {what} separated by commas, got {shown(text)}")
     return tuple(vals)  # type: ignore[return-value]
+
+
+class ModelChoice(click.Choice):
+    """A model of :mod:`deltarod.models.registry`, read when the command runs (a model registered later is offered
+    too): ``before`` and ``after`` are choices that are not models (``none``, ``difference``), ``only`` keeps the
+    models a command can use. A former name of a model is refused with one line naming its new name."""
+
+    def __init__(self, before: tuple[str, ...] = (), after: tuple[str, ...] = (),
+                 only: Callable[[registry.Model], bool] | None = None) -> None:
+        self.before, self.after, self.only = before, after, only
+        super().__init__(())
+
+    @property  # type: ignore[override]
+    def choices(self) -> tuple[str, ...]:
+        models = tuple(m.name for m in registry.models() if self.only is None or self.only(m))
+        return self.before + models + self.after
+
+    @choices.setter
+    def choices(self, value) -> None:  # click.Choice.__init__ sets it; the registry is the list
+        pass
+
+    def convert(self, value, param, ctx):
+        if value in registry.RENAMED and value not in self.choices:
+            self.fail(f"{value!r} is the former name of the model {registry.RENAMED[value]!r}: use "
+                      f"{registry.RENAMED[value]!r}", param, ctx)
+        return super().convert(value, param, ctx)
 
 
 class Finite(click.FloatRange):

@@ -9,7 +9,7 @@ from ..core import params as P, signals
 from ..core.errors import DeltarodError
 from ..core.limits import MAX_FRAMES
 from ..models import reference
-from .options import PARAMS_HELP, TRAJ_HELP, load_trajectory, max_samples_option, placement_options
+from .options import PARAMS_HELP, TRAJ_HELP, ModelChoice, load_trajectory, max_samples_option, placement_options
 from .wrapper import friendly
 
 
@@ -18,9 +18,9 @@ from .wrapper import friendly
 @click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP)
 @click.option("--speed", type=float, default=1.0, show_default=True, help="Playback speed, times real time.")
 @click.option("--loop", is_flag=True, help="Live viewer: play again and again until Ctrl-C.")
-@click.option("--color-by", "color_by", type=click.Choice(("none", "reference", "paper", "difference")),
-              default="none", show_default=True,
-              help="Colour each upper arm by its torque (difference: paper minus reference).")
+@click.option("--color-by", "color_by", type=ModelChoice(before=(V.NO_COLOR,), after=(V.DIFFERENCE,)),
+              default=V.NO_COLOR, show_default=True,
+              help="Colour each upper arm by its torque from a model (difference: paper minus reference).")
 @click.option("--rod-force", "show_force", is_flag=True, help="Show the rod's force on the platform (paper model).")
 @click.option("--fps", type=float, default=60.0, show_default=True, help="Frames per second shown.")
 @click.option("--html", "html", default=None, type=click.Path(dir_okay=False),

@@ -46,11 +46,11 @@ from .drawing import ARROW_HEAD, animate, animation, decorate, draw, show_frame
 from .geometry import PREFIX, Scene, Visual, closure_points, link_transforms, scene, scene_from_urdf
 from .page import HtmlResult, empty_html, static_html
 from .server import BRIDGE, HOST, Server, live
-from .sources import COLOR_BY, arm_torques, rod_force
+from .sources import DIFFERENCE, NO_COLOR, arm_torques, color_by_choices, rod_force
 from .timeline import (COLOR_LEVELS, COLORMAP, DEFAULT_FPS, FORCE_SCALE, FRAME_BYTES, Frames, frame_indices, frames,
                        level_rgb, range_text, torque_levels)
 
-__all__ = ["ARROW_HEAD", "BRIDGE", "COLORMAP", "COLOR_BY", "COLOR_LEVELS", "DEFAULT_FPS", "FORCE_SCALE", "FRAME_BYTES",
+__all__ = ["ARROW_HEAD", "BRIDGE", "COLORMAP", "COLOR_LEVELS", "DIFFERENCE", "NO_COLOR", "DEFAULT_FPS", "FORCE_SCALE", "FRAME_BYTES",
            "HOST", "PREFIX", "Frames", "HtmlResult", "Scene", "Server", "Visual", "animate", "animation", "arm_torques",
-           "closure_points", "decorate", "draw", "empty_html", "frame_indices", "frames", "level_rgb", "link_transforms",
+           "closure_points", "color_by_choices", "decorate", "draw", "empty_html", "frame_indices", "frames", "level_rgb", "link_transforms",
            "live", "range_text", "rod_force", "scene", "scene_from_urdf", "show_frame", "static_html", "torque_levels"]

@@ -1,5 +1,5 @@
 """The parameters the models are linear in (names, units, the two steps) and the models identified (the paper's
-model with its switches, or the exact model)."""
+model with its switches, or the exact model, ``reference``)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from typing import Iterable
 
 from ...core.errors import DeltarodError
 from ...core.params import DESCRIPTIONS as _PARAM_DESCRIPTIONS, UNITS as _PARAM_UNITS, Params
-from ...models import paper_model
+from ...models import paper_model, registry
 
 #: Every parameter the models are linear in, in table order.
 PARAMETERS = ("I_u", "m_a", "m_b", "m_p", "f_v", "f_c", "m_l1", "m_l2", "c_d")
@@ -21,28 +21,33 @@ DESCRIPTIONS = {"I_u": "upper-arm inertia about the motor axis, I_m + m_a a²/3 
 #: Parameters that a valid :class:`~deltarod.core.params.Params` needs strictly positive (the others non-negative).
 POSITIVE = ("m_a", "m_b")
 
-MODELS = {"paper": frozenset(), "exact": frozenset(paper_model.SWITCHES)}
+#: The models that can be identified, from :mod:`deltarod.models.registry`: those that are the paper's model with
+#: a set of switches on (its regressor is linear in the parameters), name -> those switches.
+MODELS = {m.name: m.paper_switches for m in registry.models() if m.paper_switches is not None}
 
 
 def model_fix(model: str = "paper", fix: Iterable[str] | str | None = None) -> frozenset[str]:
-    """The switches of a model: ``paper`` (none, or ``fix``) or ``exact`` (all four; ``fix`` must be empty)."""
+    """The switches of a model: ``paper`` (none, or ``fix``) or ``reference`` (all four; ``fix`` must be empty)."""
     if model not in MODELS:
+        if model in registry.RENAMED:
+            registry.get(model)  # the hint naming the new name
         raise DeltarodError(f"unknown model {model!r}; expected one of {', '.join(MODELS)}")
     extra = paper_model.parse_fix(fix) if isinstance(fix, str) else frozenset(fix or ())
-    if model == "exact":
-        if extra and extra != MODELS["exact"]:
-            raise DeltarodError("the exact model has all four switches on already: give --fix with --model paper only")
-        return MODELS["exact"]
+    switches = MODELS[model]
+    if switches:
+        if extra and extra != switches:
+            raise DeltarodError(f"the {model} model has all four switches on already: give the switches with the paper model only")
+        return switches
     return frozenset(paper_model._as_fix(extra))
 
 
 def model_label(fix: frozenset[str]) -> str:
-    """``paper``, ``exact`` or ``paper+rod-inertia+...``."""
+    """``paper``, ``reference`` (all four switches) or ``paper+rod-inertia+...``."""
     fix = frozenset(fix)
     if not fix:
         return "paper"
-    if fix == MODELS["exact"]:
-        return "exact"
+    if fix == MODELS[registry.EXACT]:
+        return registry.EXACT
     return "paper+" + "+".join(s for s in paper_model.SWITCHES if s in fix)
 
 
