@@ -36,7 +36,7 @@ def test_exact_feedforward_tracks_to_the_hold_error(plant):
     """Exact feedforward at mid-period from a consistent start: the zero-order hold's error remains, O(T²): it falls
     by 4x when the servo period halves, and is below 1e-6 rad from 2 kHz on (3.3e-6 at 1 kHz)."""
     gate = trajectories.standard("gate")
-    errs = {rate: np.abs(control.simulate(plant, gate, "exact", servo_rate=rate).error).max() for rate in (1000, 2000, 4000)}
+    errs = {rate: np.abs(control.simulate(plant, gate, "reference", servo_rate=rate).error).max() for rate in (1000, 2000, 4000)}
     assert errs[1000] < 5e-6
     assert errs[2000] < 1e-6 and errs[4000] < 0.3e-6
     assert 3.5 < errs[1000] / errs[2000] < 4.5 and 3.5 < errs[2000] / errs[4000] < 4.5
@@ -47,9 +47,9 @@ def test_exact_discrete_feedforward_tracks_to_the_integration_error(plant):
     feedforward model's RK4 and the plant's remains: below 1e-6 rad at the default 1 kHz and 1 ms plant step, and
     falling as h^4 when the feedforward model's step shrinks against a finer plant."""
     gate = trajectories.standard("gate")
-    default = np.abs(control.simulate(plant, gate, "exact", hold="discrete").error).max()
+    default = np.abs(control.simulate(plant, gate, "reference", hold="discrete").error).max()
     assert default < 1e-6
-    errs = [np.abs(control.simulate(plant, gate, "exact", hold="discrete", plant_dt=2.5e-4, ff_substeps=n).error).max()
+    errs = [np.abs(control.simulate(plant, gate, "reference", hold="discrete", plant_dt=2.5e-4, ff_substeps=n).error).max()
             for n in (1, 2)]
     assert errs[0] < 1e-9 and 8 < errs[0] / errs[1] < 32  # fourth order: ~16x per halving
 
@@ -62,7 +62,7 @@ def test_discrete_hold_needs_the_exact_model(plant):
 def test_pd_only_is_stable_and_worse(plant):
     gate = trajectories.standard("gate")
     pd = control.simulate(plant, gate, "none")
-    exact = control.simulate(plant, gate, "exact")
+    exact = control.simulate(plant, gate, "reference")
     assert np.all(np.isfinite(pd.theta)) and np.abs(pd.error[-1]).max() < np.abs(pd.error).max()  # decays at the end
     assert np.abs(pd.error).max() > 100 * np.abs(exact.error).max()
     assert pd.residual.max() < 1e-9
@@ -71,7 +71,7 @@ def test_pd_only_is_stable_and_worse(plant):
 def test_controller_sees_only_measurements(plant, monkeypatch):
     """Measurement noise changes the commands: the controller acts on the measured angles, not the state."""
     gate = trajectories.standard("line")
-    a = control.simulate(plant, gate, "exact", noise=(1e-4, 0.0), seed=1)
-    b = control.simulate(plant, gate, "exact", noise=(1e-4, 0.0), seed=2)
-    c = control.simulate(plant, gate, "exact")
+    a = control.simulate(plant, gate, "reference", noise=(1e-4, 0.0), seed=1)
+    b = control.simulate(plant, gate, "reference", noise=(1e-4, 0.0), seed=2)
+    c = control.simulate(plant, gate, "reference")
     assert np.abs(a.tau - b.tau).max() > 0.01 and np.abs(c.error).max() < np.abs(a.error).max()

@@ -372,10 +372,10 @@ def test_discrete_hold_tracks_to_the_presets_tolerance(case: Case):
     prm, tr = case.params, case.traj
     scale = prm.I_u / params.preset("paper").I_u
     gains = control.Gains(tuple(k * scale for k in control.Gains().kp), tuple(k * scale for k in control.Gains().kd))
-    same = control.simulate(control.Plant(prm), tr, "exact", hold="discrete", gains=gains)
+    same = control.simulate(control.Plant(prm), tr, "reference", hold="discrete", gains=gains)
     err = float(np.abs(same.error).max())
     smooth = prm.replace(f_c=0.0)
-    fine = control.simulate(control.Plant(smooth), tr, "exact", hold="discrete", plant_dt=2.5e-4, gains=gains)
+    fine = control.simulate(control.Plant(smooth), tr, "reference", hold="discrete", plant_dt=2.5e-4, gains=gains)
     err_fine = float(np.abs(fine.error).max())
     counted("discrete-hold control")
     record("tracking, same steps, rad", err)

@@ -280,8 +280,10 @@ def test_bad_inputs(robot, excite, tmp_path):
     assert fit.rank < len(fit.names)
     with pytest.raises(DeltarodError, match="unknown model"):
         I.model_fix("simple")
-    with pytest.raises(DeltarodError, match="--fix with --model paper"):
-        I.model_fix("exact", "rod-inertia")
+    with pytest.raises(DeltarodError, match="all four switches on already"):
+        I.model_fix("reference", "rod-inertia")
+    with pytest.raises(DeltarodError, match="now called 'reference'"):  # the former name: refused, not reinterpreted
+        I.model_fix("exact")
     with pytest.raises(DeltarodError, match="noise"):
         I.measure(robot, excite, noise=-1.0)
     with pytest.raises(DeltarodError, match="quantization"):
@@ -307,7 +309,7 @@ def test_cli_commands(robot, tmp_path):
                              "--seed", "3", "--out", out] + extra)
         assert r.exit_code == 0, r.output
     out = tmp_path / "id"
-    r = run.invoke(cli, ["identify", "--measured", m, "--measured-without-rod", m0, "--model", "exact",
+    r = run.invoke(cli, ["identify", "--measured", m, "--measured-without-rod", m0, "--model", "reference",
                          "--params", "paper-identified", "--truth", "paper-identified", "--verify", "gate",
                          "--out", str(out)])
     assert r.exit_code == 0, r.output
@@ -350,7 +352,7 @@ def test_identify_from_joint_logs(tmp_path):
     logs.write_log(tmp_path / "l0.csv", logs.synthetic(I.virtual_robot(robot, rod=False), traj))
     out = tmp_path / "id"
     res = CliRunner().invoke(main, ["identify", "--measured", str(tmp_path / "l1.csv"), "--measured-without-rod", str(tmp_path / "l0.csv"),
-                                    "--model", "exact", "--params", "paper-identified", "--out", str(out)])
+                                    "--model", "reference", "--params", "paper-identified", "--out", str(out)])
     assert res.exit_code == 0, res.output
     got = deltarod.load_params(out / "identified.yaml")
     for key in ("m_a", "m_b", "m_l1", "m_l2", "f_v"):

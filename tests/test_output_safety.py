@@ -223,7 +223,7 @@ def test_campaign_failing_at_run_2_writes_nothing(tmp_path, inputs, cached_run):
 
 def test_identify_failing_rerun_keeps_the_earlier_set_and_a_rerun_leaves_no_stale_file(tmp_path, inputs, monkeypatch):
     out = tmp_path / "id"
-    base = ["identify", "--measured", inputs / "measured.csv", "--model", "exact", "--clamp", "--out", out]
+    base = ["identify", "--measured", inputs / "measured.csv", "--model", "reference", "--clamp", "--out", out]
     assert invoke(*base, "--verify", "gate", "--truth", "paper").exit_code == 0
     assert {"identified.yaml", "verification.csv", "report.md"} <= set(own_files(out))
     assert (out / "figures" / "verification.png").exists()
@@ -251,15 +251,15 @@ def test_control_failing_rerun_leaves_nothing_and_a_rerun_replaces_completely(tm
         raise OSError(28, "No space left on device")
 
     monkeypatch.setattr(control, "figure", no_figure)
-    one_error_line(invoke("control", "--trajectory", "gate", "--feedforward", "exact", "--out", out, "--quiet"),
+    one_error_line(invoke("control", "--trajectory", "gate", "--feedforward", "reference", "--out", out, "--quiet"),
                    "No space left on device")
     safety.assert_unchanged(before, tmp_path)  # not metrics.json and the log without the figure
     fresh = tmp_path / "fresh"
     one_error_line(invoke("control", "--trajectory", "gate", "--out", fresh, "--quiet"), "No space left")
     assert not fresh.exists()  # a failing control into a new folder leaves nothing at all
     monkeypatch.undo()
-    assert invoke("control", "--trajectory", "gate", "--feedforward", "exact", "--out", out, "--quiet").exit_code == 0
-    assert sorted(own_files(out)) == ["metrics.json", "tracking.png", "tracking_exact.csv"]
+    assert invoke("control", "--trajectory", "gate", "--feedforward", "reference", "--out", out, "--quiet").exit_code == 0
+    assert sorted(own_files(out)) == ["metrics.json", "tracking.png", "tracking_reference.csv"]
 
 
 def test_urdf_writes_both_files_or_neither(tmp_path, monkeypatch):

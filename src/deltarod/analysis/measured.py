@@ -29,7 +29,6 @@ from ..core.errors import DeltarodError
 from ..core.params import UNITS, Params
 from ..core.terms import TorqueTerms
 from ..core.trajectories import Trajectory
-from ..core import optional
 from ..models import registry
 from . import compare, filters, logs, provenance
 
@@ -76,15 +75,6 @@ class Prediction:
 _ENGINE_NAMES = {"mujoco": "MuJoCo"}
 
 
-def _engine_status(model: registry.Model) -> str | None:
-    """None when the optional engine ``model`` needs imports, else why not (a missing one is skipped quietly)."""
-    try:
-        model.require()
-    except (DeltarodError, ImportError) as exc:
-        return str(exc)
-    return None
-
-
 def predictions(params: Params, traj: Trajectory, mujoco: bool = True) -> tuple[dict[str, Prediction], str]:
     """Every registered model's prediction along ``traj`` (labels in report order: the paper's model as the rungs
     of its ladder) and what became of the models with an optional engine (MuJoCo): evaluated, skipped as not
@@ -101,11 +91,11 @@ def predictions(params: Params, traj: Trajectory, mujoco: bool = True) -> tuple[
         if model.needs:
             if not mujoco:
                 continue
-            why = _engine_status(model)
-            if why is not None:
-                status = why
+            try:
+                engine = model.require()
+            except (DeltarodError, ImportError) as exc:  # an optional engine missing: skipped quietly
+                status = str(exc)
                 continue
-            engine = optional.require(model.needs[0], f"the {model.name} model")
             status = f"{_ENGINE_NAMES.get(model.needs[0], model.needs[0])} {getattr(engine, '__version__', '?')}"
             out[model.name] = Prediction(model.name, model.name, model.kind, (), model.total(params, traj))
             continue

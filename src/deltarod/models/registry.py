@@ -18,11 +18,11 @@ Adding a model is one module and one :func:`register` call (docs/architecture.md
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from types import ModuleType
 from typing import Callable, Iterable, Protocol
 
 import numpy as np
 
-from ..core import optional
 from ..core.errors import DeltarodError, shown
 from ..core.params import Params
 from ..core.terms import TorqueTerms
@@ -51,8 +51,9 @@ class Model:
     as a report names it; ``terms``: ``(params, trajectory, fix) -> TorqueTerms`` (each term (N, 3) N·m);
     ``exact``: it is the specification's exact physics (it must meet the reference to round-off);
     ``switches``: the choices ``fix`` may switch to exact physics (empty: ``fix`` must be empty);
-    ``engines``: what computes it (``numpy``, ``pinocchio``, ``mujoco``); ``needs``: optional modules it imports
-    (:mod:`deltarod.core.optional` names), which may be missing; ``torques``: a faster path to the total torques
+    ``engines``: what computes it (``numpy``, ``pinocchio``, ``mujoco``); ``needs``: the optional modules it imports
+    (:mod:`deltarod.core.optional` names), which may be missing, and ``load``: the function that imports them (it
+    returns the engine's module, or raises a DeltarodError saying how to install it); ``torques``: a faster path to the total torques
     (N, 3) N·m when the terms are not wanted (default: the terms' total); ``paper_switches``: for a model that is
     the paper's model with a set of switches on, that set (what the identification's regressor is built from),
     else None."""
@@ -67,15 +68,20 @@ class Model:
     needs: tuple[str, ...] = ()
     torques: TorquesFunction | None = field(default=None, compare=False)
     paper_switches: frozenset[str] | None = None
+    load: Callable[[], ModuleType] | None = field(default=None, compare=False)
 
     def available(self) -> bool:
-        """Whether every optional module the model needs is installed."""
-        return all(optional.available(m) is not None for m in self.needs)
+        """Whether the optional modules the model needs are installed."""
+        try:
+            self.require()
+        except (DeltarodError, ImportError):
+            return False
+        return True
 
-    def require(self) -> None:
-        """Raise a :class:`DeltarodError` with the install hint when a module the model needs is missing."""
-        for m in self.needs:
-            optional.require(m, f"the {self.name} model")
+    def require(self) -> ModuleType | None:
+        """The optional engine's module (None for a model that needs none); a :class:`DeltarodError` with the
+        install hint when it is missing."""
+        return self.load() if self.load is not None else None
 
     def fix(self, fix: Iterable[str] | str | None = None) -> frozenset[str]:
         """The switches ``fix`` (a set, or text such as ``rod-inertia,platform-mass`` or ``all``) checked against
@@ -195,7 +201,8 @@ def _builtins() -> tuple[Model, ...]:
         Model("traditional", "the paper's Delta model without the telescopic rod (eq. 39)",
               "paper's model without the rod (eq. 39)", _traditional_terms, torques=_traditional_torques),
         Model("mujoco", "the exact model computed with MuJoCo (needs deltarod[mujoco])", "exact (MuJoCo)", _mujoco_terms,
-              exact=True, engines=("mujoco",), needs=("mujoco",), torques=_mujoco_torques),
+              exact=True, engines=("mujoco",), needs=("mujoco",), torques=_mujoco_torques,
+              load=mujoco_reference.import_mujoco),
     )
 
 
