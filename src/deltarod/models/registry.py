@@ -17,9 +17,9 @@ Adding a model is one module and one :func:`register` call (docs/architecture.md
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from types import ModuleType
-from collections.abc import Callable, Iterable
 from typing import Protocol
 
 import numpy as np
