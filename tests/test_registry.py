@@ -23,8 +23,13 @@ def _static_terms(params, traj, fix):
     return TorqueTerms(traj.t, {k: pt[k] if k in GRAVITY else np.zeros_like(pt[k]) for k in TERM_NAMES})
 
 
-TOY = registry.Model("static-toy", "the paper's gravity terms only (a toy model of tests/test_registry.py)",
-                     "gravity only", _static_terms, switches=("rod-inertia",))
+TOY = registry.Model(
+    "static-toy",
+    "the paper's gravity terms only (a toy model of tests/test_registry.py)",
+    "gravity only",
+    _static_terms,
+    switches=("rod-inertia",),
+)
 
 
 @pytest.fixture
@@ -97,12 +102,26 @@ def test_a_registered_model_is_offered_by_the_commands_and_computed(toy, tmp_pat
     """Adding a model is one registration: `torques --model`, `control --feedforward` and `viz --color-by` offer
     it, and `torques` computes it (terms and torques); once unregistered it is gone again."""
     run = CliRunner()
-    for cmd, opt in (("torques", "--model"), ("control", "--feedforward"), ("viz", "--color-by")):
+    for cmd in ("torques", "control", "viz"):  # --model, --feedforward, --color-by
         res = run.invoke(main, [cmd, "--help"])
         assert res.exit_code == 0 and "static-toy" in res.output, (cmd, res.output)
     out, terms = tmp_path / "tau.csv", tmp_path / "terms.csv"
-    res = run.invoke(main, ["torques", "--trajectory", "gate", "--model", "static-toy", "--fix", "rod-inertia",
-                            "--out", str(out), "--terms", str(terms)])
+    res = run.invoke(
+        main,
+        [
+            "torques",
+            "--trajectory",
+            "gate",
+            "--model",
+            "static-toy",
+            "--fix",
+            "rod-inertia",
+            "--out",
+            str(out),
+            "--terms",
+            str(terms),
+        ],
+    )
     assert res.exit_code == 0, res.output
     prm, tr = preset("paper"), trajectories.standard("gate")
     pt = paper_model.terms(prm, tr, {"rod-inertia"})
@@ -110,8 +129,10 @@ def test_a_registered_model_is_offered_by_the_commands_and_computed(toy, tmp_pat
     expected = sum(pt[k] for k in GRAVITY)
     assert t.shape == (601,) and np.abs(tau - expected).max() < 1e-12
     assert np.abs(read_terms(terms)["arms_inertia"]).max() == 0.0
-    res = run.invoke(main, ["torques", "--trajectory", "gate", "--model", "static-toy", "--fix", "exact-bars",
-                            "--out", str(tmp_path / "bad.csv")])
+    res = run.invoke(
+        main,
+        ["torques", "--trajectory", "gate", "--model", "static-toy", "--fix", "exact-bars", "--out", str(tmp_path / "bad.csv")],
+    )
     assert res.exit_code != 0 and "no switch 'exact-bars'" in res.output and not (tmp_path / "bad.csv").exists()
     registry.unregister(toy.name)
     try:

@@ -38,7 +38,7 @@ class ModelChoice(click.Choice):
         self.before, self.after, self.only = before, after, only
         super().__init__(())
 
-    @property  # type: ignore[override]
+    @property
     def choices(self) -> tuple[str, ...]:
         models = tuple(m.name for m in registry.models() if self.only is None or self.only(m))
         return self.before + models + self.after

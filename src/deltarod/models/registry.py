@@ -54,10 +54,10 @@ class Model:
     ``switches``: the choices ``fix`` may switch to exact physics (empty: ``fix`` must be empty);
     ``engines``: what computes it (``numpy``, ``pinocchio``, ``mujoco``); ``needs``: the optional modules it imports
     (:mod:`deltarod.core.optional` names), which may be missing, and ``load``: the function that imports them (it
-    returns the engine's module, or raises a DeltarodError saying how to install it); ``torques``: a faster path to the total torques
-    (N, 3) N·m when the terms are not wanted (default: the terms' total); ``paper_switches``: for a model that is
-    the paper's model with a set of switches on, that set (what the identification's regressor is built from),
-    else None."""
+    returns the engine's module, or raises a DeltarodError saying how to install it); ``torques``: a faster path to
+    the total torques (N, 3) N·m when the terms are not wanted (default: the terms' total); ``paper_switches``: for
+    a model that is the paper's model with a set of switches on, that set (what the identification's regressor is
+    built from), else None."""
 
     name: str
     description: str
@@ -194,16 +194,42 @@ def _mujoco_torques(params: Params, traj: Trajectory, fix: frozenset[str]) -> np
 
 def _builtins() -> tuple[Model, ...]:
     return (
-        Model(EXACT, "the exact model, Pinocchio's closed loop", "exact (Pinocchio closed loop)", _reference_terms,
-              exact=True, engines=("pinocchio",), torques=_reference_torques,
-              paper_switches=frozenset(paper_model.SWITCHES)),
-        Model("paper", "Zhang et al.'s model (its switches make some of its choices exact)", "paper's model",
-              _paper_terms, switches=tuple(paper_model.SWITCHES), paper_switches=frozenset()),
-        Model("traditional", "the paper's Delta model without the telescopic rod (eq. 39)",
-              "paper's model without the rod (eq. 39)", _traditional_terms, torques=_traditional_torques),
-        Model("mujoco", "the exact model computed with MuJoCo (needs deltarod[mujoco])", "exact (MuJoCo)", _mujoco_terms,
-              exact=True, engines=("mujoco",), needs=("mujoco",), torques=_mujoco_torques,
-              load=mujoco_reference.import_mujoco),
+        Model(
+            EXACT,
+            "the exact model, Pinocchio's closed loop",
+            "exact (Pinocchio closed loop)",
+            _reference_terms,
+            exact=True,
+            engines=("pinocchio",),
+            torques=_reference_torques,
+            paper_switches=frozenset(paper_model.SWITCHES),
+        ),
+        Model(
+            "paper",
+            "Zhang et al.'s model (its switches make some of its choices exact)",
+            "paper's model",
+            _paper_terms,
+            switches=tuple(paper_model.SWITCHES),
+            paper_switches=frozenset(),
+        ),
+        Model(
+            "traditional",
+            "the paper's Delta model without the telescopic rod (eq. 39)",
+            "paper's model without the rod (eq. 39)",
+            _traditional_terms,
+            torques=_traditional_torques,
+        ),
+        Model(
+            "mujoco",
+            "the exact model computed with MuJoCo (needs deltarod[mujoco])",
+            "exact (MuJoCo)",
+            _mujoco_terms,
+            exact=True,
+            engines=("mujoco",),
+            needs=("mujoco",),
+            torques=_mujoco_torques,
+            load=mujoco_reference.import_mujoco,
+        ),
     )
 
 

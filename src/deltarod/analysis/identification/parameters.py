@@ -36,7 +36,8 @@ def model_fix(model: str = "paper", fix: Iterable[str] | str | None = None) -> f
     switches = MODELS[model]
     if switches:
         if extra and extra != switches:
-            raise DeltarodError(f"the {model} model has all four switches on already: give the switches with the paper model only")
+            raise DeltarodError(f"the {model} model has all four switches on already: "
+                                "give the switches with the paper model only")
         return switches
     return frozenset(paper_model._as_fix(extra))
 
