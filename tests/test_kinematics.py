@@ -287,3 +287,34 @@ def test_platform_motion_inverts_joint_motion(paper, gate):
     assert np.abs(p - gate.p).max() < 1e-12
     assert np.abs(v - gate.v).max() < 1e-12 * max(1.0, np.abs(gate.v).max())
     assert np.abs(a - gate.a).max() < 1e-10 * max(1.0, np.abs(gate.a).max())
+
+
+def test_leg_motion_is_joint_motion_on_arrays_and_on_floats(paper, poses):
+    """The scalar layout (kinematics.leg_motion, the paper model's path) and the vectorized one
+    (joint_motion, the reference's) are the same equations: they agree to round-off (1e-12 relative to the
+    largest value of each quantity; the formulas group the same terms differently), on (N,) arrays and on
+    one sample as Python floats."""
+    rng = np.random.default_rng(16)
+    p = poses[:2000]
+    v, a = rng.normal(0, 1.0, p.shape), rng.normal(0, 10.0, p.shape)
+    jm = K.joint_motion(paper, p, v, a)
+    k = K.leg_constants(paper)
+    cols = [*p.T, *v.T, *a.T]
+    sums = (np.einsum("ni,ni->n", p, p), np.einsum("ni,ni->n", p, v), np.einsum("ni,ni->n", p, a),
+            np.einsum("ni,ni->n", v, v))
+    for i in range(3):
+        lm = K.leg_motion(k, K.ARRAY, i, *cols, *sums)
+        for got, want in ((lm.theta, jm.theta[:, i]), (lm.dtheta, jm.dtheta[:, i]), (lm.ddtheta, jm.ddtheta[:, i]),
+                          (lm.st, jm.legs.st[:, i]), (np.column_stack(lm.s), jm.legs.s[:, i])):
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * np.abs(want).max())
+        one = K.leg_motion(k, K.SCALAR, i, *(float(c[7]) for c in cols), *(float(s[7]) for s in sums))
+        assert isinstance(one.theta, float) and isinstance(one.ddtheta, float)
+        assert one.theta == pytest.approx(jm.theta[7, i], abs=1e-12)
+        assert one.ddtheta == pytest.approx(jm.ddtheta[7, i], rel=1e-12, abs=1e-12)
+
+
+def test_leg_motion_refuses_out_of_reach(paper):
+    k = K.leg_constants(paper)
+    far = (0.0, 0.0, -5.0)
+    with pytest.raises(K.NoSolution):
+        K.leg_motion(k, K.SCALAR, 0, *far, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 25.0, 0.0, 0.0, 0.0)

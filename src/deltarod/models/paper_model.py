@@ -77,7 +77,6 @@ call cheap. No per-sample Python loop.
 from __future__ import annotations
 
 import functools
-import math
 from dataclasses import dataclass
 from typing import Iterable
 
@@ -116,7 +115,8 @@ def parse_fix(text: str) -> frozenset[str]:
     return frozenset(parts)
 
 
-def _as_fix(fix) -> frozenset[str]:
+def as_fix(fix: Iterable[str] | str) -> frozenset[str]:
+    """Switches from text (:func:`parse_fix`) or from a set of names, checked against :data:`SWITCHES`."""
     if isinstance(fix, str):
         return parse_fix(fix)
     fix = frozenset(fix)
@@ -129,16 +129,10 @@ def _as_fix(fix) -> frozenset[str]:
 # --------------------------------------------------------------------------------------------- constants
 @dataclass(frozen=True)
 class _Consts:
+    legs: kinematics.LegConstants  # the legs' geometry, for kinematics.leg_motion
     a: float
-    b: float
-    a2: float
-    rR: float          # r - R
-    G0: float          # a^2 + (r - R)^2 - b^2
-    st_tol: float      # kinematics' singular-leg threshold 1e-9 a b
     reach: float       # l1 + l2
     rod_min: float     # max(l1, l2): the rod can follow only max(l1, l2) <= |P| <= l1 + l2
-    ux: tuple[float, float, float]
-    uy: tuple[float, float, float]
     g: float
     mag_a: float       # m_a g a_c (m_a g a / 2 for the uniform arm)
     I_arm: float       # I_m + I_ac + m_a a_c^2 (I_m + m_a a^2/3 for the uniform arm)
@@ -158,41 +152,16 @@ class _Consts:
 
 @functools.lru_cache(maxsize=64)
 def _consts(p: Params) -> _Consts:
-    al = [math.radians(x) for x in p.alpha_deg]
+    legs = kinematics.leg_constants(p)
     return _Consts(
-        a=p.a, b=p.b, a2=p.a * p.a, rR=p.r - p.R, G0=p.a**2 + (p.r - p.R) ** 2 - p.b**2, st_tol=1e-9 * p.a * p.b,
-        reach=p.l1 + p.l2, rod_min=max(p.l1, p.l2), ux=tuple(math.cos(x) for x in al), uy=tuple(math.sin(x) for x in al), g=p.g,
+        legs=legs, a=p.a, reach=p.l1 + p.l2, rod_min=max(p.l1, p.l2), g=p.g,
         mag_a=p.arm_gravity_moment, I_arm=p.I_m + p.arm_inertia, m_b=p.m_b, mbga=p.m_b * p.g * p.a,
         mba2=p.m_b * p.a**2, m_p=p.m_p, m_l2=p.m_l2, l2=p.l2, I1=p.m_l1 * p.l1**2 / 3,
         K0=p.m_l1 * p.l1 / 2 - p.m_l2 * p.l2 / 2, I2c=p.m_l2 * p.l2**2 / 3, c_d=p.c_d, f_v=p.f_v, f_c=p.f_c)
 
 
-class _Scalar:
-    """Scalar namespace: one sample as Python floats."""
-
-    sqrt, atan2, cos, sin = math.sqrt, math.atan2, math.cos, math.sin
-
-    @staticmethod
-    def sign(x: float) -> float:
-        return float((x > 0) - (x < 0))
-
-    @staticmethod
-    def all(c) -> bool:
-        return bool(c)
-
-
-class _Array:
-    """Array namespace: N samples as (N,) numpy arrays."""
-
-    sqrt, atan2, cos, sin, sign = np.sqrt, np.arctan2, np.cos, np.sin, np.sign
-
-    @staticmethod
-    def all(c) -> bool:
-        return bool(np.all(c))
-
-
-class _Bad(Exception):
-    """Internal: a sample is out of reach; the caller lets :mod:`deltarod.robots.delta_rod.kinematics` word the error."""
+_Scalar, _Array = kinematics.SCALAR, kinematics.ARRAY
+_Bad = kinematics.NoSolution  # a sample out of reach: kinematics.trajectory_joints words the error
 
 
 # --------------------------------------------------------------------------------------------- the rod
@@ -252,7 +221,7 @@ def _rod(k: _Consts, xp, x, y, z, vx, vy, vz, ax, ay, az, l, pp, pv, vv, pa, ri:
 def _core(k: _Consts, xp, x, y, z, vx, vy, vz, ax, ay, az, fix: frozenset, rod: bool, want_rod: bool = False):
     """Torque terms as {name: (leg 1, leg 2, leg 3)} (scalars or (N,) arrays), and the rod's parts."""
     ri, rm, pm, eb = ("rod-inertia" in fix, "rod-metric" in fix, "platform-mass" in fix, "exact-bars" in fix)
-    a, a2, g = k.a, k.a2, k.g
+    a, g = k.a, k.g
     pp = x * x + y * y + z * z
     pv = x * vx + y * vy + z * vz
     pa = x * ax + y * ay + z * az
@@ -264,31 +233,11 @@ def _core(k: _Consts, xp, x, y, z, vx, vy, vz, ax, ay, az, fix: frozenset, rod: 
     rows, scale, dths = [], [], []
     sbx = sby = sbz = 0.0  # sum over legs of the elbow accelerations (exact bars)
     for i in range(3):
-        ux, uy = k.ux[i], k.uy[i]
-        # inverse kinematics (eqs. 6-14, loop closed again per the specification): E cos + F sin = G in tan(theta/2)
-        pu0 = x * ux + y * uy
-        pu = pu0 + k.rR  # eq. (6): P in leg i's frame
-        E = 2.0 * a * pu
-        Fk = -2.0 * a * z
-        G = k.G0 + pp + 2.0 * k.rR * pu0
-        disc = E * E + Fk * Fk - G * G
-        if not xp.all(disc >= 0.0):
-            raise _Bad
-        th = 2.0 * xp.atan2(G - E, Fk + xp.sqrt(disc))  # eqs. (13)-(14), elbow out
-        c, sn = xp.cos(th), xp.sin(th)
-        st = -a * (sn * pu + c * z)  # s_i . dB_i/dtheta_i, s_i = C_i - B_i
-        if not xp.all(abs(st) >= k.st_tol):
-            raise _Bad
-        kk = k.rR - a * c
-        uv = vx * ux + vy * uy
-        ua = ax * ux + ay * uy
-        dth = (pv + kk * uv + a * sn * vz) / st  # eq. (18): dtheta = J_r v, row i = s_i^T / (s_i . dB_i)
-        dBv = -a * (sn * uv + c * vz)
-        w2 = vv - 2.0 * dth * dBv + a2 * dth * dth  # |ds/dt|^2
-        sddB = -a * (c * pu - sn * z - a)
-        ddth = (w2 + pa + kk * ua + a * sn * az - sddB * dth * dth) / st
-        rows.append((x + kk * ux, y + kk * uy, z + a * sn))  # s_i
-        scale.append(st)
+        ux, uy = k.legs.ux[i], k.legs.uy[i]
+        lm = kinematics.leg_motion(k.legs, xp, i, x, y, z, vx, vy, vz, ax, ay, az, pp, pv, pa, vv)
+        c, sn, ddth, dth, ua = lm.cos, lm.sin, lm.ddtheta, lm.dtheta, lm.ua
+        rows.append(lm.s)
+        scale.append(lm.st)
         dths.append(dth)
         # upper arm with rotor (eqs. 36, 38): exact
         T["arms_gravity"][i] = -k.mag_a * c
@@ -370,7 +319,7 @@ def _columns(traj: Trajectory):
 def _evaluate(params: Params, traj: Trajectory, fix, rod: bool, want_rod: bool = False):
     """The terms as {name: (leg 1, leg 2, leg 3)} (floats for one sample, else (N,) arrays) and the rod's parts."""
     k = _consts(params)
-    fix = _as_fix(fix)
+    fix = as_fix(fix)
     limits.check_motion(traj)  # the reference refuses the same (kinematics.trajectory_joints)
     try:
         if traj.t.shape[0] == 1 and not want_rod:
@@ -446,7 +395,7 @@ class RodState:
 
 def rod_state(params: Params, traj: Trajectory, fix: Iterable[str] | str = frozenset()) -> RodState:
     """The rod's coordinates, rates, generalized forces and platform force along ``traj`` (see :class:`RodState`)."""
-    fix = _as_fix(fix)
+    fix = as_fix(fix)
     T, parts = _evaluate(params, traj, fix, True, want_rod=True)
     n = traj.t.shape[0]
     P = {key: _stack(n, val) for key, val in parts.items()}
@@ -463,7 +412,7 @@ def lagrangian(params: Params, phi: np.ndarray, dphi: np.ndarray, fix: Iterable[
     """The rod's Lagrangian L = Gamma - E (eq. 31, J) at Phi (N, 3), dPhi (N, 3) of system 2, with the switches
     ``rod-inertia`` and ``rod-metric`` taken into account (for checks: xi is its Euler-Lagrange expression,
     plus the slide damping c_d dl)."""
-    fix = _as_fix(fix)
+    fix = as_fix(fix)
     phi, dphi = np.atleast_2d(np.asarray(phi, dtype=float)), np.atleast_2d(np.asarray(dphi, dtype=float))
     l, th, ph = phi.T
     dl, dth, dph = dphi.T

@@ -33,7 +33,7 @@ def model_fix(model: str = "paper", fix: Iterable[str] | str | None = None) -> f
         if extra and extra != MODELS["exact"]:
             raise DeltarodError("the exact model has all four switches on already: give --fix with --model paper only")
         return MODELS["exact"]
-    return frozenset(paper_model._as_fix(extra))
+    return frozenset(paper_model.as_fix(extra))
 
 
 def model_label(fix: frozenset[str]) -> str:
@@ -48,7 +48,7 @@ def model_label(fix: frozenset[str]) -> str:
 
 def parameter_names(fix: Iterable[str] | str = frozenset(), delta: bool = True, rod: bool = True) -> tuple[str, ...]:
     """The parameters of the model with switches ``fix``: ``m_p`` only with ``platform-mass``."""
-    fix = paper_model._as_fix(fix)
+    fix = paper_model.as_fix(fix)
     keep = (DELTA if delta else ()) + (ROD if rod else ())
     return tuple(k for k in keep if k != "m_p" or "platform-mass" in fix)
 

@@ -59,7 +59,7 @@ def regressor(base: Params, traj: Trajectory, fix: Iterable[str] | str = frozens
     the friction term at f_v = 1, f_c = 0 is ``dθ`` and f_c's column ``sign(dθ)``; the rod's terms at
     (m_l1, m_l2, c_d) = (1, 0, 1) and (0, 1, 0). Raises :class:`~deltarod.core.errors.UnreachableError` naming the
     first sample out of reach."""
-    fix = paper_model._as_fix(fix)
+    fix = paper_model.as_fix(fix)
     names = tuple(parameter_names(fix) if names is None else names)
     one, two = _unit_sets(base)
     T1 = paper_model.terms(one, traj, fix)
@@ -82,7 +82,7 @@ def regressor(base: Params, traj: Trajectory, fix: Iterable[str] | str = frozens
 def rod_regressor_xi(base: Params, traj: Trajectory, fix: Iterable[str] | str = frozenset()) -> np.ndarray:
     """Eq. (45)'s K along ``traj`` from the model itself: (N, 3, 3), ``K[n] @ (m_l1, m_l2, c_d) = xi[n]`` with
     xi = (xi_l, xi_theta, xi_phi) the rod's generalized forces in system 2 (eq. 32, with the rod switches of ``fix``)."""
-    fix = paper_model._as_fix(fix)
+    fix = paper_model.as_fix(fix)
     one, two = _unit_sets(base)
     s1 = paper_model.rod_state(one, traj, fix)
     s2 = paper_model.rod_state(two, traj, fix)

@@ -76,7 +76,7 @@ def identify(measured: Measurement, base: Params, fix: Iterable[str] | str = fro
     ``base`` gives the geometry, g, the prior of parameters that cannot be identified alone, and the values of
     those not identified. Raises :class:`~deltarod.core.errors.DeltarodError` on bad input (out of reach,
     too few samples, unknown space)."""
-    fix = paper_model._as_fix(fix)
+    fix = paper_model.as_fix(fix)
     if rod_space not in ("torque", "xi"):
         raise DeltarodError(f"rod_space must be 'torque' or 'xi', got {rod_space!r}")
     all_names = parameter_names(fix)

@@ -1,14 +1,21 @@
 """Delta kinematics, vectorized over N samples: inverse (eqs. 6-14), forward (eq. 1), the Jacobian J_r
 (eq. 18) and joint rates and accelerations.
 
+Two arithmetic layouts of the same equations: the vectorized one (:func:`joint_motion`, arrays of legs,
+with errors that name the sample and leg) and :func:`leg_motion`, one leg in scalar arithmetic that runs on
+(N,) arrays or on Python floats (:data:`ARRAY`, :data:`SCALAR`), which keeps a one-sample call cheap (the
+paper model's path); they agree to round-off (tests/test_kinematics.py).
+
 Conventions (docs/specification.md): ``A_i = R u_i``; ``B_i = A_i + a (cos theta_i u_i - sin theta_i e_z)``;
 ``C_i = P + r u_i``; ``|B_i - C_i| = b``. Arrays of legs put the leg on axis -2: (N, 3 legs, 3 xyz).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -198,6 +205,113 @@ def trajectory_joints(params: Params, traj) -> JointMotion:
     jm = joint_motion(params, traj.p, traj.v, traj.a, traj.t)
     require_finite("joint motion", {"theta": jm.theta, "dtheta": jm.dtheta, "ddtheta": jm.ddtheta}, traj.t, traj.sample_text)
     return jm
+
+
+# ------------------------------------------------------------------------------ one leg in scalar arithmetic
+class _ScalarMath:
+    """Scalar namespace: one sample as Python floats."""
+
+    sqrt, atan2, cos, sin = math.sqrt, math.atan2, math.cos, math.sin
+
+    @staticmethod
+    def sign(x: float) -> float:
+        return float((x > 0) - (x < 0))
+
+    @staticmethod
+    def all(c) -> bool:
+        return bool(c)
+
+
+class _ArrayMath:
+    """Array namespace: N samples as (N,) numpy arrays."""
+
+    sqrt, atan2, cos, sin, sign = np.sqrt, np.arctan2, np.cos, np.sin, np.sign
+
+    @staticmethod
+    def all(c) -> bool:
+        return bool(np.all(c))
+
+
+#: The math of :func:`leg_motion` on Python floats (one sample) and on (N,) numpy arrays.
+SCALAR, ARRAY = _ScalarMath, _ArrayMath
+
+
+class NoSolution(Exception):
+    """Raised by :func:`leg_motion` where a sample is out of the leg's reach or the leg is singular; it carries
+    nothing: the caller words the error with :func:`trajectory_joints` (sample, time, leg, how far)."""
+
+
+@dataclass(frozen=True)
+class LegConstants:
+    """The geometry :func:`leg_motion` uses: a, a², r - R (m, m², m), ``G0 = a² + (r - R)² - b²`` (m²), the
+    singular-leg threshold ``1e-9 a b`` (m²) of :func:`leg_geometry`, and the legs' radial unit vectors (x, y)."""
+
+    a: float
+    a2: float
+    rR: float
+    G0: float
+    st_tol: float
+    ux: tuple[float, float, float]
+    uy: tuple[float, float, float]
+
+
+@functools.lru_cache(maxsize=64)
+def leg_constants(params: Params) -> LegConstants:
+    """:class:`LegConstants` of ``params`` (cached)."""
+    al = [math.radians(x) for x in params.alpha_deg]
+    a, b, rR = params.a, params.b, params.r - params.R
+    return LegConstants(a, a * a, rR, a**2 + rR**2 - b**2, 1e-9 * a * b,
+                        tuple(math.cos(x) for x in al), tuple(math.sin(x) for x in al))
+
+
+class LegMotion(NamedTuple):
+    """One leg at each sample (floats or (N,) arrays): ``theta`` rad, its ``cos`` and ``sin``, ``st = s·dB/dtheta``
+    (m²), ``dtheta`` rad/s, ``ddtheta`` rad/s², the bar vector ``s = C_i - B_i`` (x, y, z) m, ``kk = r - R -
+    a cos theta`` m, and the platform's velocity ``uv`` (m/s) and acceleration ``ua`` (m/s²) along u_i."""
+
+    theta: object
+    cos: object
+    sin: object
+    st: object
+    dtheta: object
+    ddtheta: object
+    s: tuple
+    kk: object
+    uv: object
+    ua: object
+
+
+def leg_motion(k: LegConstants, xp, i: int, x, y, z, vx, vy, vz, ax, ay, az, pp, pv, pa, vv) -> LegMotion:
+    """Leg ``i`` (0-based) at platform position (x, y, z) m, velocity (vx, vy, vz) m/s, acceleration
+    (ax, ay, az) m/s², with ``pp = |P|²``, ``pv = P·v``, ``pa = P·a``, ``vv = |v|²``: the inverse kinematics
+    (eqs. 6-14, the loop closed again: docs/paper-errata.md), dtheta = J_r v (eq. 18) and ddtheta, as
+    :func:`joint_motion` computes them. ``xp`` is :data:`SCALAR` or :data:`ARRAY`. Raises :class:`NoSolution`
+    out of reach or at a singular leg."""
+    a = k.a
+    ux, uy = k.ux[i], k.uy[i]
+    # inverse kinematics: E cos + F sin = G, solved in tan(theta/2)
+    pu0 = x * ux + y * uy
+    pu = pu0 + k.rR  # eq. (6): P in leg i's frame
+    E = 2.0 * a * pu
+    Fk = -2.0 * a * z
+    G = k.G0 + pp + 2.0 * k.rR * pu0
+    disc = E * E + Fk * Fk - G * G
+    if not xp.all(disc >= 0.0):
+        raise NoSolution
+    th = 2.0 * xp.atan2(G - E, Fk + xp.sqrt(disc))  # eqs. (13)-(14), elbow out
+    c, sn = xp.cos(th), xp.sin(th)
+    st = -a * (sn * pu + c * z)  # s_i . dB_i/dtheta_i, s_i = C_i - B_i
+    if not xp.all(abs(st) >= k.st_tol):
+        raise NoSolution
+    kk = k.rR - a * c
+    uv = vx * ux + vy * uy
+    ua = ax * ux + ay * uy
+    dth = (pv + kk * uv + a * sn * vz) / st  # eq. (18): dtheta = J_r v, row i = s_i^T / (s_i . dB_i)
+    dBv = -a * (sn * uv + c * vz)
+    w2 = vv - 2.0 * dth * dBv + k.a2 * dth * dth  # |ds/dt|^2
+    sddB = -a * (c * pu - sn * z - a)
+    ddth = (w2 + pa + kk * ua + a * sn * az - sddB * dth * dth) / st
+    return LegMotion(th, c, sn, st, dth, ddth, (x + kk * ux, y + kk * uy, z + a * sn), kk, uv, ua)
 
 
 # ------------------------------------------------------------------------------------------- reach

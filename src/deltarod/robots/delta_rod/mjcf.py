@@ -50,7 +50,7 @@ from ...core.errors import UnreachableError
 from ...core.files import write_text_atomic
 from ...core.params import Params
 from . import kinematics
-from .description import PLATFORM_ROT_INERTIA, SIDES, _f, _vec
+from .description import PLATFORM_ROT_INERTIA, SIDES, fmt, fmt_vec
 
 MJCF_NAME = "deltarod.xml"
 #: Inertia (kg·m²) given to a slender body about its own axis, where the specification has none (MuJoCo refuses 0).
@@ -115,22 +115,22 @@ def closure_sites(params: Params) -> list[tuple[str, str, str]]:
 
 def _inertial(pad: str, inertial: Inertial) -> str:
     mass, diag = floored_inertia(inertial.mass, inertial.diag)
-    return f'{pad}<inertial pos="{_vec(inertial.com)}" mass="{_f(mass)}" diaginertia="{_vec(diag)}"/>\n'
+    return f'{pad}<inertial pos="{fmt_vec(inertial.com)}" mass="{fmt(mass)}" diaginertia="{fmt_vec(diag)}"/>\n'
 
 
 def _joint(pad: str, name: str, kind: str, axis, lo: float, hi: float, damping: float = 0.0,
            frictionloss: float = 0.0) -> str:
-    extra = (f' damping="{_f(damping)}"' if damping else "") + (f' frictionloss="{_f(frictionloss)}"' if frictionloss else "")
-    return f'{pad}<joint name={quoteattr(name)} type="{kind}" axis="{_vec(axis)}" range="{_f(lo)} {_f(hi)}"{extra}/>\n'
+    extra = (f' damping="{fmt(damping)}"' if damping else "") + (f' frictionloss="{fmt(frictionloss)}"' if frictionloss else "")
+    return f'{pad}<joint name={quoteattr(name)} type="{kind}" axis="{fmt_vec(axis)}" range="{fmt(lo)} {fmt(hi)}"{extra}/>\n'
 
 
 def _capsule(pad: str, a, b, radius: float, rgba: str) -> str:
-    return (f'{pad}<geom type="capsule" fromto="{_vec(tuple(a) + tuple(b))}" size="{_f(radius)}" rgba="{rgba}" '
+    return (f'{pad}<geom type="capsule" fromto="{fmt_vec(tuple(a) + tuple(b))}" size="{fmt(radius)}" rgba="{rgba}" '
             f'contype="0" conaffinity="0"/>\n')
 
 
 def _cylinder(pad: str, pos, radius: float, half: float, rgba: str, quat=(1, 0, 0, 0)) -> str:
-    return (f'{pad}<geom type="cylinder" pos="{_vec(pos)}" quat="{_vec(quat)}" size="{_f(radius)} {_f(half)}" '
+    return (f'{pad}<geom type="cylinder" pos="{fmt_vec(pos)}" quat="{fmt_vec(quat)}" size="{fmt(radius)} {fmt(half)}" '
             f'rgba="{rgba}" contype="0" conaffinity="0"/>\n')
 
 
@@ -158,7 +158,7 @@ def build(params: Params) -> str:
            "     URDF's tree, names and inertias, closures as equality constraints. Do not edit by hand. -->\n",
            '<mujoco model="deltarod">\n',
            '  <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>\n',
-           f'  <option gravity="0 0 {_f(-p.g)}"/>\n',
+           f'  <option gravity="0 0 {fmt(-p.g)}"/>\n',
            "  <worldbody>\n",
            '    <body name="base">\n',
            '      <inertial pos="0 0 0" mass="0" diaginertia="0 0 0"/>\n',
@@ -167,7 +167,7 @@ def build(params: Params) -> str:
         arm = f"upper_arm_{i}"
         A = p.R * u[i - 1]
         quat = (math.cos(alpha / 2), 0.0, 0.0, math.sin(alpha / 2))  # the arm frame: x radial, y = v_i
-        out.append(f'      <body name="{arm}" pos="{_vec(A)}" quat="{_vec(quat)}">\n')
+        out.append(f'      <body name="{arm}" pos="{fmt_vec(A)}" quat="{fmt_vec(quat)}">\n')
         pad = "        "
         out.append(_joint(pad, f"motor_{i}", "hinge", (0, 1, 0), -math.pi, math.pi, p.f_v, p.f_c))
         out.append(_inertial(pad, inert[arm]))
@@ -175,7 +175,7 @@ def build(params: Params) -> str:
         out.append(_cylinder(pad, (0, 0, 0), 0.03, 0.025, DARK, (math.cos(half_pi / 2), math.sin(half_pi / 2), 0, 0)))
         for side, s in SIDES:
             bar = f"bar_{i}_{side}"
-            out.append(f'{pad}<body name="{bar}_cross" pos="{_vec((p.a, s * p.h, 0.0))}">\n')
+            out.append(f'{pad}<body name="{bar}_cross" pos="{fmt_vec((p.a, s * p.h, 0.0))}">\n')
             out.append(_joint(pad + "  ", f"{bar}_swing", "hinge", (0, 1, 0), -math.pi, math.pi))
             out.append(_inertial(pad + "  ", inert[f"{bar}_cross"]))
             out.append(f'{pad}  <body name="{bar}">\n')
@@ -183,7 +183,7 @@ def build(params: Params) -> str:
             out.append(_joint(q, f"{bar}_tilt", "hinge", (1, 0, 0), -half_pi, half_pi))
             out.append(_inertial(q, inert[bar]))
             out.append(_capsule(q, (0, 0, 0), (0, 0, -p.b), 0.006, GREY))
-            out.append(f'{q}<site name="closure_{bar}_end_a" pos="{_vec((0.0, 0.0, -p.b))}" size="0.012" rgba="{ORANGE}"/>\n')
+            out.append(f'{q}<site name="closure_{bar}_end_a" pos="{fmt_vec((0.0, 0.0, -p.b))}" size="0.012" rgba="{ORANGE}"/>\n')
             out.append(f"{pad}  </body>\n{pad}</body>\n")
         out.append("      </body>\n")
     # telescopic rod: universal joint at O, upper rod along -z from O, lower rod sliding out of it (q = l)
@@ -201,14 +201,14 @@ def build(params: Params) -> str:
     out.append('            <site name="closure_rod_end_a" pos="0 0 0" size="0.012"/>\n')
     out.append("          </body>\n        </body>\n      </body>\n    </body>\n")
     # platform: a point mass at P, free (a free joint must be a top-level body in MuJoCo), held by the closures
-    out.append(f'    <body name="platform" pos="{_vec(_home(p))}">\n')
+    out.append(f'    <body name="platform" pos="{fmt_vec(_home(p))}">\n')
     out.append('      <freejoint name="platform_free"/>\n')
     out.append(_inertial("      ", inert["platform"]))
     out.append(_cylinder("      ", (0, 0, 0), p.r + 0.015, 0.006, GREEN))
     for i in (1, 2, 3):
         for side, s in SIDES:
             pt = p.r * u[i - 1] + s * p.h * v[i - 1]
-            out.append(f'      <site name="closure_bar_{i}_{side}_end_b" pos="{_vec(pt)}" size="0.012" rgba="{ORANGE}"/>\n')
+            out.append(f'      <site name="closure_bar_{i}_{side}_end_b" pos="{fmt_vec(pt)}" size="0.012" rgba="{ORANGE}"/>\n')
     out.append('      <site name="closure_rod_end_b" pos="0 0 0" size="0.012"/>\n')
     out.append("    </body>\n  </worldbody>\n  <equality>\n")
     for name, s1, s2 in closure_sites(p):
