@@ -3,6 +3,8 @@ tracks to the hold error, PD alone that is stable but worse."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -75,3 +77,17 @@ def test_controller_sees_only_measurements(plant, monkeypatch):
     b = control.simulate(plant, gate, "exact", noise=(1e-4, 0.0), seed=2)
     c = control.simulate(plant, gate, "exact")
     assert np.abs(a.tau - b.tau).max() > 0.01 and np.abs(c.error).max() < np.abs(a.error).max()
+
+
+def test_the_about_half_verdict_is_computed_by_the_library():
+    """The paper's 'roughly halved' claim (Section 5.3), from two runs' metrics: ratio per joint and the verdict
+    the CLI prints (hand-made metrics, so each branch is reached)."""
+    trad = {"rms_error": [2.0, 1.0, 0.0]}
+    claim = control.about_half(trad, {"rms_error": [1.0, 0.9, 0.0]})
+    assert claim.ratio[:2] == (0.5, 0.9) and math.isnan(claim.ratio[2])  # no traditional error: no ratio
+    assert claim.holds_per_joint == (True, False, False) and not claim.holds
+    assert claim.verdict() == "holds on joints 1"
+    assert "0.500, 0.900, nan" in claim.text() and "[0.4, 0.6]" in claim.text()
+    assert control.about_half(trad, {"rms_error": [5.0, 5.0, 5.0]}).verdict() == "does not hold"
+    both = control.about_half({"rms_error": [2.0, 2.0, 2.0]}, {"rms_error": [0.8, 1.0, 1.2]})
+    assert both.holds and both.verdict() == "holds"

@@ -245,6 +245,41 @@ def metrics(r: SimResult) -> dict:
             "samples": int(len(r.t)), "duration_s": float(r.t[-1] - r.t[0])}
 
 
+@dataclass(frozen=True)
+class HalfClaim:
+    """The paper's claim that its feedforward roughly halves the tracking error (Section 5.3), checked:
+    ``ratio`` per joint is RMS error with the paper's feedforward over RMS error with the traditional one
+    (NaN where the traditional error is 0), ``holds_per_joint`` whether it is in ``window`` (:data:`ABOUT_HALF`)."""
+
+    ratio: tuple[float, float, float]
+    window: tuple[float, float]
+    holds_per_joint: tuple[bool, bool, bool]
+
+    @property
+    def holds(self) -> bool:
+        return all(self.holds_per_joint)
+
+    def verdict(self) -> str:
+        """'holds', 'holds on joints 1, 3' or 'does not hold'."""
+        if self.holds:
+            return "holds"
+        on = [str(i + 1) for i, h in enumerate(self.holds_per_joint) if h]
+        return "holds on joints " + ", ".join(on) if on else "does not hold"
+
+    def text(self) -> str:
+        """One line: the ratios and the verdict."""
+        return ("RMS ratio paper/traditional per joint: " + ", ".join(f"{x:.3f}" for x in self.ratio)
+                + f" — the paper's 'about half' claim {self.verdict()} ('about half' read as a ratio in "
+                f"[{self.window[0]}, {self.window[1]}])")
+
+
+def about_half(traditional: dict, paper: dict, window: tuple[float, float] = ABOUT_HALF) -> HalfClaim:
+    """:class:`HalfClaim` from the :func:`metrics` of a run with the traditional feedforward and one with the
+    paper's (same plant, gains and trajectory)."""
+    ratio = tuple(p / t if t > 0 else float("nan") for p, t in zip(paper["rms_error"], traditional["rms_error"]))
+    return HalfClaim(ratio, window, tuple(bool(window[0] <= x <= window[1]) for x in ratio))  # type: ignore[arg-type]
+
+
 def write_log(r: SimResult, path) -> None:
     """The tracking log CSV: t, measured and desired angles and rates, commanded and feedforward torques."""
     cols = ["t"] + [f"{k}{i}" for k in ("theta", "theta_d", "dtheta", "dtheta_d", "tau", "tau_ff") for i in (1, 2, 3)] + ["closure_residual"]
@@ -273,7 +308,7 @@ def figure(results: dict[str, SimResult], title: str):
 def cycles(traj: Trajectory, n: int) -> Trajectory:
     """The trajectory run back and forth ``n`` times (needs analytic segments)."""
     if not traj.segments:
-        raise DeltarodError(f"trajectory {traj.name!r}: --cycles needs a standard (segment) trajectory")
+        raise DeltarodError(f"trajectory {traj.name!r}: running it back and forth (cycles) needs a standard (segment) trajectory")
 
     fwd = [traj.segments[0].start] + [s.end for s in traj.segments]
     durs = [s.duration for s in traj.segments]

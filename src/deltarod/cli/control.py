@@ -82,13 +82,14 @@ def control(traj, plant_spec, ff, fix, ff_spec, kp, kd, cycles, servo_rate, plan
     out_dir = Path(out)
     doc = {"trajectory": tr.name, "placement": tr.placement.to_dict() if tr.placement is not None else None, "plant": plant_spec, "feedforward_params": ff_spec or plant_spec, "gains": {"kp": gains.kp, "kd": gains.kd},
            "servo_rate_hz": servo_rate, "plant_step_s": plant_step, "hold": hold, "saturation": saturation, "noise": nz, "results": metrics}
+    claim = None
     if compare_mode:
         lab_t, lab_p = list(metrics)
-        ratio = [p / t if t > 0 else float("nan") for p, t in zip(metrics[lab_p]["rms_error"], metrics[lab_t]["rms_error"])]
-        doc["ratio_rms_paper_over_traditional"] = ratio
-        doc["about_half_window"] = list(C.ABOUT_HALF)
-        doc["claim_holds_per_joint"] = [bool(C.ABOUT_HALF[0] <= x <= C.ABOUT_HALF[1]) for x in ratio]
-        doc["claim_about_half_holds"] = all(doc["claim_holds_per_joint"])
+        claim = C.about_half(metrics[lab_t], metrics[lab_p])
+        doc["ratio_rms_paper_over_traditional"] = list(claim.ratio)
+        doc["about_half_window"] = list(claim.window)
+        doc["claim_holds_per_joint"] = list(claim.holds_per_joint)
+        doc["claim_about_half_holds"] = claim.holds
     with files.atomic_dir(out_dir) as d:  # the logs, metrics.json and the figure: all of them or none
         for label, r in results.items():
             C.write_log(r, d / f"tracking_{label.split(' ')[0]}.csv")
@@ -97,9 +98,6 @@ def control(traj, plant_spec, ff, fix, ff_spec, kp, kd, cycles, servo_rate, plan
     for label, m in metrics.items():
         click.echo(f"{label:<24} RMS error (mrad) " + ", ".join(f"{1e3 * x:.4f}" for x in m["rms_error"])
                    + " | peak " + ", ".join(f"{1e3 * x:.4f}" for x in m["peak_error"]) + f" | closure residual {m['closure_residual_max']:.1e} m")
-    if compare_mode:
-        holds = doc["claim_holds_per_joint"]
-        verdict = "holds" if all(holds) else ("holds on joints " + ", ".join(str(i + 1) for i, h in enumerate(holds) if h) if any(holds) else "does not hold")
-        click.echo("RMS ratio paper/traditional per joint: " + ", ".join(f"{x:.3f}" for x in doc["ratio_rms_paper_over_traditional"])
-                   + f" — the paper's 'about half' claim {verdict} ('about half' read as a ratio in [{C.ABOUT_HALF[0]}, {C.ABOUT_HALF[1]}])")
+    if claim is not None:
+        click.echo(claim.text())
     click.echo(f"wrote {out_dir}/metrics.json, tracking.png and the tracking logs")

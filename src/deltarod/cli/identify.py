@@ -18,7 +18,7 @@ from ..reporting import identification as identification_report
 from ..core.errors import DeltarodError
 from ..core.limits import MAX_SAMPLES
 from .measured import parse_kt
-from .options import PARAMS_HELP, SEED, Finite, load_trajectory, max_samples_option, placement_options
+from .options import PARAMS_HELP, SEED, Finite, load_trajectory, max_samples_option, placement_options, renamed_option
 
 
 def _trajectory(spec: str, prm=None, centre_z=None, scale=None):
@@ -90,19 +90,21 @@ def excite(harmonics, period, base_frequency, optimize, seed, params_spec, model
 @click.option("--trajectory", "traj", required=True, help="gate, line, line-axis, static:X,Y,Z, or a trajectory CSV file")
 @click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP + " (the virtual robot).")
 @click.option("--no-rod", is_flag=True, help="Measure the robot without its telescopic rod (m_l1 = m_l2 = c_d = 0).")
-@click.option("--noise", default=0.0, show_default=True, type=Finite(min=0), help="Std of Gaussian torque noise, N·m.")
+@click.option("--torque-noise", "noise", default=0.0, show_default=True, type=Finite(min=0), help="Std of Gaussian torque noise, N·m.")
 @click.option("--seed", default=0, show_default=True, type=SEED, help="Seed of the noise.")
-@click.option("--quantization", default=None, type=click.IntRange(min=1), help="Encoder counts per revolution (angles rounded; "
+@click.option("--counts", "quantization", default=None, type=click.IntRange(min=1), help="Encoder counts per revolution (angles rounded; "
               "rates and accelerations estimated from them).")
 @click.option("--cutoff", default=20.0, show_default=True, type=Finite(min=0, min_open=True),
-              help="With --quantization: low-pass cutoff (Hz) of the rate estimator.")
+              help="With --counts: low-pass cutoff (Hz) of the rate estimator.")
+@renamed_option("--noise", "--torque-noise")
+@renamed_option("--quantization", "--counts")
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Output measurement CSV.")
 @placement_options
 def measure(traj, params_spec, no_rod, noise, seed, quantization, cutoff, out, centre_z, scale) -> None:
     """A virtual measurement: the reference's motor torques along a trajectory, with the angles, rates and
     accelerations an encoder would give (CSV: t, theta1..3, dtheta1..3, ddtheta1..3, tau1..3)."""
     if quantization is None and click.get_current_context().get_parameter_source("cutoff") is click.core.ParameterSource.COMMANDLINE:
-        raise DeltarodError("--cutoff applies with --quantization only (the rate estimator of quantised angles)")
+        raise DeltarodError("--cutoff applies with --counts only (the rate estimator of quantised angles)")
     prm = P.resolve(params_spec)
     m = I.measure(prm, _trajectory(traj, prm, centre_z, scale), rod=not no_rod, noise=noise, seed=seed, quantization=quantization,
                   cutoff_hz=cutoff)

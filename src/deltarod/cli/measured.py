@@ -13,7 +13,7 @@ from ..core import params as P
 from ..core.errors import DeltarodError, shown
 from ..core.limits import MAX_SAMPLES, MAX_TORQUE
 from ..reporting import measured_report
-from .options import PARAMS_HELP, SEED, load_trajectory, max_samples_option, per_motor, placement_options
+from .options import PARAMS_HELP, SEED, load_trajectory, max_samples_option, per_motor, placement_options, renamed_option
 LOG_HELP = ("joint log CSV: t, theta1..3, optionally dtheta1..3, and tau1..3 (N·m) or current1..3 (A, with --kt); "
             "units may follow names in brackets, e.g. theta1[deg], t[ms]")
 
@@ -58,7 +58,9 @@ def run_validate_measured(measured: str, measured_without_rod: str | None = None
 @click.option("--order", default=5, show_default=True, type=int, help="Savitzky-Golay polynomial order.")
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="output directory")
 def validate_measured(measured, measured_without_rod, params_spec, deg, kt, window, order, out):
-    """Validation against a measured joint log: every model's torques along the recovered motion against the measured ones."""
+    """Validation against a measured joint log: every model's torques along the recovered motion against the measured ones.
+
+    An alias of `deltarod validate --measured LOG` (the same options and report)."""
     run_validate_measured(measured, measured_without_rod, params_spec, deg, kt, window, order, out)
 
 
@@ -75,6 +77,8 @@ def validate_measured(measured, measured_without_rod, params_spec, deg, kt, wind
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="output log CSV")
 @max_samples_option(MAX_SAMPLES, "log samples")
 @placement_options
+@renamed_option("--noise", "--torque-noise")
+@renamed_option("--quantization", "--counts")
 def synthetic_log(traj, params_spec, rate, torque_noise, angle_noise, counts, time_offset, seed, no_rod, out, centre_z, scale,
                   max_samples):
     """A synthetic joint log whose truth is known: the reference's motion and torques, with noise and quantisation."""

@@ -24,8 +24,10 @@ from .wrapper import friendly
 @friendly
 def trajectory(ctx: click.Context, name: str, out: str | None, params_spec: str | None, centre_z: float | None,
                scale: float | None) -> None:
-    """Write a standard trajectory NAME (gate, line, line-axis, static:X,Y,Z) as CSV; `trajectory fourier
-    [OPTIONS]` writes a Fourier excitation trajectory (the options of `deltarod excite --help`)."""
+    """Write a standard trajectory NAME (gate, line, line-axis, static:X,Y,Z) as CSV.
+
+    `trajectory fourier [OPTIONS]` is an alias of `deltarod excite [OPTIONS]` (a Fourier excitation
+    trajectory; its options in `deltarod excite --help`)."""
     if name == "fourier":
         if params_spec is not None:
             ctx.args = ["--params", params_spec] + list(ctx.args)

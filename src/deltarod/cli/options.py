@@ -62,6 +62,18 @@ class Count(click.ParamType):
         return n
 
 
+def renamed_option(old: str, new: str):
+    """A hidden option ``old`` (taking a value) that is refused with a one-line hint to its spelling ``new``:
+    one spelling per concept on every command (``--torque-noise``, ``--counts``)."""
+
+    def refuse(ctx: click.Context, param: click.Parameter, value) -> None:
+        if value is not None:
+            raise click.UsageError(f"{old} is spelt {new} on every command: pass {new} {value}", ctx)
+
+    return click.option(old, "renamed_" + old.strip("-").replace("-", "_"), default=None, hidden=True,
+                        expose_value=False, is_eager=True, callback=refuse)
+
+
 #: A random seed: numpy takes any non-negative whole number.
 SEED = click.IntRange(min=0)
 

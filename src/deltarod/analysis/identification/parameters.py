@@ -31,7 +31,7 @@ def model_fix(model: str = "paper", fix: Iterable[str] | str | None = None) -> f
     extra = paper_model.parse_fix(fix) if isinstance(fix, str) else frozenset(fix or ())
     if model == "exact":
         if extra and extra != MODELS["exact"]:
-            raise DeltarodError("the exact model has all four switches on already: give --fix with --model paper only")
+            raise DeltarodError("the exact model has all four switches on already: switches apply to the paper model only")
         return MODELS["exact"]
     return frozenset(paper_model.as_fix(extra))
 

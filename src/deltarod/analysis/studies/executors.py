@@ -22,7 +22,7 @@ def open_executor(kind: str = "process", workers: int | None = None, scheduler: 
         raise DeltarodError(f"workers must be a whole number >= 1, got {shown(workers)}")
     if kind == "process":
         if scheduler:
-            raise DeltarodError("a scheduler address is for the dask executor (--executor dask)")
+            raise DeltarodError("a scheduler address is for the dask executor, not the process pool")
         ex = process_pool(workers)
         try:
             yield ex
