@@ -93,15 +93,17 @@ def _calls(tree: ast.AST) -> list[ast.Call]:
 
 
 def test_optional_dependencies_only_through_the_helper(graph):
-    """Only deltarod.core.optional imports by name (importlib); each optional module asked for is one it knows,
-    and each extra its install hint names is an extra of pyproject.toml."""
+    """Only deltarod.core.optional imports by name (importlib), and the CLI group its own command modules on first
+    use (deltarod.cli.load_command: they are tested by tests/test_cli_lazy.py); each optional module asked for is
+    one it knows, and each extra its install hint names is an extra of pyproject.toml."""
     asked = set()
     for name, path in graph.modules.items():
         tree = ast.parse(path.read_text(encoding="utf-8"))
         for call in _calls(tree):
             f = call.func
             fname = f.attr if isinstance(f, ast.Attribute) else getattr(f, "id", "")
-            if fname in ("import_module", "__import__") and name != "deltarod.core.optional":
+            lazy_cli = name == "deltarod.cli" and fname == "import_module"  # the group's lazy loader of its commands
+            if fname in ("import_module", "__import__") and name != "deltarod.core.optional" and not lazy_cli:
                 pytest.fail(f"{path}:{call.lineno}: {ast.unparse(call)}: import optional modules with deltarod.core.optional")
             if isinstance(f, ast.Attribute) and isinstance(f.value, ast.Name) and f.value.id == "optional" \
                     and fname in ("require", "available", "install_hint"):

@@ -4,25 +4,184 @@ The group is here; its commands are in one module per group of commands (:mod:`d
 :mod:`deltarod.cli.robot`, :mod:`deltarod.cli.validate`, :mod:`deltarod.cli.viz`, :mod:`deltarod.cli.control`,
 :mod:`deltarod.cli.identify`, :mod:`deltarod.cli.measured`, :mod:`deltarod.cli.studies`), each run in the one
 wrapper of :mod:`deltarod.cli.wrapper`; the options they share are in :mod:`deltarod.cli.options`.
+
+The group loads a command's module only when that command is run or asked for its help (:data:`COMMANDS`:
+name -> ``module:attribute``, with its one-line help for ``deltarod --help``), so that ``deltarod --help``
+and ``deltarod COMMAND --help`` do not import the whole library (pinocchio, matplotlib, scipy, ...). This is
+the one place besides :mod:`deltarod.core.optional` that imports by name (``importlib.import_module``), and
+only the command modules of this package (tests/test_architecture.py).
 """
 
 from __future__ import annotations
 
+import importlib
 import signal
 import sys
+from typing import NamedTuple
 
 import click
 
 from ..core import signals
-from . import control, identify, measured, motion, robot, studies, validate, viz
 from .wrapper import add_into_existing, fail, friendly_copy
 
 
+class Lazy(NamedTuple):
+    """Where a command is (``module:attribute`` in this package), its one-line help as ``deltarod --help`` shows
+    it (the first paragraph of its docstring; tests/test_cli_lazy.py checks they agree), and whether it still
+    needs the wrapper (``wrap``: a copy of it made to run in :func:`~deltarod.cli.wrapper.friendly`)."""
+
+    target: str
+    help: str
+    wrap: bool = False
+
+
+#: Every command of the group, loaded on first use.
+COMMANDS: dict[str, Lazy] = {
+    "control": Lazy(
+        "control:control",
+        "Closed-loop simulation: PD + torque feedforward on the reference robot (the paper's Section 5.3).",
+        wrap=True,
+    ),
+    "excite": Lazy(
+        "identify:excite",
+        (
+            "An excitation trajectory for identification: a Fourier series per axis, at rest at both ends, within"
+            " the limits, optimised for the condition number of the identification regressor (the paper's ref. "
+            "[26])."
+        ),
+        wrap=True,
+    ),
+    "identify": Lazy(
+        "identify:identify",
+        (
+            "Identify the model's parameters (the paper's Section 5.2) from measurements; write the parameter "
+            "YAML, a report (Markdown + figures) and its numbers (JSON)."
+        ),
+        wrap=True,
+    ),
+    "joints": Lazy(
+        "motion:joints",
+        "Write the joint trajectory (angles, rates, accelerations) of a platform trajectory.",
+    ),
+    "measure": Lazy(
+        "identify:measure",
+        (
+            "A virtual measurement: the reference's motor torques along a trajectory, with the angles, rates and "
+            "accelerations an encoder would give (CSV: t, theta1..3, dtheta1..3, ddtheta1..3, tau1..3)."
+        ),
+        wrap=True,
+    ),
+    "mjcf": Lazy(
+        "robot:mjcf",
+        (
+            "Write the robot's MJCF for MuJoCo (the URDF's tree, closures as equality constraints) for a "
+            "parameter set."
+        ),
+    ),
+    "params": Lazy(
+        "robot:params",
+        "Write the parameter preset NAME (paper, paper-identified) as YAML, for editing.",
+    ),
+    "rod": Lazy(
+        "motion:rod",
+        (
+            "The rod's axis variables in coordinate systems 1 and 2, their rates and accelerations, xi and F "
+            "(eqs. 3-33)."
+        ),
+    ),
+    "study": Lazy(
+        "studies:study",
+        (
+            "Model error studies: the paper's model against the reference over the workspace, over speed, or over"
+            " the parameters (every rung of the ladder, per leg and term)."
+        ),
+        wrap=True,
+    ),
+    "synthetic-log": Lazy(
+        "measured:synthetic_log",
+        (
+            "A synthetic joint log whose truth is known: the reference's motion and torques, with noise and "
+            "quantisation."
+        ),
+        wrap=True,
+    ),
+    "torques": Lazy(
+        "motion:torques",
+        "Actuator torques along a trajectory, from the reference or the paper's model.",
+    ),
+    "trajectory": Lazy(
+        "motion:trajectory",
+        "Write a standard trajectory NAME (gate, line, line-axis, static:X,Y,Z) as CSV.",
+    ),
+    "urdf": Lazy(
+        "robot:urdf",
+        "Write the robot's URDF tree and its loop closures (YAML sidecar) for a parameter set.",
+    ),
+    "validate": Lazy(
+        "validate:validate",
+        (
+            "Validation report(s): the paper's model against the reference, term by term, with the reference's "
+            "checks; or, with --measured, every model against a measured joint log."
+        ),
+    ),
+    "validate-measured": Lazy(
+        "measured:validate_measured",
+        (
+            "Validation against a measured joint log: every model's torques along the recovered motion against "
+            "the measured ones."
+        ),
+        wrap=True,
+    ),
+    "viz": Lazy(
+        "viz:viz",
+        "3D view of the robot along a trajectory: a live meshcat viewer on 127.0.0.1, or an HTML page.",
+    ),
+    "workspace": Lazy(
+        "robot:workspace_command",
+        (
+            "The robot's reachable workspace: z range, the largest horizontal disc at each height, the rod's "
+            "limits, and where the standard trajectories are placed (docs/workspace.md)."
+        ),
+    ),
+}
+
+
+def load_command(name: str) -> click.Command:
+    """The command ``name`` of :data:`COMMANDS`, its module imported now, run in the wrapper, with the
+    ``--into-existing`` flag where it writes a folder."""
+    lazy = COMMANDS[name]
+    module, attribute = lazy.target.split(":")
+    cmd = getattr(importlib.import_module(f"{__name__}.{module}"), attribute)
+    if lazy.wrap:
+        cmd = friendly_copy(
+            cmd
+        )  # a copy in the wrapper: the module's own command is left as it is
+    add_into_existing(cmd)
+    return cmd
+
+
 class _Main(click.Group):
-    """The ``deltarod`` group: SIGINT, SIGTERM (and SIGHUP) stop a command cleanly, its temporaries removed
-    and nothing half-written left, with the shell's exit status 128 + the signal number (130, 143, 129); click's
+    """The ``deltarod`` group: its commands loaded on first use (:data:`COMMANDS`); SIGINT, SIGTERM (and
+    SIGHUP) stop a command cleanly, its temporaries removed and nothing half-written left, with the shell's exit status 128 + the signal number (130, 143, 129); click's
     usage errors (a missing option, a value of the wrong type, an unknown command) are one line on stderr too,
     like every other error."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted(set(COMMANDS) | set(self.commands))
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        if cmd_name not in self.commands and cmd_name in COMMANDS:
+            self.commands[cmd_name] = load_command(cmd_name)
+        return self.commands.get(cmd_name)
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        """The commands and their one-line help, from :data:`COMMANDS` (no command module imported)."""
+        names = self.list_commands(ctx)
+        limit = formatter.width - 6 - max(len(n) for n in names)
+        rows = [(n, click.Command(n, help=COMMANDS[n].help).get_short_help_str(limit) if n in COMMANDS and n not in self.commands
+                 else self.commands[n].get_short_help_str(limit)) for n in names]
+        with formatter.section("Commands"):
+            formatter.write_dl(rows)
 
     def invoke(self, ctx: click.Context):
         with signals.raising():
@@ -57,15 +216,6 @@ class _Main(click.Group):
 @click.version_option(package_name="deltarod")
 def main(debug: bool) -> None:
     """deltarod: the paper's Delta-with-rod model against an exact Pinocchio reference."""
-
-
-for _cmd in (motion.trajectory, robot.params, motion.joints, robot.urdf, motion.torques, validate.validate, viz.viz,
-             motion.rod, robot.workspace_command, robot.mjcf):
-    main.add_command(_cmd)  # these commands run in the wrapper already (@friendly)
-for _cmd in (control.control, studies.study, measured.validate_measured, measured.synthetic_log, identify.excite,
-             identify.measure, identify.identify):
-    main.add_command(friendly_copy(_cmd))  # a copy in the wrapper: the module's own command is left as it is
-add_into_existing(main)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -33,7 +33,7 @@ def trajectory(ctx: click.Context, name: str, out: str | None, params_spec: str 
             ctx.args = ["--params", params_spec] + list(ctx.args)
         if centre_z is not None or scale is not None:
             raise DeltarodError("--centre-z and --scale place a standard trajectory (gate, line, line-axis), not fourier")
-        return ctx.invoke(ctx.find_root().command.commands["excite"],
+        return ctx.invoke(ctx.find_root().command.get_command(ctx, "excite"),
                           **excite.make_context("fourier", list(ctx.args) + (["--out", out] if out else [])).params)
     if ctx.args:
         raise DeltarodError(f"unexpected option(s) {cut(' '.join(ctx.args))} for trajectory {shown(name)}")
