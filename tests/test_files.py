@@ -9,8 +9,8 @@ import re
 import numpy as np
 import pytest
 
-from deltarod.core import files, trajectories
-from deltarod.core.errors import DeltarodError
+from deltarod.core import files, params as P, trajectories
+from deltarod.core.errors import DeltarodError, InputFileError, ParameterError
 
 # The specification's headers, typed in from docs/specification.md.
 TRAJ_HEADER = "t,x,y,z,vx,vy,vz,ax,ay,az"
@@ -201,3 +201,23 @@ def test_error_message_is_one_line(tmp_path):
         files.read_trajectory(f)
     assert "\n" not in str(info.value)
     assert os.fspath(f) in str(info.value)
+
+
+def test_file_and_parameter_errors_carry_their_context(tmp_path):
+    """The exceptions say in attributes what their one-line message says: the file, line and column of a bad
+    CSV cell; the parameter key and value; all still DeltarodError (the CLI prints any as one line)."""
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,x\n0,1\n0.1,oops\n", encoding="utf-8")
+    with pytest.raises(InputFileError, match=r"bad\.csv line 3, column x: 'oops' is not a number") as info:
+        files.read_csv(bad, ["t", "x"])
+    assert (info.value.file, info.value.line, info.value.column) == (str(bad), 3, "x")
+    assert isinstance(info.value, DeltarodError)
+    with pytest.raises(InputFileError) as info:
+        files.read_csv(tmp_path / "missing.csv", ["t"])
+    assert info.value.file == str(tmp_path / "missing.csv") and info.value.line is None
+    with pytest.raises(ParameterError, match="^my.yaml: b must be positive") as info:
+        P.from_mapping({"base": "paper", "b": -1.0}, "my.yaml")
+    assert (info.value.key, info.value.value, info.value.source) == ("b", -1.0, "my.yaml")
+    with pytest.raises(ParameterError, match="unknown key") as info:
+        P.from_mapping({"base": "paper", "bb": 1.0}, "my.yaml")
+    assert info.value.key == "bb"

@@ -1,4 +1,7 @@
-"""The one exception type users see: a message that says what was wrong and where.
+"""The exceptions users see: a message that says what was wrong and where, and attributes that carry the
+same context for a caller (:class:`InputFileError`: file, line, column; :class:`ParameterError`: key, value;
+:class:`UnreachableError`, :class:`NonFiniteError`: sample, time, leg; :class:`ModelError`: the model and
+sample). All derive from :class:`DeltarodError`, which the CLI prints as one line.
 
 Also the helpers every message uses: :func:`shown` (a value echoed back, plain and bounded) and
 :func:`require_finite` (a computed result that is not finite is an error, never an output).
@@ -20,6 +23,39 @@ ECHO_LIMIT = 80
 
 class DeltarodError(ValueError):
     """Bad input or an impossible request; the message names the file, line, sample or value."""
+
+
+class InputFileError(DeltarodError):
+    """A file that cannot be read as what it should be: ``file`` (its path as given), ``line`` (1-based, or None
+    for the whole file) and ``column`` (the column's name, or None)."""
+
+    def __init__(self, message: str, file: str, line: int | None = None, column: str | None = None):
+        super().__init__(message)
+        self.file = file
+        self.line = line
+        self.column = column
+
+
+class ParameterError(DeltarodError):
+    """A robot parameter that is missing, unknown or out of range: ``key`` (the parameter's name, or None for
+    the set as a whole), ``value`` (as given, or None) and ``source`` (the file or preset, or None)."""
+
+    def __init__(self, message: str, key: str | None = None, value: object = None, source: str | None = None):
+        super().__init__(message)
+        self.key = key
+        self.value = value
+        self.source = source
+
+
+class ModelError(DeltarodError):
+    """A model that cannot evaluate a motion it was given: ``model`` (its name), ``index`` and ``time`` (s) of
+    the first sample it cannot take (or None)."""
+
+    def __init__(self, message: str, model: str, index: int | None = None, time: float | None = None):
+        super().__init__(message)
+        self.model = model
+        self.index = index
+        self.time = time
 
 
 class UnreachableError(DeltarodError):

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import DeltarodError, cut, shown
+from .errors import DeltarodError, InputFileError, cut, shown
 from .output import MANIFEST, atomic_dir, atomic_path, claim_dir, output_set, remove_stale_temporaries, write_cached  # noqa: F401  (the one way outputs are written)
 from .trajectories import Trajectory
 
@@ -46,16 +46,16 @@ def read_text(path: str | Path, what: str = "file", max_bytes: int | None = None
         if max_bytes is not None:
             size = path.stat().st_size
             if size > max_bytes:
-                raise DeltarodError(f"{what} {path}: {size} bytes, more than the {max_bytes} a {what} may have")
+                raise InputFileError(f"{what} {path}: {size} bytes, more than the {max_bytes} a {what} may have", str(path))
         data = path.read_bytes()
     except OSError as exc:
-        raise DeltarodError(f"cannot read {what} {path}: {exc.strerror or exc}") from None
+        raise InputFileError(f"cannot read {what} {path}: {exc.strerror or exc}", str(path)) from None
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         line = data.count(b"\n", 0, exc.start) + 1
-        raise DeltarodError(f"{path} line {line}: not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start}); "
-                            f"expected a text {what}") from None
+        raise InputFileError(f"{path} line {line}: not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start}); "
+                             f"expected a text {what}", str(path), line) from None
 
 
 def format_csv(header: Sequence[str], data: np.ndarray) -> str:
@@ -83,17 +83,18 @@ def read_csv(path: str | Path, required: Sequence[str], *, time_column: str | No
     path = Path(path)
     lines = read_text(path, "CSV file").splitlines()
     if not lines or not lines[0].strip():
-        raise DeltarodError(f"{path}: empty file; expected a header line {','.join(required)}")
+        raise InputFileError(f"{path}: empty file; expected a header line {','.join(required)}", str(path))
     header = [h.strip() for h in lines[0].split(",")]
     missing = [c for c in required if c not in header]
     if missing:
-        raise DeltarodError(f"{path} line 1: missing column(s) {', '.join(missing)}; expected a header with {','.join(required)}")
+        raise InputFileError(f"{path} line 1: missing column(s) {', '.join(missing)}; expected a header with {','.join(required)}",
+                             str(path), 1)
     dup = sorted({h for h in header if header.count(h) > 1})
     if dup:
-        raise DeltarodError(f"{path} line 1: duplicate column(s) {cut(', '.join(dup))}")
+        raise InputFileError(f"{path} line 1: duplicate column(s) {cut(', '.join(dup))}", str(path), 1)
     body = [(i + 1, ln) for i, ln in enumerate(lines) if i > 0 and ln.strip()]
     if not body:
-        raise DeltarodError(f"{path}: no data rows under the header")
+        raise InputFileError(f"{path}: no data rows under the header", str(path))
     try:
         data = np.loadtxt(io.StringIO("\n".join(ln for _, ln in body)), delimiter=",", ndmin=2, dtype=float)
         ok = data.shape[1] == len(header) and bool(np.all(np.isfinite(data)))
@@ -107,10 +108,10 @@ def read_csv(path: str | Path, required: Sequence[str], *, time_column: str | No
         bad = np.flatnonzero(np.diff(t) <= 0)
         if bad.size:
             j = int(bad[0]) + 1
-            raise DeltarodError(
+            raise InputFileError(
                 f"{path} line {body[j][0]}, column {time_column}: "
                 f"time {float(t[j])!r} s is not after the previous {float(t[j - 1])!r} s "
-                "(time must strictly increase)")
+                "(time must strictly increase)", str(path), body[j][0], time_column)
     return cols
 
 
@@ -118,17 +119,20 @@ def _raise_first_bad(path: Path, header: list[str], body: list[tuple[int, str]])
     for lineno, line in body:
         cells = line.split(",")
         if len(cells) != len(header):
-            raise DeltarodError(f"{path} line {lineno}: {len(cells)} values, expected {len(header)} (header: {cut(','.join(header))})")
+            raise InputFileError(f"{path} line {lineno}: {len(cells)} values, expected {len(header)} (header: {cut(','.join(header))})",
+                                 str(path), lineno)
         for name, cell in zip(header, cells):
             try:
                 if "_" in cell:  # Python's float() reads 1_000, numpy's reader does not
                     raise ValueError
                 value = float(cell)
             except ValueError:
-                raise DeltarodError(f"{path} line {lineno}, column {cut(name)}: {shown(cell.strip())} is not a number") from None
+                raise InputFileError(f"{path} line {lineno}, column {cut(name)}: {shown(cell.strip())} is not a number",
+                                     str(path), lineno, name) from None
             if not np.isfinite(value):
-                raise DeltarodError(f"{path} line {lineno}, column {cut(name)}: {shown(cell.strip())} is not a finite number")
-    raise DeltarodError(f"{path}: could not be read as CSV numbers")
+                raise InputFileError(f"{path} line {lineno}, column {cut(name)}: {shown(cell.strip())} is not a finite number",
+                                     str(path), lineno, name)
+    raise InputFileError(f"{path}: could not be read as CSV numbers", str(path))
 
 
 def read_trajectory(path: str | Path):

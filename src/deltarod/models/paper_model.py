@@ -83,7 +83,7 @@ from typing import Iterable
 import numpy as np
 
 from ..core import limits
-from ..core.errors import DeltarodError, require_finite, shown
+from ..core.errors import DeltarodError, ModelError, require_finite, shown
 from ..core.params import Params
 from ..core.terms import TERM_NAMES, TorqueTerms
 from ..core.trajectories import Trajectory
@@ -306,9 +306,9 @@ def _explain(params: Params, traj: Trajectory) -> None:
     bad = ~(traj.p[:, 2] < 0)
     if bad.any():
         n = int(np.argmax(bad))
-        raise DeltarodError(f"the paper's rod coordinates (system 2) need the platform below the base: z = {shown(traj.p[n, 2])} m "
-                            f"at sample {n} (t = {traj.t[n]:.6g} s)")
-    raise DeltarodError("the paper model cannot evaluate this trajectory")  # pragma: no cover
+        raise ModelError(f"the paper's rod coordinates (system 2) need the platform below the base: z = {shown(traj.p[n, 2])} m "
+                         f"at sample {n} (t = {traj.t[n]:.6g} s)", "paper", n, float(traj.t[n]))
+    raise ModelError("the paper model cannot evaluate this trajectory", "paper")  # pragma: no cover
 
 
 def _columns(traj: Trajectory):
