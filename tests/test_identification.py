@@ -280,7 +280,7 @@ def test_bad_inputs(robot, excite, tmp_path):
     assert fit.rank < len(fit.names)
     with pytest.raises(DeltarodError, match="unknown model"):
         I.model_fix("simple")
-    with pytest.raises(DeltarodError, match="--fix with --model paper"):
+    with pytest.raises(DeltarodError, match="switches apply to the paper model only"):
         I.model_fix("exact", "rod-inertia")
     with pytest.raises(DeltarodError, match="noise"):
         I.measure(robot, excite, noise=-1.0)

@@ -232,8 +232,10 @@ class _ArrayMath:
         return bool(np.all(c))
 
 
-#: The math of :func:`leg_motion` on Python floats (one sample) and on (N,) numpy arrays.
-SCALAR, ARRAY = _ScalarMath, _ArrayMath
+#: The math of :func:`leg_motion` on Python floats (one sample).
+SCALAR = _ScalarMath
+#: The math of :func:`leg_motion` on (N,) numpy arrays.
+ARRAY = _ArrayMath
 
 
 class NoSolution(Exception):
