@@ -24,19 +24,36 @@ import pytest
 from deltarod.cli import COMMANDS, load_command, main
 
 ROOT = Path(__file__).resolve().parents[1]
-HEAVY = ("pinocchio", "matplotlib", "scipy", "meshcat", "deltarod.models", "deltarod.analysis", "deltarod.reporting",
-         "deltarod.cli.motion", "deltarod.cli.studies")
+HEAVY = (
+    "pinocchio",
+    "matplotlib",
+    "scipy",
+    "meshcat",
+    "deltarod.models",
+    "deltarod.analysis",
+    "deltarod.reporting",
+    "deltarod.cli.motion",
+    "deltarod.cli.studies",
+)
 
 
 def test_the_group_help_imports_no_command_module():
-    code = ("import sys; from deltarod.cli import main\n"
-            "try:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
-            "import json; print(json.dumps(sorted(sys.modules)), file=sys.stderr)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                         env={"PYTHONPATH": str(ROOT / "src"), "PATH": "/usr/bin:/bin"})
+    code = (
+        "import sys; from deltarod.cli import main\n"
+        "try:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
+        "import json; print(json.dumps(sorted(sys.modules)), file=sys.stderr)"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        env={"PYTHONPATH": str(ROOT / "src"), "PATH": "/usr/bin:/bin"},
+    )
     loaded = set(json.loads(out.stderr.strip().splitlines()[-1]))
     assert not [m for m in loaded if m.startswith(HEAVY)], "deltarod --help imported " + ", ".join(
-        sorted(m for m in loaded if m.startswith(HEAVY))[:10])
+        sorted(m for m in loaded if m.startswith(HEAVY))[:10]
+    )
     for name in COMMANDS:
         assert f"  {name} " in out.stdout  # every command listed
 
@@ -68,8 +85,11 @@ def _command_lines(text: str) -> list[tuple[bool, str]]:
             line = line.split(" #")[0].strip().lstrip("$ ").strip()
             if line.startswith("deltarod "):
                 found.append((True, line))
-    return [(whole, c) for whole, c in found
-            if "..." not in c and not re.search(r"\b[A-Z]{2,}\b", c) and "<" not in c and "|" not in c]
+    return [
+        (whole, c)
+        for whole, c in found
+        if "..." not in c and not re.search(r"\b[A-Z]{2,}\b", c) and "<" not in c and "|" not in c
+    ]
 
 
 def _rest(ctx: click.Context) -> list[str]:
@@ -91,8 +111,9 @@ def _parse(args: list[str]) -> None:
         cmd, rest = sub, _rest(ctx)
     if cmd.name == "trajectory" and ctx.params["name"] == "fourier":  # the alias of excite: its options
         excite = main.get_command(ctx, "excite")
-        excite.make_context("fourier", rest + (["--out", ctx.params["out"]] if ctx.params["out"] else []),
-                            parent=ctx, resilient_parsing=False)
+        excite.make_context(
+            "fourier", rest + (["--out", ctx.params["out"]] if ctx.params["out"] else []), parent=ctx, resilient_parsing=False
+        )
     elif rest:
         raise click.UsageError(f"unexpected arguments {rest}")
 

@@ -178,8 +178,10 @@ class _Main(click.Group):
         """The commands and their one-line help, from :data:`COMMANDS` (no command module imported)."""
         names = self.list_commands(ctx)
         limit = formatter.width - 6 - max(len(n) for n in names)
-        rows = [(n, click.Command(n, help=COMMANDS[n].help).get_short_help_str(limit) if n in COMMANDS and n not in self.commands
-                 else self.commands[n].get_short_help_str(limit)) for n in names]
+        rows = []
+        for n in names:
+            cmd = self.commands.get(n) or click.Command(n, help=COMMANDS[n].help)  # not loaded: its help from the table
+            rows.append((n, cmd.get_short_help_str(limit)))
         with formatter.section("Commands"):
             formatter.write_dl(rows)
 

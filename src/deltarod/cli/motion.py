@@ -14,6 +14,12 @@ from .options import PARAMS_HELP, TRAJ_HELP, load_trajectory, placement_options
 from .wrapper import friendly
 
 
+def _group(ctx: click.Context) -> click.Group:
+    root = ctx.find_root().command
+    assert isinstance(root, click.Group)
+    return root
+
+
 @click.command(context_settings={"ignore_unknown_options": True, "allow_extra_args": True})
 @click.argument("name")
 @click.option("--out", "out", default=None, type=click.Path(dir_okay=False), help="Output CSV.")
@@ -33,7 +39,9 @@ def trajectory(ctx: click.Context, name: str, out: str | None, params_spec: str 
             ctx.args = ["--params", params_spec] + list(ctx.args)
         if centre_z is not None or scale is not None:
             raise DeltarodError("--centre-z and --scale place a standard trajectory (gate, line, line-axis), not fourier")
-        return ctx.invoke(ctx.find_root().command.get_command(ctx, "excite"),
+        alias = _group(ctx).get_command(ctx, "excite")  # the group's copy, in the wrapper
+        assert alias is not None
+        return ctx.invoke(alias,
                           **excite.make_context("fourier", list(ctx.args) + (["--out", out] if out else [])).params)
     if ctx.args:
         raise DeltarodError(f"unexpected option(s) {cut(' '.join(ctx.args))} for trajectory {shown(name)}")

@@ -15,7 +15,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -262,8 +262,8 @@ def leg_constants(params: Params) -> LegConstants:
     """:class:`LegConstants` of ``params`` (cached)."""
     al = [math.radians(x) for x in params.alpha_deg]
     a, b, rR = params.a, params.b, params.r - params.R
-    return LegConstants(a, a * a, rR, a**2 + rR**2 - b**2, 1e-9 * a * b,
-                        tuple(math.cos(x) for x in al), tuple(math.sin(x) for x in al))
+    c, sn = [math.cos(x) for x in al], [math.sin(x) for x in al]
+    return LegConstants(a, a * a, rR, a**2 + rR**2 - b**2, 1e-9 * a * b, (c[0], c[1], c[2]), (sn[0], sn[1], sn[2]))
 
 
 class LegMotion(NamedTuple):
@@ -271,16 +271,16 @@ class LegMotion(NamedTuple):
     (m²), ``dtheta`` rad/s, ``ddtheta`` rad/s², the bar vector ``s = C_i - B_i`` (x, y, z) m, ``kk = r - R -
     a cos theta`` m, and the platform's velocity ``uv`` (m/s) and acceleration ``ua`` (m/s²) along u_i."""
 
-    theta: object
-    cos: object
-    sin: object
-    st: object
-    dtheta: object
-    ddtheta: object
-    s: tuple
-    kk: object
-    uv: object
-    ua: object
+    theta: Any
+    cos: Any
+    sin: Any
+    st: Any
+    dtheta: Any
+    ddtheta: Any
+    s: tuple[Any, Any, Any]
+    kk: Any
+    uv: Any
+    ua: Any
 
 
 def leg_motion(k: LegConstants, xp, i: int, x, y, z, vx, vy, vz, ax, ay, az, pp, pv, pa, vv) -> LegMotion:
