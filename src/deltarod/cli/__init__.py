@@ -162,9 +162,9 @@ def load_command(name: str) -> click.Command:
 
 class _Main(click.Group):
     """The ``deltarod`` group: its commands loaded on first use (:data:`COMMANDS`); SIGINT, SIGTERM (and
-    SIGHUP) stop a command cleanly, its temporaries removed and nothing half-written left, with the shell's exit status 128 + the signal number (130, 143, 129); click's
-    usage errors (a missing option, a value of the wrong type, an unknown command) are one line on stderr too,
-    like every other error."""
+    SIGHUP) stop a command cleanly, its temporaries removed and nothing half-written left, with the shell's exit
+    status 128 + the signal number (130, 143, 129); click's usage errors (a missing option, a value of the wrong
+    type, an unknown command) are one line on stderr too, like every other error."""
 
     def list_commands(self, ctx: click.Context) -> list[str]:
         return sorted(set(COMMANDS) | set(self.commands))
