@@ -280,7 +280,7 @@ def test_bad_inputs(robot, excite, tmp_path):
     assert fit.rank < len(fit.names)
     with pytest.raises(DeltarodError, match="unknown model"):
         I.model_fix("simple")
-    with pytest.raises(DeltarodError, match="all four switches on already"):
+    with pytest.raises(DeltarodError, match="switches apply to the paper model only"):
         I.model_fix("reference", "rod-inertia")
     with pytest.raises(DeltarodError, match="now called 'reference'"):  # the former name: refused, not reinterpreted
         I.model_fix("exact")
@@ -305,7 +305,7 @@ def test_cli_commands(robot, tmp_path):
     assert r.exit_code == 0, r.output
     assert "optimised" in r.output and len(trajectories_from(ex)) == 2001
     for out, extra in ((m, []), (m0, ["--no-rod"])):
-        r = run.invoke(cli, ["measure", "--trajectory", ex, "--params", "paper-identified", "--noise", "0.01",
+        r = run.invoke(cli, ["measure", "--trajectory", ex, "--params", "paper-identified", "--torque-noise", "0.01",
                              "--seed", "3", "--out", out] + extra)
         assert r.exit_code == 0, r.output
     out = tmp_path / "id"

@@ -14,6 +14,12 @@ from .options import PARAMS_HELP, TRAJ_HELP, ModelChoice, load_trajectory, place
 from .wrapper import friendly
 
 
+def _group(ctx: click.Context) -> click.Group:
+    root = ctx.find_root().command
+    assert isinstance(root, click.Group)
+    return root
+
+
 @click.command(context_settings={"ignore_unknown_options": True, "allow_extra_args": True})
 @click.argument("name")
 @click.option("--out", "out", default=None, type=click.Path(dir_okay=False), help="Output CSV.")
@@ -24,14 +30,18 @@ from .wrapper import friendly
 @friendly
 def trajectory(ctx: click.Context, name: str, out: str | None, params_spec: str | None, centre_z: float | None,
                scale: float | None) -> None:
-    """Write a standard trajectory NAME (gate, line, line-axis, static:X,Y,Z) as CSV; `trajectory fourier
-    [OPTIONS]` writes a Fourier excitation trajectory (the options of `deltarod excite --help`)."""
+    """Write a standard trajectory NAME (gate, line, line-axis, static:X,Y,Z) as CSV.
+
+    `trajectory fourier [OPTIONS]` is an alias of `deltarod excite [OPTIONS]` (a Fourier excitation
+    trajectory; its options in `deltarod excite --help`)."""
     if name == "fourier":
         if params_spec is not None:
             ctx.args = ["--params", params_spec] + list(ctx.args)
         if centre_z is not None or scale is not None:
             raise DeltarodError("--centre-z and --scale place a standard trajectory (gate, line, line-axis), not fourier")
-        return ctx.invoke(ctx.find_root().command.commands["excite"],
+        alias = _group(ctx).get_command(ctx, "excite")  # the group's copy, in the wrapper
+        assert alias is not None
+        return ctx.invoke(alias,
                           **excite.make_context("fourier", list(ctx.args) + (["--out", out] if out else [])).params)
     if ctx.args:
         raise DeltarodError(f"unexpected option(s) {cut(' '.join(ctx.args))} for trajectory {shown(name)}")

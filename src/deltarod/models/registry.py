@@ -90,7 +90,7 @@ class Model:
         if not fix:
             return frozenset()
         if self.switches == paper_model.SWITCHES:  # the paper's switches: its parser and its messages
-            return paper_model.parse_fix(fix) if isinstance(fix, str) else paper_model._as_fix(fix)
+            return paper_model.parse_fix(fix) if isinstance(fix, str) else paper_model.as_fix(fix)
         words = [w.strip() for w in fix.split(",") if w.strip()] if isinstance(fix, str) else list(fix)
         if words in (["none"], []):
             return frozenset()

@@ -37,9 +37,9 @@ def model_fix(model: str = "paper", fix: Iterable[str] | str | None = None) -> f
     if switches:
         if extra and extra != switches:
             raise DeltarodError(f"the {model} model has all four switches on already: "
-                                "give the switches with the paper model only")
+                                "switches apply to the paper model only")
         return switches
-    return frozenset(paper_model._as_fix(extra))
+    return frozenset(paper_model.as_fix(extra))
 
 
 def model_label(fix: frozenset[str]) -> str:
@@ -54,7 +54,7 @@ def model_label(fix: frozenset[str]) -> str:
 
 def parameter_names(fix: Iterable[str] | str = frozenset(), delta: bool = True, rod: bool = True) -> tuple[str, ...]:
     """The parameters of the model with switches ``fix``: ``m_p`` only with ``platform-mass``."""
-    fix = paper_model._as_fix(fix)
+    fix = paper_model.as_fix(fix)
     keep = (DELTA if delta else ()) + (ROD if rod else ())
     return tuple(k for k in keep if k != "m_p" or "platform-mass" in fix)
 
