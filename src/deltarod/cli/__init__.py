@@ -107,7 +107,7 @@ COMMANDS: dict[str, Lazy] = {
     ),
     "torques": Lazy(
         "motion:torques",
-        "Actuator torques along a trajectory, from the reference or the paper's model.",
+        "Actuator torques along a trajectory, from the reference, the paper's model or another registered model.",
     ),
     "trajectory": Lazy(
         "motion:trajectory",
