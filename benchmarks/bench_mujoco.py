@@ -41,8 +41,7 @@ def main() -> None:
         ("torques, all steps from the trajectory", best_of(lambda: eng.torques(traj))),
         ("terms (10 terms: 9 passes)", best_of(lambda: eng.terms(traj, ms), repeat=3)),
     ]
-    print(f"gate: {n} samples; building the MuJoCo model (MJCF text + compile + Pinocchio states model): "
-          f"{t_build * 1e3:.1f} ms")
+    print(f"gate: {n} samples; building the MuJoCo model (MJCF text + compile + Pinocchio states model): {t_build * 1e3:.1f} ms")
     for label, t in rows:
         print(f"  {label:<48} {t / n * 1e6:8.2f} µs/sample")
     ref = reference.build(prm)

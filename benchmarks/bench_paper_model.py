@@ -61,8 +61,10 @@ def main() -> None:
             model = next((ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")), "")
     except OSError:
         pass
-    print(f"machine: platform.processor() = {platform.processor()!r} ({platform.machine()}{', ' + model if model else ''}), "
-          f"os.cpu_count() = {os.cpu_count()}, {platform.system()} {platform.release()}")
+    print(
+        f"machine: platform.processor() = {platform.processor()!r} ({platform.machine()}{', ' + model if model else ''}), "
+        f"os.cpu_count() = {os.cpu_count()}, {platform.system()} {platform.release()}"
+    )
     print(f"python {sys.version.split()[0]}, numpy {np.__version__}")
     params = preset("paper")
     tr = long_trajectory(args.samples_seconds)

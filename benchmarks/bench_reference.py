@@ -29,8 +29,10 @@ def main() -> None:
         t_states = best_of(lambda: ref.states(traj))
         t_tau = best_of(lambda: ref.torques(traj))
         t_terms = best_of(lambda: ref.terms(traj), repeat=3)
-        print(f"{traj.name:>10}: {n} samples | states {t_states / n * 1e6:.2f} µs/sample | "
-              f"torques (states + rnea + projection) {t_tau / n * 1e6:.2f} µs/sample | all terms {t_terms / n * 1e6:.2f} µs/sample")
+        print(
+            f"{traj.name:>10}: {n} samples | states {t_states / n * 1e6:.2f} µs/sample | "
+            f"torques (states + rnea + projection) {t_tau / n * 1e6:.2f} µs/sample | all terms {t_terms / n * 1e6:.2f} µs/sample"
+        )
     with tempfile.TemporaryDirectory() as tmp:
         csv = Path(tmp) / "long.csv"
         files.write_trajectory(csv, long_gate(60.0))

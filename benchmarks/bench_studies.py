@@ -41,12 +41,18 @@ def main() -> None:
     workers = args.workers or len(os.sched_getaffinity(0))
     n = len(st.cases)
     print(f"machine: {machine()}")
-    print(f"workspace map {args.n} x {args.n} at z = {args.z} m: {n} cases of 601 samples, reference + paper model "
-          f"x {len(studies.RUNGS)} rungs, {workers} worker process(es)")
-    print(f"wall time: {wall:.2f} s (target < 30 s), computed {res.computed}, reused {res.reused}; "
-          f"{res.status_counts['ok']} ok, {res.status_counts['unreachable']} unreachable")
-    print(f"per case: {1000 * wall / n:.1f} ms of wall time, {1000 * wall * workers / n:.1f} ms of worker time "
-          f"(compute alone: median {1000 * statistics.median(compute):.1f} ms, mean {1000 * statistics.mean(compute):.1f} ms)")
+    print(
+        f"workspace map {args.n} x {args.n} at z = {args.z} m: {n} cases of 601 samples, reference + paper model "
+        f"x {len(studies.RUNGS)} rungs, {workers} worker process(es)"
+    )
+    print(
+        f"wall time: {wall:.2f} s (target < 30 s), computed {res.computed}, reused {res.reused}; "
+        f"{res.status_counts['ok']} ok, {res.status_counts['unreachable']} unreachable"
+    )
+    print(
+        f"per case: {1000 * wall / n:.1f} ms of wall time, {1000 * wall * workers / n:.1f} ms of worker time "
+        f"(compute alone: median {1000 * statistics.median(compute):.1f} ms, mean {1000 * statistics.mean(compute):.1f} ms)"
+    )
     print(f"headline: {res.headline}")
 
 

@@ -88,7 +88,7 @@ def build(package: Path = PACKAGE) -> Graph:
             else:
                 if node.level:
                     parts = own_package.split(".")
-                    base = ".".join(parts[:len(parts) - (node.level - 1)])
+                    base = ".".join(parts[: len(parts) - (node.level - 1)])
                     origin = f"{base}.{node.module}" if node.module else base
                 else:
                     origin = node.module or ""

@@ -65,8 +65,9 @@ def test_the_graph_sees_every_module_and_its_imports(graph):
     assert {layer(m) for m in graph.modules} == set(LAYERS)
     assert len(graph.modules) > 45 and len(graph.imports) > 200
     edges = graph.edges()
-    assert {"deltarod.analysis.compare", "deltarod.models.paper_model", "deltarod.core.files",
-            "deltarod.viz"} <= edges["deltarod.reporting.report"]
+    assert {"deltarod.analysis.compare", "deltarod.models.paper_model", "deltarod.core.files", "deltarod.viz"} <= edges[
+        "deltarod.reporting.report"
+    ]
     assert "deltarod.core.trajectories" in edges["deltarod.core.files"]
     assert "deltarod.cli" in edges["deltarod.__main__"]
 
@@ -85,7 +86,8 @@ def test_no_import_inside_a_function(graph):
     """A function-level import hides a dependency (often one against the layers). The optional dependencies are
     imported by :func:`deltarod.core.optional.require` and :func:`~deltarod.core.optional.available`."""
     assert not graph.function_imports, "imports inside functions:\n" + "\n".join(
-        f"{m}:{line}: {text}" for m, line, text in graph.function_imports)
+        f"{m}:{line}: {text}" for m, line, text in graph.function_imports
+    )
 
 
 def _calls(tree: ast.AST) -> list[ast.Call]:
@@ -105,8 +107,12 @@ def test_optional_dependencies_only_through_the_helper(graph):
             lazy_cli = name == "deltarod.cli" and fname == "import_module"  # the group's lazy loader of its commands
             if fname in ("import_module", "__import__") and name != "deltarod.core.optional" and not lazy_cli:
                 pytest.fail(f"{path}:{call.lineno}: {ast.unparse(call)}: import optional modules with deltarod.core.optional")
-            if isinstance(f, ast.Attribute) and isinstance(f.value, ast.Name) and f.value.id == "optional" \
-                    and fname in ("require", "available", "install_hint"):
+            if (
+                isinstance(f, ast.Attribute)
+                and isinstance(f.value, ast.Name)
+                and f.value.id == "optional"
+                and fname in ("require", "available", "install_hint")
+            ):
                 arg = call.args[0] if call.args else None
                 assert isinstance(arg, ast.Constant) and isinstance(arg.value, str), f"{path}:{call.lineno}: a literal name"
                 asked.add(arg.value)
@@ -131,8 +137,11 @@ def test_a_missing_optional_dependency_says_how_to_install_it(monkeypatch):
 
     monkeypatch.setitem(sys.modules, "pyarrow.parquet", None)  # import pyarrow.parquet now raises ImportError
     assert optional.available("pyarrow.parquet") is None
-    with pytest.raises(DeltarodError, match=r"^reading a table needs the pyarrow package, which is not installed .*; "
-                                            r"install it with: pip install 'deltarod\[parquet\]'$"):
+    with pytest.raises(
+        DeltarodError,
+        match=r"^reading a table needs the pyarrow package, which is not installed .*; "
+        r"install it with: pip install 'deltarod\[parquet\]'$",
+    ):
         optional.require("pyarrow.parquet", "reading a table")
     with pytest.raises(KeyError):
         optional.available("numpy")  # not an optional dependency: imported at the top of a module
@@ -151,16 +160,19 @@ def _package(tmp_path: Path, files: dict[str, str]) -> Path:
 
 
 def test_the_checker_finds_an_upward_import_a_cycle_and_a_function_level_import(tmp_path):
-    root = _package(tmp_path, {
-        "core/a.py": "from ..models import m\n",                         # core imports models: upwards
-        "models/m.py": "from ..core import b\n",
-        "core/b.py": "from . import c\n",                                # b -> c -> b: a cycle
-        "core/c.py": "def f():\n    from . import b\n    return b\n",    # and inside a function
-        "analysis/x.py": "import deltarod.viz.v\n",                       # analysis and viz share a rank
-        "viz/v.py": "",
-        "robots/one/k.py": "from ..two import k\n",                      # one robot imports another
-        "robots/two/k.py": "",
-    })
+    root = _package(
+        tmp_path,
+        {
+            "core/a.py": "from ..models import m\n",  # core imports models: upwards
+            "models/m.py": "from ..core import b\n",
+            "core/b.py": "from . import c\n",  # b -> c -> b: a cycle
+            "core/c.py": "def f():\n    from . import b\n    return b\n",  # and inside a function
+            "analysis/x.py": "import deltarod.viz.v\n",  # analysis and viz share a rank
+            "viz/v.py": "",
+            "robots/one/k.py": "from ..two import k\n",  # one robot imports another
+            "robots/two/k.py": "",
+        },
+    )
     g = import_graph.build(root)
     bad = violations(g)
     assert any("deltarod.core.a (core) imports deltarod.models.m (models)" in b for b in bad), bad
@@ -172,19 +184,27 @@ def test_the_checker_finds_an_upward_import_a_cycle_and_a_function_level_import(
 
 
 def test_the_checker_passes_a_package_that_keeps_the_rules(tmp_path):
-    root = _package(tmp_path, {
-        "core/a.py": "import math\n",
-        "robots/one/k.py": "from ...core import a\nfrom . import j\n",
-        "robots/one/j.py": "from ...core.a import math\n",
-        "reporting/r.py": "from .. import viz\nfrom ..analysis import x\nfrom ..robots.one import k\n",
-        "analysis/x.py": "from ..models import m\n",
-        "models/m.py": "",
-        "cli/c.py": "from ..reporting import r\n",
-    })
+    root = _package(
+        tmp_path,
+        {
+            "core/a.py": "import math\n",
+            "robots/one/k.py": "from ...core import a\nfrom . import j\n",
+            "robots/one/j.py": "from ...core.a import math\n",
+            "reporting/r.py": "from .. import viz\nfrom ..analysis import x\nfrom ..robots.one import k\n",
+            "analysis/x.py": "from ..models import m\n",
+            "models/m.py": "",
+            "cli/c.py": "from ..reporting import r\n",
+        },
+    )
     g = import_graph.build(root)
     assert violations(g) == [] and import_graph.cycles(g) == [] and g.function_imports == []
     assert {(i.source, i.target) for i in g.imports} == {
-        ("deltarod.robots.one.k", "deltarod.core.a"), ("deltarod.robots.one.k", "deltarod.robots.one.j"),
-        ("deltarod.robots.one.j", "deltarod.core.a"), ("deltarod.reporting.r", "deltarod"),  # a name of the package
-        ("deltarod.reporting.r", "deltarod.analysis.x"), ("deltarod.reporting.r", "deltarod.robots.one.k"),
-        ("deltarod.analysis.x", "deltarod.models.m"), ("deltarod.cli.c", "deltarod.reporting.r")}
+        ("deltarod.robots.one.k", "deltarod.core.a"),
+        ("deltarod.robots.one.k", "deltarod.robots.one.j"),
+        ("deltarod.robots.one.j", "deltarod.core.a"),
+        ("deltarod.reporting.r", "deltarod"),  # a name of the package
+        ("deltarod.reporting.r", "deltarod.analysis.x"),
+        ("deltarod.reporting.r", "deltarod.robots.one.k"),
+        ("deltarod.analysis.x", "deltarod.models.m"),
+        ("deltarod.cli.c", "deltarod.reporting.r"),
+    }

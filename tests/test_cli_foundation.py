@@ -25,7 +25,9 @@ def run(*args):
 
 def all_files(d):
     """Every file under ``d`` but deltarod's lists of the files it wrote (.deltarod-output.json)."""
-    return sorted(p.relative_to(d).as_posix() for p in pathlib.Path(d).rglob("*") if p.is_file() and p.name != ".deltarod-output.json")
+    return sorted(
+        p.relative_to(d).as_posix() for p in pathlib.Path(d).rglob("*") if p.is_file() and p.name != ".deltarod-output.json"
+    )
 
 
 def assert_failed(result, *fragments):
@@ -177,11 +179,14 @@ def test_failure_keeps_an_existing_output_file(tmp_path):
     assert all_files(tmp_path) == ["J.csv"]
 
 
-@pytest.mark.parametrize("args, fragment", [
-    (["trajectory", "zigzag"], "unknown trajectory 'zigzag'"),
-    (["trajectory", "static:0,x,0"], "expected static:X,Y,Z"),
-    (["params", "nope"], "unknown parameter preset 'nope'"),
-])
+@pytest.mark.parametrize(
+    "args, fragment",
+    [
+        (["trajectory", "zigzag"], "unknown trajectory 'zigzag'"),
+        (["trajectory", "static:0,x,0"], "expected static:X,Y,Z"),
+        (["params", "nope"], "unknown parameter preset 'nope'"),
+    ],
+)
 def test_other_command_failures_leave_no_output(tmp_path, args, fragment):
     out = tmp_path / "sub" / "F.out"
     assert_failed(run(*args, "--out", out), fragment)
@@ -192,8 +197,9 @@ def test_real_process_error_is_one_line_on_stderr(tmp_path):
     exe = pathlib.Path(sys.executable).parent / "deltarod"
     cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "deltarod.cli"]
     out = tmp_path / "J.csv"
-    proc = subprocess.run(cmd + ["joints", "--trajectory", "static:0,0,-2", "--out", str(out)],
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        cmd + ["joints", "--trajectory", "static:0,0,-2", "--out", str(out)], capture_output=True, text=True, timeout=120
+    )
     assert proc.returncode != 0
     assert proc.stdout == ""
     lines = proc.stderr.strip().splitlines()
@@ -205,7 +211,11 @@ def test_real_process_error_is_one_line_on_stderr(tmp_path):
 
 def test_real_process_module_entry_point_succeeds(tmp_path):
     out = tmp_path / "F.csv"
-    proc = subprocess.run([sys.executable, "-m", "deltarod.cli", "trajectory", "line-axis", "--out", str(out)],
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "deltarod.cli", "trajectory", "line-axis", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr
     assert np.array_equal(files.read_trajectory(out).p, trajectories.standard("line-axis").p)

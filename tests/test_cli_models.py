@@ -16,8 +16,22 @@ from deltarod.core.terms import read_terms
 
 def test_torques_paper_model_with_fix(tmp_path):
     out, terms = tmp_path / "tau.csv", tmp_path / "terms.csv"
-    res = CliRunner().invoke(main, ["torques", "--trajectory", "line", "--model", "paper", "--fix", "platform-mass,rod-inertia",
-                                    "--out", str(out), "--terms", str(terms)])
+    res = CliRunner().invoke(
+        main,
+        [
+            "torques",
+            "--trajectory",
+            "line",
+            "--model",
+            "paper",
+            "--fix",
+            "platform-mass,rod-inertia",
+            "--out",
+            str(out),
+            "--terms",
+            str(terms),
+        ],
+    )
     assert res.exit_code == 0, res.output
     _, tau = files.read_torques(out)
     want = paper_model.torques(preset("paper"), trajectories.standard("line"), frozenset({"platform-mass", "rod-inertia"}))
@@ -34,8 +48,9 @@ def test_torques_paper_fix_all_is_the_reference(tmp_path):
 
 
 def test_bad_switch_is_one_line(tmp_path):
-    res = CliRunner().invoke(main, ["torques", "--trajectory", "gate", "--model", "paper", "--fix", "rod-mass",
-                                    "--out", str(tmp_path / "t.csv")])
+    res = CliRunner().invoke(
+        main, ["torques", "--trajectory", "gate", "--model", "paper", "--fix", "rod-mass", "--out", str(tmp_path / "t.csv")]
+    )
     assert res.exit_code != 0 and "rod-mass" in res.output and "rod-inertia" in res.output
     assert list(tmp_path.iterdir()) == []
 
@@ -55,7 +70,9 @@ def test_rod_command(tmp_path):
 
 
 def test_control_compare(tmp_path):
-    res = CliRunner().invoke(main, ["control", "--compare", "--trajectory", "line", "--plant", "paper", "--out", str(tmp_path / "c"), "--quiet"])
+    res = CliRunner().invoke(
+        main, ["control", "--compare", "--trajectory", "line", "--plant", "paper", "--out", str(tmp_path / "c"), "--quiet"]
+    )
     assert res.exit_code == 0, res.output
     m = json.loads((tmp_path / "c" / "metrics.json").read_text())
     assert set(m["results"]) == {"traditional", "paper"}

@@ -57,7 +57,7 @@ def gate_csv(d: Path, name: str = "gate.csv", rows: int | None = None) -> Path:
     g = trajectories.standard("gate")
     lines = files.format_csv(files.TRAJECTORY_COLUMNS, np.column_stack([g.t, g.p, g.v, g.a])).splitlines()
     if rows is not None:
-        lines = lines[:1 + rows]
+        lines = lines[: 1 + rows]
     (d / name).write_text("\n".join(lines) + "\n")
     return d / name
 
@@ -123,106 +123,287 @@ ROWS = [
     Row("synthetic-log --seed -1", lambda d, o: ["synthetic-log", "--trajectory", "gate", "--seed", "-1", "--out", o / "s.csv"],
         "Invalid value for '--seed'"),
     Row("excite --seed -1", lambda d, o: ["excite", "--seed", "-1", "--out", o / "e.csv"], "Invalid value for '--seed'"),
-    Row("trajectory fourier --seed -1", lambda d, o: ["trajectory", "fourier", "--seed", "-1", "--out", o / "e.csv"],
-        "Invalid value for '--seed'"),
+    Row(
+        "trajectory fourier --seed -1",
+        lambda d, o: ["trajectory", "fourier", "--seed", "-1", "--out", o / "e.csv"],
+        "Invalid value for '--seed'",
+    ),
     Row("control --seed -1", lambda d, o: ["control", "--seed", "-1", "--quiet", "--out", o / "c"], "Invalid value for '--seed'"),
-    Row("study workspace --x=0:1:inf", lambda d, o: ["study", "workspace", "--x=0:1:inf", "--quiet", "--out", o / "st"],
-        "x: expected START:STOP:COUNT"),
-    Row("control --servo-rate nan", lambda d, o: ["control", "--servo-rate", "nan", "--quiet", "--out", o / "c"],
-        "'--servo-rate': 'nan' is not a finite number"),
-    Row("control --servo-rate inf", lambda d, o: ["control", "--servo-rate", "inf", "--quiet", "--out", o / "c"],
-        "'--servo-rate': 'inf' is not a finite number"),
-    Row("control --plant-step nan", lambda d, o: ["control", "--plant-step", "nan", "--quiet", "--out", o / "c"],
-        "'--plant-step': 'nan' is not a finite number"),
-    Row("viz --speed 1e-300", lambda d, o: ["viz", "--trajectory", "gate", "--speed", "1e-300", "--html", o / "v.html"],
-        "more than the limit of 30000 frames; pass --max-samples N to allow it"),
-    Row("alpha_deg [0, 0, 0]", lambda d, o: ["torques", "--trajectory", "gate", "--params", P("alpha_deg: [0, 0, 0]\n")(d), "--out", o / "t.csv"],
-        "p.yaml: alpha_deg [0, 0, 0]: legs 1 and 2 coincide"),
-    Row("alpha_deg two legs 0.5 deg apart", lambda d, o: ["torques", "--trajectory", "gate", "--params",
-                                                          P("alpha_deg: [0, 0.5, 240]\n")(d), "--out", o / "t.csv"], "coincide"),
-    Row("alpha_deg beyond 360", lambda d, o: ["torques", "--trajectory", "gate", "--params", P("alpha_deg: [0, 120, 1e9]\n")(d),
-                                              "--out", o / "t.csv"], "within [-360, 360] deg"),
-    Row("300-digit number", lambda d, o: ["torques", "--trajectory", "gate", "--params", P("m_p: " + "9" * 300 + "\n")(d),
-                                          "--out", o / "t.csv"], "p.yaml: m_p must be at most 1e+06 kg"),
-    Row("400-digit number", lambda d, o: ["torques", "--trajectory", "gate", "--params", P("m_p: " + "9" * 400 + "\n")(d),
-                                          "--out", o / "t.csv"], "m_p must be finite, got an integer of 400 digits"),
-    Row("deeply nested list", lambda d, o: ["torques", "--trajectory", "gate", "--params", P("m_p: " + "[" * 5000 + "]" * 5000 + "\n")(d),
-                                            "--out", o / "t.csv"], "p.yaml: nested too deeply"),
-    Row("validate on 1 sample", lambda d, o: ["validate", "--trajectory", gate_csv(d, "one.csv", 1), "--quiet", "--out", o / "v"],
-        "'one' has 1 sample: the power-balance check"),
-    Row("validate on 2 samples", lambda d, o: ["validate", "--trajectory", gate_csv(d, "two.csv", 2), "--quiet", "--out", o / "v"],
-        "needs at least 3 samples"),
-    Row("validate --params m_p 1e308", lambda d, o: ["validate", "--params", P("m_p: 1.0e+308\n")(d), "--quiet", "--out", o / "v"],
-        "m_p must be at most 1e+06 kg"),
-    Row("study sweep m_p=1e308", lambda d, o: ["study", "sweep", "--param", "m_p=1e308", "--quiet", "--out", o / "st"],
-        "sweep m_p=1e+308: invalid parameters: m_p must be at most"),
-    Row("validate-measured dt 1e300", lambda d, o: ["validate-measured", "--measured", edited_log(d, _times_scaled(1e303), "dt.csv"),
-                                                    "--out", o / "vm"], "dt.csv line 3, column t: time 1e+300 s is beyond"),
-    Row("validate-measured tau 1e308", lambda d, o: ["validate-measured", "--measured", edited_log(d, _set_column(4, "1e308"), "tau.csv"),
-                                                     "--out", o / "vm"], "tau.csv line 2, column tau1: torque 1e+308 N·m"),
-    Row("validate --measured tau 1e308", lambda d, o: ["validate", "--measured", edited_log(d, _set_column(5, "-1e308"), "tau.csv"),
-                                                       "--out", o / "vm"], "column tau2"),
+    Row(
+        "study workspace --x=0:1:inf",
+        lambda d, o: ["study", "workspace", "--x=0:1:inf", "--quiet", "--out", o / "st"],
+        "x: expected START:STOP:COUNT",
+    ),
+    Row(
+        "control --servo-rate nan",
+        lambda d, o: ["control", "--servo-rate", "nan", "--quiet", "--out", o / "c"],
+        "'--servo-rate': 'nan' is not a finite number",
+    ),
+    Row(
+        "control --servo-rate inf",
+        lambda d, o: ["control", "--servo-rate", "inf", "--quiet", "--out", o / "c"],
+        "'--servo-rate': 'inf' is not a finite number",
+    ),
+    Row(
+        "control --plant-step nan",
+        lambda d, o: ["control", "--plant-step", "nan", "--quiet", "--out", o / "c"],
+        "'--plant-step': 'nan' is not a finite number",
+    ),
+    Row(
+        "viz --speed 1e-300",
+        lambda d, o: ["viz", "--trajectory", "gate", "--speed", "1e-300", "--html", o / "v.html"],
+        "more than the limit of 30000 frames; pass --max-samples N to allow it",
+    ),
+    Row(
+        "alpha_deg [0, 0, 0]",
+        lambda d, o: ["torques", "--trajectory", "gate", "--params", P("alpha_deg: [0, 0, 0]\n")(d), "--out", o / "t.csv"],
+        "p.yaml: alpha_deg [0, 0, 0]: legs 1 and 2 coincide",
+    ),
+    Row(
+        "alpha_deg two legs 0.5 deg apart",
+        lambda d, o: ["torques", "--trajectory", "gate", "--params", P("alpha_deg: [0, 0.5, 240]\n")(d), "--out", o / "t.csv"],
+        "coincide",
+    ),
+    Row(
+        "alpha_deg beyond 360",
+        lambda d, o: ["torques", "--trajectory", "gate", "--params", P("alpha_deg: [0, 120, 1e9]\n")(d), "--out", o / "t.csv"],
+        "within [-360, 360] deg",
+    ),
+    Row(
+        "300-digit number",
+        lambda d, o: ["torques", "--trajectory", "gate", "--params", P("m_p: " + "9" * 300 + "\n")(d), "--out", o / "t.csv"],
+        "p.yaml: m_p must be at most 1e+06 kg",
+    ),
+    Row(
+        "400-digit number",
+        lambda d, o: ["torques", "--trajectory", "gate", "--params", P("m_p: " + "9" * 400 + "\n")(d), "--out", o / "t.csv"],
+        "m_p must be finite, got an integer of 400 digits",
+    ),
+    Row(
+        "deeply nested list",
+        lambda d, o: [
+            "torques",
+            "--trajectory",
+            "gate",
+            "--params",
+            P("m_p: " + "[" * 5000 + "]" * 5000 + "\n")(d),
+            "--out",
+            o / "t.csv",
+        ],
+        "p.yaml: nested too deeply",
+    ),
+    Row(
+        "validate on 1 sample",
+        lambda d, o: ["validate", "--trajectory", gate_csv(d, "one.csv", 1), "--quiet", "--out", o / "v"],
+        "'one' has 1 sample: the power-balance check",
+    ),
+    Row(
+        "validate on 2 samples",
+        lambda d, o: ["validate", "--trajectory", gate_csv(d, "two.csv", 2), "--quiet", "--out", o / "v"],
+        "needs at least 3 samples",
+    ),
+    Row(
+        "validate --params m_p 1e308",
+        lambda d, o: ["validate", "--params", P("m_p: 1.0e+308\n")(d), "--quiet", "--out", o / "v"],
+        "m_p must be at most 1e+06 kg",
+    ),
+    Row(
+        "study sweep m_p=1e308",
+        lambda d, o: ["study", "sweep", "--param", "m_p=1e308", "--quiet", "--out", o / "st"],
+        "sweep m_p=1e+308: invalid parameters: m_p must be at most",
+    ),
+    Row(
+        "validate-measured dt 1e300",
+        lambda d, o: ["validate-measured", "--measured", edited_log(d, _times_scaled(1e303), "dt.csv"), "--out", o / "vm"],
+        "dt.csv line 3, column t: time 1e+300 s is beyond",
+    ),
+    Row(
+        "validate-measured tau 1e308",
+        lambda d, o: ["validate-measured", "--measured", edited_log(d, _set_column(4, "1e308"), "tau.csv"), "--out", o / "vm"],
+        "tau.csv line 2, column tau1: torque 1e+308 N·m",
+    ),
+    Row(
+        "validate --measured tau 1e308",
+        lambda d, o: ["validate", "--measured", edited_log(d, _set_column(5, "-1e308"), "tau.csv"), "--out", o / "vm"],
+        "column tau2",
+    ),
     # ---- section 4, resources (also measured as real processes below)
-    Row("YAML alias bomb", lambda d, o: ["torques", "--trajectory", "gate", "--params", alias_bomb(d), "--out", o / "t.csv"],
-        "bomb.yaml: YAML aliases expand to more than 10000 values"),
-    Row("campaign alias bomb", lambda d, o: ["validate", "--campaign", alias_bomb(d, "camp.yaml", "runs", ""), "--quiet",
-                                             "--out", o / "v"], "camp.yaml: YAML aliases"),
-    Row("study workspace 100000 x 9", lambda d, o: ["study", "workspace", "--x=-0.2:0.2:100000", "--y=-0.2:0.2:9", "--quiet",
-                                                    "--out", o / "st"], "would need 3.6e+06 cases"),
-    Row("viz --fps 1e9 --html", lambda d, o: ["viz", "--trajectory", "gate", "--fps", "1e9", "--html", o / "v.html"],
-        "would need 6e+08 frames"),
-    Row("synthetic-log --rate 1e9", lambda d, o: ["synthetic-log", "--trajectory", "gate", "--rate", "1e9", "--out", o / "s.csv"],
-        "would need 6e+08 log samples"),
+    Row(
+        "YAML alias bomb",
+        lambda d, o: ["torques", "--trajectory", "gate", "--params", alias_bomb(d), "--out", o / "t.csv"],
+        "bomb.yaml: YAML aliases expand to more than 10000 values",
+    ),
+    Row(
+        "campaign alias bomb",
+        lambda d, o: ["validate", "--campaign", alias_bomb(d, "camp.yaml", "runs", ""), "--quiet", "--out", o / "v"],
+        "camp.yaml: YAML aliases",
+    ),
+    Row(
+        "study workspace 100000 x 9",
+        lambda d, o: ["study", "workspace", "--x=-0.2:0.2:100000", "--y=-0.2:0.2:9", "--quiet", "--out", o / "st"],
+        "would need 3.6e+06 cases",
+    ),
+    Row(
+        "viz --fps 1e9 --html",
+        lambda d, o: ["viz", "--trajectory", "gate", "--fps", "1e9", "--html", o / "v.html"],
+        "would need 6e+08 frames",
+    ),
+    Row(
+        "synthetic-log --rate 1e9",
+        lambda d, o: ["synthetic-log", "--trajectory", "gate", "--rate", "1e9", "--out", o / "s.csv"],
+        "would need 6e+08 log samples",
+    ),
     # ---- section 4, smaller ones
-    Row("I_u not a number names the file", lambda d, o: ["torques", "--trajectory", "gate", "--params", P("I_u: []\n", "iu.yaml")(d),
-                                                         "--out", o / "t.csv"], "iu.yaml: I_u must be a number (kg·m²), got []"),
-    Row("warning before the error", lambda d, o: ["torques", "--trajectory", write_traj(d / "far.csv", [0.0], [1e200, 0, -0.8]),
-                                                  "--out", o / "t.csv"], "rod cannot reach"),
-    Row("control --noise -1", lambda d, o: ["control", "--noise", "-1", "--quiet", "--out", o / "c"],
-        "--noise expects one or two non-negative standard deviations"),
-    Row("control --noise three values", lambda d, o: ["control", "--noise", "0.1,0.1,0.1", "--quiet", "--out", o / "c"], "--noise"),
-    Row("--hold discrete with the paper feedforward", lambda d, o: ["control", "--hold", "discrete", "--quiet", "--out", o / "c"],
-        "--hold discrete needs --feedforward reference"),
-    Row("--hold discrete with --compare", lambda d, o: ["control", "--hold", "discrete", "--feedforward", "reference", "--compare",
-                                                        "--quiet", "--out", o / "c"], "--hold discrete needs"),
-    Row("synthetic-log --time-offset 1e300", lambda d, o: ["synthetic-log", "--trajectory", "gate", "--time-offset", "1e300",
-                                                           "--out", o / "s.csv"], "time offset 1e+300 s"),
-    Row("synthetic-log --time-offset 1e9 at 1 MHz", lambda d, o: ["synthetic-log", "--trajectory", "line", "--time-offset", "1e9",
-                                                                  "--rate", "1e6", "--max-samples", "1e6", "--out", o / "s.csv"],
-        "too coarse for samples"),
+    Row(
+        "I_u not a number names the file",
+        lambda d, o: ["torques", "--trajectory", "gate", "--params", P("I_u: []\n", "iu.yaml")(d), "--out", o / "t.csv"],
+        "iu.yaml: I_u must be a number (kg·m²), got []",
+    ),
+    Row(
+        "warning before the error",
+        lambda d, o: ["torques", "--trajectory", write_traj(d / "far.csv", [0.0], [1e200, 0, -0.8]), "--out", o / "t.csv"],
+        "rod cannot reach",
+    ),
+    Row(
+        "control --noise -1",
+        lambda d, o: ["control", "--noise", "-1", "--quiet", "--out", o / "c"],
+        "--noise expects one or two non-negative standard deviations",
+    ),
+    Row(
+        "control --noise three values", lambda d, o: ["control", "--noise", "0.1,0.1,0.1", "--quiet", "--out", o / "c"], "--noise"
+    ),
+    Row(
+        "--hold discrete with the paper feedforward",
+        lambda d, o: ["control", "--hold", "discrete", "--quiet", "--out", o / "c"],
+        "--hold discrete needs --feedforward reference",
+    ),
+    Row(
+        "--hold discrete with --compare",
+        lambda d, o: ["control", "--hold", "discrete", "--feedforward", "reference", "--compare", "--quiet", "--out", o / "c"],
+        "--hold discrete needs",
+    ),
+    Row(
+        "synthetic-log --time-offset 1e300",
+        lambda d, o: ["synthetic-log", "--trajectory", "gate", "--time-offset", "1e300", "--out", o / "s.csv"],
+        "time offset 1e+300 s",
+    ),
+    Row(
+        "synthetic-log --time-offset 1e9 at 1 MHz",
+        lambda d, o: [
+            "synthetic-log",
+            "--trajectory",
+            "line",
+            "--time-offset",
+            "1e9",
+            "--rate",
+            "1e6",
+            "--max-samples",
+            "1e6",
+            "--out",
+            o / "s.csv",
+        ],
+        "too coarse for samples",
+    ),
     # ---- section 3: absurd inputs, one line; the reference and the paper refuse the same
-    *[Row(f"{cmd} speed 1e200", lambda d, o, cmd=cmd: [*cmd.split(), "--trajectory", write_traj(d / "fast.csv", [0, 1e-3],
-                                                     [[0, 0, -0.8]] * 2, [[1e200, 0, 0]] * 2), "--out", o / "x.csv"],
-          "platform speed 1e+200 m/s at sample 0 (t = 0 s) is more than 100 m/s")
-      for cmd in ("torques", "torques --model paper", "joints", "rod") + MUJOCO],
-    *[Row(f"{cmd} above the base", lambda d, o, cmd=cmd: [*cmd.split(), "--trajectory", "static:0,0,0.6", "--out", o / "x.csv"],
-          "the platform is at or above the base at sample 0 (t = 0 s): z = 0.6 m")
-      for cmd in ("torques", "torques --model paper", "torques --model paper --fix all", "joints", "rod") + MUJOCO],
-    Row("acceleration 1e6", lambda d, o: ["torques", "--trajectory", write_traj(d / "acc.csv", [0], [0, 0, -0.8], None, [0, 1e6, 0]),
-                                          "--out", o / "t.csv"], "platform acceleration 1e+06 m/s² at sample 0"),
-    Row("time 1e300 in a trajectory", lambda d, o: ["torques", "--trajectory", write_traj(d / "late.csv", [1e300], [0, 0, -0.8]),
-                                                    "--out", o / "t.csv"], "time 1e+300 s is beyond"),
-    Row("time steps of 1e-12 s", lambda d, o: ["torques", "--trajectory", write_traj(d / "dense.csv", [0, 1e-12], [[0, 0, -0.8]] * 2),
-                                               "--out", o / "t.csv"], "the shortest step deltarod computes with is 1e-09 s"),
-    Row("torques m_p 1e308", lambda d, o: ["torques", "--trajectory", "gate", "--params", P("m_p: 1.0e+308\n")(d), "--out", o / "t.csv"],
-        "m_p must be at most 1e+06 kg"),
-    Row("rod --params g 1e5", lambda d, o: ["rod", "--trajectory", "gate", "--params", P("g: 1e5\n")(d), "--out", o / "r.csv"],
-        "g must be at most 1000 m/s²"),
-    Row("joints a 1e-9 m", lambda d, o: ["joints", "--trajectory", "gate", "--params", P("a: 1e-9\n")(d), "--out", o / "j.csv"],
-        "a must be from 1e-06 m to 100 m"),
-    Row("f_c 1e7", lambda d, o: ["torques", "--trajectory", "gate", "--params", P("f_c: 1e7\n")(d), "--out", o / "t.csv"],
-        "f_c must be at most 1e+06 N·m"),
+    *[
+        Row(
+            f"{cmd} speed 1e200",
+            lambda d, o, cmd=cmd: [
+                *cmd.split(),
+                "--trajectory",
+                write_traj(d / "fast.csv", [0, 1e-3], [[0, 0, -0.8]] * 2, [[1e200, 0, 0]] * 2),
+                "--out",
+                o / "x.csv",
+            ],
+            "platform speed 1e+200 m/s at sample 0 (t = 0 s) is more than 100 m/s",
+        )
+        for cmd in ("torques", "torques --model paper", "joints", "rod") + MUJOCO
+    ],
+    *[
+        Row(
+            f"{cmd} above the base",
+            lambda d, o, cmd=cmd: [*cmd.split(), "--trajectory", "static:0,0,0.6", "--out", o / "x.csv"],
+            "the platform is at or above the base at sample 0 (t = 0 s): z = 0.6 m",
+        )
+        for cmd in ("torques", "torques --model paper", "torques --model paper --fix all", "joints", "rod") + MUJOCO
+    ],
+    Row(
+        "acceleration 1e6",
+        lambda d, o: [
+            "torques",
+            "--trajectory",
+            write_traj(d / "acc.csv", [0], [0, 0, -0.8], None, [0, 1e6, 0]),
+            "--out",
+            o / "t.csv",
+        ],
+        "platform acceleration 1e+06 m/s² at sample 0",
+    ),
+    Row(
+        "time 1e300 in a trajectory",
+        lambda d, o: ["torques", "--trajectory", write_traj(d / "late.csv", [1e300], [0, 0, -0.8]), "--out", o / "t.csv"],
+        "time 1e+300 s is beyond",
+    ),
+    Row(
+        "time steps of 1e-12 s",
+        lambda d, o: [
+            "torques",
+            "--trajectory",
+            write_traj(d / "dense.csv", [0, 1e-12], [[0, 0, -0.8]] * 2),
+            "--out",
+            o / "t.csv",
+        ],
+        "the shortest step deltarod computes with is 1e-09 s",
+    ),
+    Row(
+        "torques m_p 1e308",
+        lambda d, o: ["torques", "--trajectory", "gate", "--params", P("m_p: 1.0e+308\n")(d), "--out", o / "t.csv"],
+        "m_p must be at most 1e+06 kg",
+    ),
+    Row(
+        "rod --params g 1e5",
+        lambda d, o: ["rod", "--trajectory", "gate", "--params", P("g: 1e5\n")(d), "--out", o / "r.csv"],
+        "g must be at most 1000 m/s²",
+    ),
+    Row(
+        "joints a 1e-9 m",
+        lambda d, o: ["joints", "--trajectory", "gate", "--params", P("a: 1e-9\n")(d), "--out", o / "j.csv"],
+        "a must be from 1e-06 m to 100 m",
+    ),
+    Row(
+        "f_c 1e7",
+        lambda d, o: ["torques", "--trajectory", "gate", "--params", P("f_c: 1e7\n")(d), "--out", o / "t.csv"],
+        "f_c must be at most 1e+06 N·m",
+    ),
     # ---- found by fuzzing every option of every command (nan, inf, negative, zero, huge, empty, wrong type)
-    Row("excite --period 1e300", lambda d, o: ["excite", "--period", "1e300", "--out", o / "e.csv"],
-        "would need 1e+303 trajectory samples"),
-    Row("excite --harmonics 1e6", lambda d, o: ["excite", "--harmonics", "1000000", "--out", o / "e.csv"],
-        "the optimisation grid of 1000000 harmonics would need 6e+07"),
-    Row("excite --bound nan", lambda d, o: ["excite", "--bound", "nan", "--out", o / "e.csv"], "'--bound': 'nan' is not a finite number"),
+    Row(
+        "excite --period 1e300",
+        lambda d, o: ["excite", "--period", "1e300", "--out", o / "e.csv"],
+        "would need 1e+303 trajectory samples",
+    ),
+    Row(
+        "excite --harmonics 1e6",
+        lambda d, o: ["excite", "--harmonics", "1000000", "--out", o / "e.csv"],
+        "the optimisation grid of 1000000 harmonics would need 6e+07",
+    ),
+    Row(
+        "excite --bound nan",
+        lambda d, o: ["excite", "--bound", "nan", "--out", o / "e.csv"],
+        "'--bound': 'nan' is not a finite number",
+    ),
     Row("excite --margin 1", lambda d, o: ["excite", "--margin", "1", "--out", o / "e.csv"], "Invalid value for '--margin'"),
-    Row("excite --restarts 0", lambda d, o: ["excite", "--restarts", "0", "--out", o / "e.csv"], "Invalid value for '--restarts'"),
-    Row("control --servo-rate 1e9", lambda d, o: ["control", "--servo-rate", "1e9", "--quiet", "--out", o / "c"],
-        "would need 6e+08 servo samples"),
-    Row("control --saturation nan", lambda d, o: ["control", "--saturation", "nan", "--quiet", "--out", o / "c"], "not a finite number"),
+    Row(
+        "excite --restarts 0", lambda d, o: ["excite", "--restarts", "0", "--out", o / "e.csv"], "Invalid value for '--restarts'"
+    ),
+    Row(
+        "control --servo-rate 1e9",
+        lambda d, o: ["control", "--servo-rate", "1e9", "--quiet", "--out", o / "c"],
+        "would need 6e+08 servo samples",
+    ),
+    Row(
+        "control --saturation nan",
+        lambda d, o: ["control", "--saturation", "nan", "--quiet", "--out", o / "c"],
+        "not a finite number",
+    ),
     Row("control --kp nan", lambda d, o: ["control", "--kp", "nan", "--quiet", "--out", o / "c"], "--kp expects one or three"),
     Row("study sweep 1e9 values", lambda d, o: ["study", "sweep", "--param", "m_p=0:1:1e9", "--quiet", "--out", o / "st"],
         "would need 1e+09 cases"),
@@ -278,43 +459,106 @@ ROWS = [
     Row("measure --cutoff without --counts", lambda d, o: ["measure", "--trajectory", "gate", "--cutoff", "1e300", "--out", o / "m.csv"],
         "--cutoff applies with --counts only"),
     Row("excite --bound 1e3", lambda d, o: ["excite", "--bound", "1e3", "--out", o / "e.csv"], "at most 100 m, got 1000"),
-    Row("synthetic-log of one sample", lambda d, o: ["synthetic-log", "--trajectory", "gate", "--rate", "1e-3", "--out", o / "s.csv"],
-        "has 1 sample: a log needs at least two"),
-    Row("campaign run with a mapping as trajectory", lambda d, o: ["validate", "--campaign", yaml_file(d, "c.yaml", "runs:\n  - trajectory: {a: 1}\n"),
-                                                                   "--quiet", "--out", o / "v"], "c.yaml: run 0: each trajectory must be a name"),
-    Row("campaign of 22500 runs", lambda d, o: ["validate", "--campaign", _text(d, "c.yaml", "runs:\n  - trajectory: [" + ", ".join(["gate"] * 150)
-                                                                                  + "]\n    params: [" + ", ".join(["paper"] * 150) + "]\n"),
-                                                     "--quiet", "--out", o / "v"], "more than 10000 runs"),
-    Row("unknown trajectory name of 1 MB is cut", lambda d, o: ["torques", "--trajectory", "z" * 10**6, "--out", o / "t.csv"],
-        "trajectory 'zzzz"),
-    Row("study case COUNT 1.5", lambda d, o: ["study", "workspace", "--y=0:1:1.5", "--quiet", "--out", o / "st"], "with a whole COUNT"),
+    Row(
+        "synthetic-log of one sample",
+        lambda d, o: ["synthetic-log", "--trajectory", "gate", "--rate", "1e-3", "--out", o / "s.csv"],
+        "has 1 sample: a log needs at least two",
+    ),
+    Row(
+        "campaign run with a mapping as trajectory",
+        lambda d, o: [
+            "validate",
+            "--campaign",
+            yaml_file(d, "c.yaml", "runs:\n  - trajectory: {a: 1}\n"),
+            "--quiet",
+            "--out",
+            o / "v",
+        ],
+        "c.yaml: run 0: each trajectory must be a name",
+    ),
+    Row(
+        "campaign of 22500 runs",
+        lambda d, o: [
+            "validate",
+            "--campaign",
+            _text(
+                d,
+                "c.yaml",
+                "runs:\n  - trajectory: [" + ", ".join(["gate"] * 150) + "]\n    params: [" + ", ".join(["paper"] * 150) + "]\n",
+            ),
+            "--quiet",
+            "--out",
+            o / "v",
+        ],
+        "more than 10000 runs",
+    ),
+    Row(
+        "unknown trajectory name of 1 MB is cut",
+        lambda d, o: ["torques", "--trajectory", "z" * 10**6, "--out", o / "t.csv"],
+        "trajectory 'zzzz",
+    ),
+    Row(
+        "study case COUNT 1.5",
+        lambda d, o: ["study", "workspace", "--y=0:1:1.5", "--quiet", "--out", o / "st"],
+        "with a whole COUNT",
+    ),
     # ---- click's usage errors are one line too
     Row("missing --out", lambda d, o: ["torques", "--trajectory", "gate"], "Missing option '--out'"),
     Row("unknown command", lambda d, o: ["torqes", "--out", o / "t.csv"], "No such command 'torqes'"),
-    Row("unknown option", lambda d, o: ["joints", "--trajectory", "gate", "--speed", "2", "--out", o / "j.csv"], "No such option '--speed'"),
+    Row(
+        "unknown option",
+        lambda d, o: ["joints", "--trajectory", "gate", "--speed", "2", "--out", o / "j.csv"],
+        "No such option '--speed'",
+    ),
     Row("wrong type", lambda d, o: ["control", "--cycles", "two", "--out", o / "c"], "'--cycles': 'two' is not a valid integer"),
-    Row("bad choice", lambda d, o: ["torques", "--trajectory", "gate", "--model", "exakt", "--out", o / "t.csv"],
-        "'--model': 'exakt' is not one of"),
-    Row("a model's former name", lambda d, o: ["torques", "--trajectory", "gate", "--model", "exact", "--out", o / "t.csv"],
-        "'exact' is the former name of the model 'reference': use 'reference'"),
-    Row("a feedforward's former name", lambda d, o: ["control", "--feedforward", "exact", "--quiet", "--out", o / "c"],
-        "'exact' is the former name of the model 'reference'"),
-    Row("identify's former model name", lambda d, o: ["identify", "--measured", o / "m.csv", "--model", "exact", "--out", o / "i"],
-        "'exact' is the former name of the model 'reference'"),
+    Row(
+        "bad choice",
+        lambda d, o: ["torques", "--trajectory", "gate", "--model", "exakt", "--out", o / "t.csv"],
+        "'--model': 'exakt' is not one of",
+    ),
+    Row(
+        "a model's former name",
+        lambda d, o: ["torques", "--trajectory", "gate", "--model", "exact", "--out", o / "t.csv"],
+        "'exact' is the former name of the model 'reference': use 'reference'",
+    ),
+    Row(
+        "a feedforward's former name",
+        lambda d, o: ["control", "--feedforward", "exact", "--quiet", "--out", o / "c"],
+        "'exact' is the former name of the model 'reference'",
+    ),
+    Row(
+        "identify's former model name",
+        lambda d, o: ["identify", "--measured", o / "m.csv", "--model", "exact", "--out", o / "i"],
+        "'exact' is the former name of the model 'reference'",
+    ),
     # ---- section 2: outputs that would delete or overwrite a user's file (the folder "out" holds mine.txt)
     Row("validate into a folder of the user's", lambda d, o: ["validate", "--quiet", "--out", o], "mine.txt"),
     Row("control into a folder of the user's", lambda d, o: ["control", "--quiet", "--out", o], "mine.txt"),
     Row("urdf into a folder of the user's", lambda d, o: ["urdf", "--out", o], "mine.txt"),
     Row("study into a folder of the user's", lambda d, o: ["study", "speed", "--quiet", "--out", o], "mine.txt"),
     Row("torques over a user's file", lambda d, o: ["torques", "--trajectory", "gate", "--out", o / "mine.txt"], "mine.txt"),
-    Row("--terms over a user's file", lambda d, o: ["torques", "--trajectory", "gate", "--out", o / "t.csv",
-                                                    "--terms", o / "mine.txt"], "mine.txt"),
-    Row("a failed re-run leaves the earlier urdf output whole",
+    Row(
+        "--terms over a user's file",
+        lambda d, o: ["torques", "--trajectory", "gate", "--out", o / "t.csv", "--terms", o / "mine.txt"],
+        "mine.txt",
+    ),
+    Row(
+        "a failed re-run leaves the earlier urdf output whole",
         lambda d, o: [*_earlier(o / "u", ["urdf", "--out", o / "u"]), "urdf", "--params", P("m_p: -1\n")(d), "--out", o / "u"],
-        "m_p must not be negative"),
-    Row("a failed re-run leaves the earlier torques whole",
-        lambda d, o: [*_earlier(o / "t.csv", ["torques", "--trajectory", "line", "--out", o / "t.csv"]), "torques",
-                      "--trajectory", "static:0,0,-2", "--out", o / "t.csv"], "at sample 0"),
+        "m_p must not be negative",
+    ),
+    Row(
+        "a failed re-run leaves the earlier torques whole",
+        lambda d, o: [
+            *_earlier(o / "t.csv", ["torques", "--trajectory", "line", "--out", o / "t.csv"]),
+            "torques",
+            "--trajectory",
+            "static:0,0,-2",
+            "--out",
+            o / "t.csv",
+        ],
+        "at sample 0",
+    ),
 ]
 
 
@@ -344,6 +588,7 @@ def _times_scaled(k: float):
     def edit(rows):
         for r in rows:
             r[0] = repr(float(r[0]) * k)
+
     return edit
 
 
@@ -351,6 +596,7 @@ def _set_column(j: int, value: str):
     def edit(rows):
         for r in rows:
             r[j] = value
+
     return edit
 
 
@@ -384,8 +630,22 @@ def test_the_table_covers_every_command(tmp_path):
         d.mkdir()
         args = [str(a) for a in row.args(d, d)]
         used.add(" ".join(args[:2]) if args[0] == "study" else args[0])
-    expected = {"trajectory", "joints", "torques", "validate", "viz", "rod", "control", "validate-measured", "synthetic-log",
-                "excite", "measure", "study workspace", "study speed", "study sweep"}
+    expected = {
+        "trajectory",
+        "joints",
+        "torques",
+        "validate",
+        "viz",
+        "rod",
+        "control",
+        "validate-measured",
+        "synthetic-log",
+        "excite",
+        "measure",
+        "study workspace",
+        "study speed",
+        "study sweep",
+    }
     assert expected <= used, expected - used
     assert len(ROWS) >= 95, len(ROWS)
 
@@ -403,16 +663,30 @@ def _run(args: list[str], cwd: Path, timeout: float = 60) -> tuple[subprocess.Co
         print(json.dumps({"code": p.returncode, "stdout": p.stdout, "stderr": p.stderr, "wall": wall, "peak_mb": peak}))
     """)
     env = {"MPLBACKEND": "Agg", "PATH": "/usr/bin:/bin", "PYTHONPATH": ":".join(p for p in sys.path if p)}
-    proc = subprocess.run([sys.executable, "-c", wrapper, *args], capture_output=True, text=True, cwd=cwd, env=env,
-                          timeout=timeout)
+    proc = subprocess.run(
+        [sys.executable, "-c", wrapper, *args], capture_output=True, text=True, cwd=cwd, env=env, timeout=timeout
+    )
     assert proc.returncode == 0, proc.stderr
     d = json.loads(proc.stdout)
     return subprocess.CompletedProcess(args, d["code"], d["stdout"], d["stderr"]), d["wall"], d["peak_mb"]
 
 
-RESOURCE_ROWS = [r for r in ROWS if r.id in ("YAML alias bomb", "campaign alias bomb", "study workspace 100000 x 9",
-                                             "viz --fps 1e9 --html", "synthetic-log --rate 1e9", "viz --speed 1e-300",
-                                             "control --servo-rate 1e9", "excite --period 1e300", "study sweep 1e9 values")]
+RESOURCE_ROWS = [
+    r
+    for r in ROWS
+    if r.id
+    in (
+        "YAML alias bomb",
+        "campaign alias bomb",
+        "study workspace 100000 x 9",
+        "viz --fps 1e9 --html",
+        "synthetic-log --rate 1e9",
+        "viz --speed 1e-300",
+        "control --servo-rate 1e9",
+        "excite --period 1e300",
+        "study sweep 1e9 values",
+    )
+]
 #: The refusal bound of issue 14: each resource case exits within 5 s under 500 MB (not a benchmark).
 WALL_S, PEAK_MB = 5.0, 500.0
 
@@ -441,9 +715,16 @@ def test_the_rss_measure_sees_a_big_allocation(tmp_path):
     assert peak > PEAK_MB
 
 
-@pytest.mark.parametrize("row", [r for r in ROWS if r.id in ("binary trajectory", "missing --out", "torques above the base",
-                                                             "alpha_deg [0, 0, 0]", "control --servo-rate nan")],
-                         ids=lambda r: r.id)
+@pytest.mark.parametrize(
+    "row",
+    [
+        r
+        for r in ROWS
+        if r.id
+        in ("binary trajectory", "missing --out", "torques above the base", "alpha_deg [0, 0, 0]", "control --servo-rate nan")
+    ],
+    ids=lambda r: r.id,
+)
 def test_a_real_process_gives_the_same_one_line(tmp_path, row):
     args, root = _setup(tmp_path, row)
     before = safety.snapshot(root)

@@ -14,8 +14,22 @@ from deltarod.core.terms import read_terms
 
 def test_torques_reference_files(tmp_path):
     out, terms = tmp_path / "tau.csv", tmp_path / "terms.csv"
-    res = CliRunner().invoke(main, ["torques", "--trajectory", "gate", "--params", "paper-identified",
-                                    "--model", "reference", "--out", str(out), "--terms", str(terms)])
+    res = CliRunner().invoke(
+        main,
+        [
+            "torques",
+            "--trajectory",
+            "gate",
+            "--params",
+            "paper-identified",
+            "--model",
+            "reference",
+            "--out",
+            str(out),
+            "--terms",
+            str(terms),
+        ],
+    )
     assert res.exit_code == 0, res.output
     t, tau = files.read_torques(out)
     expected = reference.build(preset("paper-identified")).torques(trajectories.standard("gate"))
@@ -27,8 +41,9 @@ def test_torques_reference_files(tmp_path):
 
 def test_torques_unreachable_leaves_nothing(tmp_path):
     out = tmp_path / "tau.csv"
-    res = CliRunner().invoke(main, ["torques", "--trajectory", "static:-0.5,-0.9,-0.3", "--out", str(out),
-                                    "--terms", str(tmp_path / "terms.csv")])
+    res = CliRunner().invoke(
+        main, ["torques", "--trajectory", "static:-0.5,-0.9,-0.3", "--out", str(out), "--terms", str(tmp_path / "terms.csv")]
+    )
     assert res.exit_code != 0
     assert "sample 0" in res.output and "out of reach of leg" in res.output
     assert list(tmp_path.iterdir()) == []

@@ -51,8 +51,10 @@ def test_exact_discrete_feedforward_tracks_to_the_integration_error(plant):
     gate = trajectories.standard("gate")
     default = np.abs(control.simulate(plant, gate, "reference", hold="discrete").error).max()
     assert default < 1e-6
-    errs = [np.abs(control.simulate(plant, gate, "reference", hold="discrete", plant_dt=2.5e-4, ff_substeps=n).error).max()
-            for n in (1, 2)]
+    errs = [
+        np.abs(control.simulate(plant, gate, "reference", hold="discrete", plant_dt=2.5e-4, ff_substeps=n).error).max()
+        for n in (1, 2)
+    ]
     assert errs[0] < 1e-9 and 8 < errs[0] / errs[1] < 32  # fourth order: ~16x per halving
 
 

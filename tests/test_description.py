@@ -39,8 +39,13 @@ def test_committed_files_load_in_pinocchio_and_yourdfpy():
 
 def test_visual_geometry_present():
     robot = yourdfpy.URDF.load(io.StringIO(description.build(preset("paper")).urdf), load_meshes=False)
-    shapes = {type(g).__name__ for link in robot.link_map.values() for vis in link.visuals
-              for g in (vis.geometry.cylinder, vis.geometry.sphere) if g is not None}
+    shapes = {
+        type(g).__name__
+        for link in robot.link_map.values()
+        for vis in link.visuals
+        for g in (vis.geometry.cylinder, vis.geometry.sphere)
+        if g is not None
+    }
     assert shapes == {"Cylinder", "Sphere"}
     for link in ("upper_arm_1", "bar_2_neg", "platform", "upper_rod", "lower_rod", "base"):
         assert robot.link_map[link].visuals, link

@@ -70,8 +70,17 @@ LEG_ANGLES = (0.0, 120.0, 240.0)
 ALPHA_SPREAD = 25.0  # deg: each leg within this of its symmetric angle
 GEOMETRY = {"R": (0.08, 0.30), "r": (0.02, 0.12), "a": (0.15, 0.50), "b": (0.45, 1.20), "h": (0.005, 0.10)}
 #: Masses, inertia, damping, friction: (low, high) of the non-zero values; those of NONZERO are never zero.
-LOADS = {"m_a": (0.05, 2.0), "m_b": (0.02, 1.0), "m_p": (0.01, 2.0), "I_m": (1e-4, 0.02), "m_l1": (0.01, 1.0),
-         "m_l2": (0.01, 1.0), "c_d": (0.01, 2.0), "f_v": (0.01, 1.0), "f_c": (0.01, 1.0)}
+LOADS = {
+    "m_a": (0.05, 2.0),
+    "m_b": (0.02, 1.0),
+    "m_p": (0.01, 2.0),
+    "I_m": (1e-4, 0.02),
+    "m_l1": (0.01, 1.0),
+    "m_l2": (0.01, 1.0),
+    "c_d": (0.01, 2.0),
+    "f_v": (0.01, 1.0),
+    "f_c": (0.01, 1.0),
+}
 NONZERO = ("m_a", "m_b")
 #: Smallest leg margin mu of :func:`deltarod.analysis.excitation.leg_margins` along the motion (0: a stretched or folded
 #: leg, singular; 1: the bar along the elbow's motion).
@@ -101,8 +110,7 @@ class Case:
     traj: Trajectory = field(compare=False)
 
     def __repr__(self) -> str:
-        return (f"Case({self.params!r}, waypoints={self.waypoints!r}, durations={self.durations!r}, "
-                f"rate_hz={self.rate_hz})")
+        return f"Case({self.params!r}, waypoints={self.waypoints!r}, durations={self.durations!r}, rate_hz={self.rate_hz})"
 
     def _repr_pretty_(self, p, cycle) -> None:  # hypothesis prints falsifying examples with this
         p.text(repr(self))
@@ -165,8 +173,7 @@ def robots(draw, segments=(1, 3), rates=(100, 200), zeros=True, seconds=(0.15, 0
         direction /= np.linalg.norm(direction)
         points.append(tuple(float(x) for x in centre + size * direction))
         assume(math.dist(points[-1], points[-2]) > 0.01 * trial.b)  # every segment moves
-    durations = tuple(draw(st.integers(math.ceil(seconds[0] * rate), math.floor(seconds[1] * rate))) / rate
-                      for _ in range(n))
+    durations = tuple(draw(st.integers(math.ceil(seconds[0] * rate), math.floor(seconds[1] * rate))) / rate for _ in range(n))
     traj = trajectory(points, durations, rate)
     assume(away_from_singular(trial, traj))
     L = np.linalg.norm(traj.p, axis=1)
@@ -387,8 +394,7 @@ def test_discrete_hold_tracks_to_the_presets_tolerance(case: Case):
 
 # ------------------------------------------------------------------------------------------------ identification
 #: Scale of each parameter (its unit) below which a zero truth counts as recovered (1e-6 of it).
-TYPICAL = {"I_u": 1e-3, "m_a": 0.01, "m_b": 0.01, "m_p": 0.01, "f_v": 0.01, "f_c": 0.01, "m_l1": 0.01,
-           "m_l2": 0.01, "c_d": 0.01}
+TYPICAL = {"I_u": 1e-3, "m_a": 0.01, "m_b": 0.01, "m_p": 0.01, "f_v": 0.01, "f_c": 0.01, "m_l1": 0.01, "m_l2": 0.01, "c_d": 0.01}
 
 
 @settings(max_examples=examples(25), suppress_health_check=SLOW)

@@ -52,8 +52,13 @@ def test_citation_references_the_paper(cff):
     for key in ("type", "title", "authors"):  # required in a CFF reference
         assert paper.get(key), key
     assert [a["family-names"] for a in paper["authors"]] == ["Zhang", "Liu", "Yan", "Han", "Bi"]
-    assert (paper["journal"], paper["volume"], str(paper["issue"]), paper["start"], paper["year"]) == \
-        ("Robotics", 11, "2", 36, 2022)
+    assert (paper["journal"], paper["volume"], str(paper["issue"]), paper["start"], paper["year"]) == (
+        "Robotics",
+        11,
+        "2",
+        36,
+        2022,
+    )
 
 
 def test_license_file_matches_pyproject():
@@ -87,8 +92,12 @@ def test_every_link_to_a_specification_anchor_lands():
     anchors = set(_anchors(SPEC))
     pattern = re.compile(r"specification\.md#([\w-]+)")
     local = re.compile(r"\]\(#([\w-]+)\)")
-    sources = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")), *sorted((ROOT / "src").rglob("*.py")),
-               *sorted((ROOT / "src").rglob("*.md"))]
+    sources = [
+        ROOT / "README.md",
+        *sorted((ROOT / "docs").glob("*.md")),
+        *sorted((ROOT / "src").rglob("*.py")),
+        *sorted((ROOT / "src").rglob("*.md")),
+    ]
     bad = []
     for path in sources:
         text = path.read_text(encoding="utf-8")
@@ -144,7 +153,9 @@ def test_specification_parameter_table_is_the_presets():
 
 
 def test_specification_states_the_presets_I_u():
-    m = re.search(r"It is ([\d.]+) kg·m² for `paper` and\s+([\d.]+) kg·m² for `paper-identified`", SPEC.read_text(encoding="utf-8"))
+    m = re.search(
+        r"It is ([\d.]+) kg·m² for `paper` and\s+([\d.]+) kg·m² for `paper-identified`", SPEC.read_text(encoding="utf-8")
+    )
     assert m, "the sentence giving both presets' I_u is gone"
     for text, name in zip(m.groups(), ("paper", "paper-identified")):
         assert abs(float(text) - params.preset(name).I_u) < 5e-7  # six decimals as printed

@@ -58,8 +58,9 @@ def test_awkward_values_round_trip_is_bit_exact(tmp_path):
 
 
 def test_numbers_are_written_with_17_significant_digits(tmp_path):
-    tr = trajectories.Trajectory([0.0, 0.1], [[1 / 3, 0.1, -2 / 3], [0.2, 1e-20, 123456.789]],
-                                 np.zeros((2, 3)), np.full((2, 3), np.pi))
+    tr = trajectories.Trajectory(
+        [0.0, 0.1], [[1 / 3, 0.1, -2 / 3], [0.2, 1e-20, 123456.789]], np.zeros((2, 3)), np.full((2, 3), np.pi)
+    )
     f = tmp_path / "digits.csv"
     files.write_trajectory(f, tr)
     lines = f.read_text().splitlines()
@@ -148,8 +149,7 @@ def test_write_creates_missing_directory(tmp_path, gate):
 
 
 # ---------------------------------------------------------------------------- read errors
-GOOD_ROWS = ["0,0,0,-0.8,0,0,0,0,0,0", "0.001,0,0,-0.8,0,0,0,0,0,0", "0.002,0,0,-0.8,0,0,0,0,0,0",
-             "0.003,0,0,-0.8,0,0,0,0,0,0"]
+GOOD_ROWS = ["0,0,0,-0.8,0,0,0,0,0,0", "0.001,0,0,-0.8,0,0,0,0,0,0", "0.002,0,0,-0.8,0,0,0,0,0,0", "0.003,0,0,-0.8,0,0,0,0,0,0"]
 
 
 def with_cell(row_index, column, text, header=TRAJ_HEADER):
@@ -158,23 +158,28 @@ def with_cell(row_index, column, text, header=TRAJ_HEADER):
     return header + "\n" + "\n".join(",".join(r) for r in rows) + "\n"
 
 
-@pytest.mark.parametrize("text, where", [
-    # (file text, regex after the file name): line numbers count the header as line 1
-    ("t,x,y,z,vx,vy,vz,ax,ay,q\n" + "\n".join(GOOD_ROWS) + "\n", r" line 1: missing column\(s\) az\b"),
-    ("t,x,y,z,vx,vz,ax,ay,az\n" + "\n".join(r.rsplit(",", 1)[0] for r in GOOD_ROWS) + "\n",
-     r" line 1: missing column\(s\) vy\b"),
-    ("time,x,y,z,vx,vy,vz,ax,ay,az\n" + "\n".join(GOOD_ROWS) + "\n", r" line 1: missing column\(s\) t\b"),
-    (with_cell(2, "y", "abc"), r" line 4, column y: 'abc' is not a number"),
-    (with_cell(1, "vz", "nan"), r" line 3, column vz: 'nan' is not a finite number"),
-    (with_cell(3, "ax", "inf"), r" line 5, column ax: 'inf' is not a finite number"),
-    (with_cell(0, "az", "-Infinity"), r" line 2, column az: '-Infinity' is not a finite number"),
-    (with_cell(2, "t", "0.001"), r" line 4, column t: time 0\.001 s is not after the previous 0\.001 s"),
-    (with_cell(2, "t", "0.0005"), r" line 4, column t: time 0\.0005 s is not after"),
-    (TRAJ_HEADER + "\n" + GOOD_ROWS[0] + "\n" + GOOD_ROWS[1] + ",7\n", r" line 3: 11 values, expected 10"),
-    ("t,x,y,z,vx,vy,vz,ax,ay,az,x\n" + "\n".join(r + ",1" for r in GOOD_ROWS) + "\n", r" line 1: duplicate column\(s\) x"),
-    ("", r": empty file"),
-    (TRAJ_HEADER + "\n", r": no data rows"),
-])
+@pytest.mark.parametrize(
+    "text, where",
+    [
+        # (file text, regex after the file name): line numbers count the header as line 1
+        ("t,x,y,z,vx,vy,vz,ax,ay,q\n" + "\n".join(GOOD_ROWS) + "\n", r" line 1: missing column\(s\) az\b"),
+        (
+            "t,x,y,z,vx,vz,ax,ay,az\n" + "\n".join(r.rsplit(",", 1)[0] for r in GOOD_ROWS) + "\n",
+            r" line 1: missing column\(s\) vy\b",
+        ),
+        ("time,x,y,z,vx,vy,vz,ax,ay,az\n" + "\n".join(GOOD_ROWS) + "\n", r" line 1: missing column\(s\) t\b"),
+        (with_cell(2, "y", "abc"), r" line 4, column y: 'abc' is not a number"),
+        (with_cell(1, "vz", "nan"), r" line 3, column vz: 'nan' is not a finite number"),
+        (with_cell(3, "ax", "inf"), r" line 5, column ax: 'inf' is not a finite number"),
+        (with_cell(0, "az", "-Infinity"), r" line 2, column az: '-Infinity' is not a finite number"),
+        (with_cell(2, "t", "0.001"), r" line 4, column t: time 0\.001 s is not after the previous 0\.001 s"),
+        (with_cell(2, "t", "0.0005"), r" line 4, column t: time 0\.0005 s is not after"),
+        (TRAJ_HEADER + "\n" + GOOD_ROWS[0] + "\n" + GOOD_ROWS[1] + ",7\n", r" line 3: 11 values, expected 10"),
+        ("t,x,y,z,vx,vy,vz,ax,ay,az,x\n" + "\n".join(r + ",1" for r in GOOD_ROWS) + "\n", r" line 1: duplicate column\(s\) x"),
+        ("", r": empty file"),
+        (TRAJ_HEADER + "\n", r": no data rows"),
+    ],
+)
 def test_bad_trajectory_csv(tmp_path, text, where):
     f = tmp_path / "bad.csv"
     f.write_text(text)

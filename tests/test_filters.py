@@ -52,7 +52,7 @@ def test_butterworth_differentiates_a_slow_sine():
     with pytest.raises(DeltarodError, match="Nyquist"):
         filters.Butterworth(600.0).apply(T, x)
     with pytest.raises(DeltarodError, match="uniformly sampled"):
-        filters.Butterworth().apply(T ** 2, x)
+        filters.Butterworth().apply(T**2, x)
 
 
 def test_the_pipeline_takes_either_filter():

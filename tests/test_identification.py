@@ -300,8 +300,26 @@ def test_cli_commands(robot, tmp_path):
     cli = click.Group("deltarod", commands={c.name: c for c in (excite, measure, identify)})
     run = CliRunner()
     ex, m, m0 = (str(tmp_path / n) for n in ("ex.csv", "m.csv", "m0.csv"))
-    r = run.invoke(cli, ["excite", "--harmonics", "2", "--period", "2", "--evaluations", "60", "--restarts", "1",
-                         "--seed", "1", "--params", "paper-identified", "--out", ex])
+    r = run.invoke(
+        cli,
+        [
+            "excite",
+            "--harmonics",
+            "2",
+            "--period",
+            "2",
+            "--evaluations",
+            "60",
+            "--restarts",
+            "1",
+            "--seed",
+            "1",
+            "--params",
+            "paper-identified",
+            "--out",
+            ex,
+        ],
+    )
     assert r.exit_code == 0, r.output
     assert "optimised" in r.output and len(trajectories_from(ex)) == 2001
     for out, extra in ((m, []), (m0, ["--no-rod"])):
@@ -309,13 +327,37 @@ def test_cli_commands(robot, tmp_path):
                              "--seed", "3", "--out", out] + extra)
         assert r.exit_code == 0, r.output
     out = tmp_path / "id"
-    r = run.invoke(cli, ["identify", "--measured", m, "--measured-without-rod", m0, "--model", "reference",
-                         "--params", "paper-identified", "--truth", "paper-identified", "--verify", "gate",
-                         "--out", str(out)])
+    r = run.invoke(
+        cli,
+        [
+            "identify",
+            "--measured",
+            m,
+            "--measured-without-rod",
+            m0,
+            "--model",
+            "reference",
+            "--params",
+            "paper-identified",
+            "--truth",
+            "paper-identified",
+            "--verify",
+            "gate",
+            "--out",
+            str(out),
+        ],
+    )
     assert r.exit_code == 0, r.output
     assert "verification on gate" in r.output
-    for name in ("report.md", "identified.yaml", "identification.json", "verification.csv",
-                 "figures/verification.png", "figures/estimates.png", "figures/conditioning.png"):
+    for name in (
+        "report.md",
+        "identified.yaml",
+        "identification.json",
+        "verification.csv",
+        "figures/verification.png",
+        "figures/estimates.png",
+        "figures/conditioning.png",
+    ):
         assert (out / name).exists(), name
     params.load(out / "identified.yaml")
     # bad input: a DeltarodError, for the main CLI to print as one line
@@ -343,7 +385,9 @@ def test_identify_from_joint_logs(tmp_path):
 
     robot = preset("paper-identified")
     ex = tmp_path / "ex.csv"
-    res = CliRunner().invoke(main, ["trajectory", "fourier", "--harmonics", "4", "--period", "3", "--seed", "0", "--out", str(ex)])
+    res = CliRunner().invoke(
+        main, ["trajectory", "fourier", "--harmonics", "4", "--period", "3", "--seed", "0", "--out", str(ex)]
+    )
     assert res.exit_code == 0, res.output
     from deltarod.core import files
 
@@ -351,8 +395,22 @@ def test_identify_from_joint_logs(tmp_path):
     logs.write_log(tmp_path / "l1.csv", logs.synthetic(robot, traj))
     logs.write_log(tmp_path / "l0.csv", logs.synthetic(I.virtual_robot(robot, rod=False), traj))
     out = tmp_path / "id"
-    res = CliRunner().invoke(main, ["identify", "--measured", str(tmp_path / "l1.csv"), "--measured-without-rod", str(tmp_path / "l0.csv"),
-                                    "--model", "reference", "--params", "paper-identified", "--out", str(out)])
+    res = CliRunner().invoke(
+        main,
+        [
+            "identify",
+            "--measured",
+            str(tmp_path / "l1.csv"),
+            "--measured-without-rod",
+            str(tmp_path / "l0.csv"),
+            "--model",
+            "reference",
+            "--params",
+            "paper-identified",
+            "--out",
+            str(out),
+        ],
+    )
     assert res.exit_code == 0, res.output
     got = deltarod.load_params(out / "identified.yaml")
     for key in ("m_a", "m_b", "m_l1", "m_l2", "f_v"):

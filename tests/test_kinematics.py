@@ -123,8 +123,9 @@ def test_jacobian_against_finite_differences(paper, poses):
     J = K.jacobian(paper, p, theta)
     assert J.shape == (len(p), 3, 3)
     h = 1e-5
-    fd = np.stack([(K.inverse_kinematics(paper, p + h * e) - K.inverse_kinematics(paper, p - h * e)) / (2 * h)
-                   for e in np.eye(3)], axis=-1)
+    fd = np.stack(
+        [(K.inverse_kinematics(paper, p + h * e) - K.inverse_kinematics(paper, p - h * e)) / (2 * h) for e in np.eye(3)], axis=-1
+    )
     err = np.abs(fd - J).max()
     print(f"max |J_r - FD(IK)| = {err:.3g} rad/m (max |J_r| = {np.abs(J).max():.3g})")
     assert err < 1e-7
@@ -134,8 +135,9 @@ def test_jacobian_against_finite_differences(paper, poses):
 def test_joint_motion_rates_are_J_v(paper, gate):
     jm = K.trajectory_joints(paper, gate)
     np.testing.assert_array_equal(jm.theta, K.inverse_kinematics(paper, gate.p))
-    np.testing.assert_allclose(jm.dtheta, np.einsum("nij,nj->ni", K.jacobian(paper, gate.p, jm.theta), gate.v),
-                               rtol=0, atol=1e-14)
+    np.testing.assert_allclose(
+        jm.dtheta, np.einsum("nij,nj->ni", K.jacobian(paper, gate.p, jm.theta), gate.v), rtol=0, atol=1e-14
+    )
     for k in (0, 100, 500, 600):  # at rest at every segment boundary
         assert np.all(jm.dtheta[k] == 0) and np.abs(jm.ddtheta[k]).max() < 1e-13
 

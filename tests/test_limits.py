@@ -20,8 +20,7 @@ from deltarod.robots.delta_rod import kinematics
 from deltarod.models import paper_model, reference
 from deltarod.analysis import logs, studies
 from deltarod.cli import main
-from deltarod.core.errors import (
-    DeltarodError, NonFiniteError, SizeError, UnreachableError, number, require_finite, shown)
+from deltarod.core.errors import DeltarodError, NonFiniteError, SizeError, UnreachableError, number, require_finite, shown
 from deltarod.core.trajectories import Trajectory
 
 PAPER = params.preset("paper")
@@ -34,7 +33,9 @@ def ref():
 
 
 def one_sample(p, v=(0.0, 0.0, 0.0), a=(0.0, 0.0, 0.0), t=0.0, name="pose") -> Trajectory:
-    return Trajectory(np.array([t]), np.array([p], dtype=float), np.array([v], dtype=float), np.array([a], dtype=float), name=name)
+    return Trajectory(
+        np.array([t]), np.array([p], dtype=float), np.array([v], dtype=float), np.array([a], dtype=float), name=name
+    )
 
 
 # ------------------------------------------------------------------------------------------ require_finite
@@ -68,6 +69,7 @@ def _nan_at(k: int):
         out = real_rnea(self, model, st, gravity_only, no_gravity)
         out[k, 0] = np.nan
         return out
+
     return patched
 
 
@@ -152,15 +154,18 @@ def _outcome(engine, ref, tr):
     return "ok", None
 
 
-@pytest.mark.parametrize("tr, fragment", [
-    (one_sample((0, 0, 0.6)), "at or above the base at sample 0 (t = 0 s): z = 0.6 m"),  # the legs reach it
-    (one_sample((0, 0, 0.0)), "at or above the base"),
-    (one_sample((0, 0, -0.8), v=(0, 0, 1e3)), "platform speed 1000 m/s at sample 0"),
-    (one_sample((0, 0, -0.8), v=(1e200, 1e200, 0)), "platform speed 1.41421e+200 m/s"),
-    (one_sample((0, 0, -0.8), a=(2e5, 0, 0)), "platform acceleration 200000 m/s²"),
-    (one_sample((0, 0, -0.8), t=1e300), "time 1e+300 s is beyond"),
-    (one_sample((0, 0, -2.0)), "rod cannot reach"),
-])
+@pytest.mark.parametrize(
+    "tr, fragment",
+    [
+        (one_sample((0, 0, 0.6)), "at or above the base at sample 0 (t = 0 s): z = 0.6 m"),  # the legs reach it
+        (one_sample((0, 0, 0.0)), "at or above the base"),
+        (one_sample((0, 0, -0.8), v=(0, 0, 1e3)), "platform speed 1000 m/s at sample 0"),
+        (one_sample((0, 0, -0.8), v=(1e200, 1e200, 0)), "platform speed 1.41421e+200 m/s"),
+        (one_sample((0, 0, -0.8), a=(2e5, 0, 0)), "platform acceleration 200000 m/s²"),
+        (one_sample((0, 0, -0.8), t=1e300), "time 1e+300 s is beyond"),
+        (one_sample((0, 0, -2.0)), "rod cannot reach"),
+    ],
+)
 @pytest.mark.parametrize("engine", ENGINES)
 def test_every_engine_refuses_an_absurd_motion_with_the_same_message(ref, tr, fragment, engine):
     kind, msg = _outcome(engine, ref, tr)
@@ -169,8 +174,13 @@ def test_every_engine_refuses_an_absurd_motion_with_the_same_message(ref, tr, fr
 
 
 @settings(derandomize=True, max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(x=st.floats(-0.7, 0.7), y=st.floats(-0.7, 0.7), z=st.floats(-1.3, 0.9),
-       speed=st.sampled_from([0.0, 1.0, 99.0, 101.0, 1e4]), acc=st.sampled_from([0.0, 50.0, 9.9e4, 1.1e5]))
+@given(
+    x=st.floats(-0.7, 0.7),
+    y=st.floats(-0.7, 0.7),
+    z=st.floats(-1.3, 0.9),
+    speed=st.sampled_from([0.0, 1.0, 99.0, 101.0, 1e4]),
+    acc=st.sampled_from([0.0, 50.0, 9.9e4, 1.1e5]),
+)
 def test_the_models_accept_and_refuse_the_same_motions(ref, x, y, z, speed, acc):
     """Random poses around the workspace and beyond it (above the base, out of the rod's and the legs' reach),
     at speeds and accelerations on both sides of the bounds: each engine gives torques, or the same error."""
@@ -184,7 +194,11 @@ def test_the_models_accept_and_refuse_the_same_motions(ref, x, y, z, speed, acc)
 BOUNDS = [  # key, largest value accepted, unit text of the message
     *[(k, 100.0, "m") for k in ("R", "r", "a", "b", "h", "l1", "l2")],
     *[(k, 1e6, "kg") for k in ("m_a", "m_b", "m_p", "m_l1", "m_l2")],
-    ("I_m", 1e6, "kg·m²"), ("c_d", 1e6, "N·s/m"), ("f_v", 1e6, "N·m·s/rad"), ("f_c", 1e6, "N·m"), ("g", 1e3, "m/s²"),
+    ("I_m", 1e6, "kg·m²"),
+    ("c_d", 1e6, "N·s/m"),
+    ("f_v", 1e6, "N·m·s/rad"),
+    ("f_c", 1e6, "N·m"),
+    ("g", 1e3, "m/s²"),
 ]
 
 
@@ -192,8 +206,11 @@ BOUNDS = [  # key, largest value accepted, unit text of the message
 def test_each_parameter_has_a_physical_upper_bound(key, top, unit):
     assert getattr(PAPER.replace(**{key: top}), key) == top
     over = math.nextafter(top, math.inf)
-    with pytest.raises(DeltarodError, match=rf"^{key} must (be at most {re.escape(number(top))} {unit}|be from 1e-06 m to 100 m) .*got "
-                       rf"{re.escape(number(over))}: outside the physical range"):
+    with pytest.raises(
+        DeltarodError,
+        match=rf"^{key} must (be at most {re.escape(number(top))} {unit}|be from 1e-06 m to 100 m) .*got "
+        rf"{re.escape(number(over))}: outside the physical range",
+    ):
         PAPER.replace(**{key: over})
     with pytest.raises(DeltarodError, match=rf"^{key} must"):
         PAPER.replace(**{key: 1e308})
@@ -236,10 +253,12 @@ def test_motion_bounds_are_inclusive():
     d = np.array([0.6, 0.0, 0.8])
     limits.check_motion(one_sample((0, 0, -0.8), v=tuple(100 * d), a=tuple(1e5 * d), t=1e10))
     limits.check_motion(Trajectory(np.array([0.0, 1e-9]), np.array([[0, 0, -0.8]] * 2), np.zeros((2, 3)), np.zeros((2, 3))))
-    for tr, frag in [(one_sample((0, 0, -0.8), v=tuple(100.0001 * d)), "speed 100 m/s"),
-                     (one_sample((0, 0, -0.8), a=tuple(1.000001e5 * d)), "acceleration 100000 m/s²"),
-                     (one_sample((0, 0, -0.8), t=-1.0001e10), "beyond ±1e+10 s"),
-                     (one_sample((0, 0, -1e-300)), None)]:
+    for tr, frag in [
+        (one_sample((0, 0, -0.8), v=tuple(100.0001 * d)), "speed 100 m/s"),
+        (one_sample((0, 0, -0.8), a=tuple(1.000001e5 * d)), "acceleration 100000 m/s²"),
+        (one_sample((0, 0, -0.8), t=-1.0001e10), "beyond ±1e+10 s"),
+        (one_sample((0, 0, -1e-300)), None),
+    ]:
         if frag is None:
             limits.check_motion(tr)  # just below the base is below it
             continue
@@ -252,8 +271,9 @@ def test_motion_bounds_are_inclusive():
 
 def test_above_the_base_is_unreachable_with_sample_and_time():
     with pytest.raises(UnreachableError) as info:
-        limits.check_motion(Trajectory(np.array([0.0, 0.5]), np.array([[0, 0, -0.8], [0, 0, 0.1]]), np.zeros((2, 3)),
-                                       np.zeros((2, 3))))
+        limits.check_motion(
+            Trajectory(np.array([0.0, 0.5]), np.array([[0, 0, -0.8], [0, 0, 0.1]]), np.zeros((2, 3)), np.zeros((2, 3)))
+        )
     assert (info.value.index, info.value.time, info.value.leg) == (1, 0.5, None)
 
 
@@ -336,4 +356,3 @@ def test_yaml_aliases_are_refused_before_they_expand(tmp_path):
     small.write_text("base: paper\nalpha_deg: &angles [0, 120, 240]\n")  # an alias-free anchor is fine
     assert params.load(small).alpha_deg == (0.0, 120.0, 240.0)
     assert params.parse_yaml("a: &x [1, 2]\nb: *x\n", "s") == {"a": [1, 2], "b": [1, 2]}
-

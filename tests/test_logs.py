@@ -31,9 +31,12 @@ SEEDS = range(6)
 
 # The documented bounds (logs.py's docstring, docs/measured.md; measured values in the comments).
 NOISE_FREE = {  # fraction of the peak, "far" = farther than half a window from a joint of two segments
-    "v_far": 1e-6, "v_all": 1e-3,  # 6.3e-8, 5.4e-4 (gate)
-    "a_far": 1e-4, "a_all": 0.1,  # 3.2e-5, 8.9e-2 (gate)
-    "tau_far": 1e-4, "tau_all": 0.1,  # 2.4e-5, 5.9e-2 (gate)
+    "v_far": 1e-6,
+    "v_all": 1e-3,  # 6.3e-8, 5.4e-4 (gate)
+    "a_far": 1e-4,
+    "a_all": 0.1,  # 3.2e-5, 8.9e-2 (gate)
+    "tau_far": 1e-4,
+    "tau_all": 0.1,  # 2.4e-5, 5.9e-2 (gate)
     "a_line": 1e-5,  # 5.8e-6 everywhere on line, which has no joint inside
 }
 NOISY_ACC_GAIN = 1.5  # RMS error of the joint accelerations <= 1.5 G2 sigma (1.29 gate, 1.06 line measured)
@@ -242,13 +245,35 @@ def test_cli_errors_are_library_errors(tmp_path):
 def report_dir(tmp_path_factory):
     d = tmp_path_factory.mktemp("measured")
     run = CliRunner()
-    common = ["--trajectory", "gate", "--params", "paper-identified", "--torque-noise", "0.02", "--angle-noise", "1e-5",
-              "--counts", str(2**20)]
+    common = [
+        "--trajectory",
+        "gate",
+        "--params",
+        "paper-identified",
+        "--torque-noise",
+        "0.02",
+        "--angle-noise",
+        "1e-5",
+        "--counts",
+        str(2**20),
+    ]
     for args in (["--seed", "3", "--out", str(d / "with.csv")], ["--seed", "4", "--no-rod", "--out", str(d / "without.csv")]):
         res = run.invoke(CLI, ["synthetic-log", *common, *args])
         assert res.exit_code == 0, res.output
-    res = run.invoke(CLI, ["validate-measured", "--measured", str(d / "with.csv"), "--measured-without-rod", str(d / "without.csv"),
-                           "--params", "paper-identified", "--out", str(d / "rep")])
+    res = run.invoke(
+        CLI,
+        [
+            "validate-measured",
+            "--measured",
+            str(d / "with.csv"),
+            "--measured-without-rod",
+            str(d / "without.csv"),
+            "--params",
+            "paper-identified",
+            "--out",
+            str(d / "rep"),
+        ],
+    )
     assert res.exit_code == 0, (res.output, res.exception)
     assert "reference" in res.output and "uniform at 1000 Hz" in res.output
     return d / "rep"
@@ -256,8 +281,12 @@ def report_dir(tmp_path_factory):
 
 def _stats(meas, pred):
     e = pred - meas
-    return {"rms_error": np.sqrt((e**2).mean(axis=0)), "max_error": np.abs(e).max(axis=0), "mean_error": e.mean(axis=0),
-            "correlation": [np.corrcoef(pred[:, i], meas[:, i])[0, 1] for i in range(3)]}
+    return {
+        "rms_error": np.sqrt((e**2).mean(axis=0)),
+        "max_error": np.abs(e).max(axis=0),
+        "mean_error": e.mean(axis=0),
+        "correlation": [np.corrcoef(pred[:, i], meas[:, i])[0, 1] for i in range(3)],
+    }
 
 
 def test_report_metrics_recomputed_from_its_csvs(report_dir):
@@ -278,8 +307,10 @@ def test_report_metrics_recomputed_from_its_csvs(report_dir):
             assert np.allclose(v[key], val, rtol=1e-10, atol=1e-13), (lab, key)
         from scipy.signal import welch
 
-        f, P = welch(meas - pred, fs=1 / np.mean(np.diff(t)), window="hann", nperseg=m["spectra"]["nperseg"], detrend=False, axis=0)
-        slug = v["csv"][len("torques_"):-len(".csv")]
+        f, P = welch(
+            meas - pred, fs=1 / np.mean(np.diff(t)), window="hann", nperseg=m["spectra"]["nperseg"], detrend=False, axis=0
+        )
+        slug = v["csv"][len("torques_") : -len(".csv")]
         cols = files.read_csv(report_dir / "residual_spectra.csv", [f"{slug}_{i}" for i in (1, 2, 3)], time_column=None)
         assert np.allclose(spec, f)
         assert np.allclose(np.column_stack([cols[f"{slug}_{i}"] for i in (1, 2, 3)]), P, rtol=1e-9, atol=1e-18), lab
@@ -292,7 +323,11 @@ def test_report_metrics_recomputed_from_its_csvs(report_dir):
     if "mujoco" in m["models"]:
         assert np.allclose(m["models"]["mujoco"]["rms_error"], ref["rms_error"], rtol=1e-9)
     # the paper's model residual follows the motion, the reference's is noise
-    assert min(m["spectra"]["models"]["paper"]["low_band_fraction"]) > 0.5 > max(m["spectra"]["models"]["reference"]["low_band_fraction"])
+    assert (
+        min(m["spectra"]["models"]["paper"]["low_band_fraction"])
+        > 0.5
+        > max(m["spectra"]["models"]["reference"]["low_band_fraction"])
+    )
     # term by term
     rt, pt = read_terms(report_dir / "terms_reference.csv"), read_terms(report_dir / "terms_paper.csv")
     _, rtau = files.read_torques(report_dir / "torques_reference.csv")
@@ -301,7 +336,9 @@ def test_report_metrics_recomputed_from_its_csvs(report_dir):
     assert len(rows) == 3 * len(TERM_NAMES)
     for name in TERM_NAMES:
         for i in range(3):
-            assert rows[(name, i + 1)]["diff_max"] == pytest.approx(np.abs(pt[name][:, i] - rt[name][:, i]).max(), rel=1e-12, abs=1e-14)
+            assert rows[(name, i + 1)]["diff_max"] == pytest.approx(
+                np.abs(pt[name][:, i] - rt[name][:, i]).max(), rel=1e-12, abs=1e-14
+            )
     # Figure 12 from two measured logs
     _, without = files.read_torques(report_dir / "torques_measured_without_rod.csv")
     e = m["rod_effect"]

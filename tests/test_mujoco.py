@@ -86,8 +86,8 @@ def test_states_close_the_loops_in_mujoco(engines, pset, name):
     # and the platform follows the trajectory (MuJoCo's free joint: world position, velocity, acceleration)
     j = mujoco.mj_name2id(eng.model, mujoco.mjtObj.mjOBJ_JOINT, "platform_free")
     kq, kv = eng.model.jnt_qposadr[j], eng.model.jnt_dofadr[j]
-    assert np.array_equal(ms.qpos[:, kq:kq + 3], traj.p) and np.all(ms.qpos[:, kq + 3] == 1.0)
-    assert np.abs(ms.qvel[:, kv:kv + 3] - traj.v).max() < 1e-15 and np.abs(ms.qacc[:, kv:kv + 3] - traj.a).max() < 1e-15
+    assert np.array_equal(ms.qpos[:, kq : kq + 3], traj.p) and np.all(ms.qpos[:, kq + 3] == 1.0)
+    assert np.abs(ms.qvel[:, kv : kv + 3] - traj.v).max() < 1e-15 and np.abs(ms.qacc[:, kv : kv + 3] - traj.a).max() < 1e-15
 
 
 @pytest.mark.parametrize("pset", SETS)
@@ -112,20 +112,20 @@ def test_tree_dynamics_agree_in_random_states(engines, matched):
     v, a = rng.normal(size=(N, model.nv)), rng.normal(size=(N, model.nv))
     kq = ref.iq["platform_free"]
     quat = rng.normal(size=(N, 4))
-    q[:, kq + 3:kq + 7] = quat / np.linalg.norm(quat, axis=1, keepdims=True)
+    q[:, kq + 3 : kq + 7] = quat / np.linalg.norm(quat, axis=1, keepdims=True)
     ms = eng.convert(reference.States(q, v, a, None, None))
     tree, _ = eng._run(eng._tree_model(), ms, friction=True)
     data = model.createData()
     for n in range(N):
         expected = pin.rnea(model, data, q[n], v[n], a[n]) + model.damping * v[n] + model.friction * np.sign(v[n])
-        R = pin.Quaternion(q[n, kq + 6], *q[n, kq + 3:kq + 6]).matrix()
+        R = pin.Quaternion(q[n, kq + 6], *q[n, kq + 3 : kq + 6]).matrix()
         for j in range(1, model.njoints):
             name, iv, nv = model.names[j], model.joints[j].idx_v, model.joints[j].nv
             mv = eng.model.jnt_dofadr[mujoco.mj_name2id(eng.model, mujoco.mjtObj.mjOBJ_JOINT, name)]
-            got = tree[n, mv:mv + nv]
+            got = tree[n, mv : mv + nv]
             if name == "platform_free":  # MuJoCo's force is dual to the world linear velocity
                 got = np.concatenate([R.T @ got[:3], got[3:]])
-            assert np.abs(got - expected[iv:iv + nv]).max() < 1e-11 * (1 + np.abs(expected).max()), name
+            assert np.abs(got - expected[iv : iv + nv]).max() < 1e-11 * (1 + np.abs(expected).max()), name
 
 
 # ---------------------------------------------------------------------------------------------- the MJCF
@@ -139,8 +139,9 @@ def test_mjcf_same_mass_and_joints_as_urdf(engines, pset):
     assert (m.nv, m.nq, m.njnt) == (urdf.nv, urdf.nq, urdf.njoints - 1) == (24, 25, 19)
     names = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(m.njnt)}
     assert names == set(list(urdf.names)[1:])
-    assert m.neq == 7 and {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_EQUALITY, k) for k in range(7)} == \
-        {c.name for c in description.build(prm).closures}
+    assert m.neq == 7 and {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_EQUALITY, k) for k in range(7)} == {
+        c.name for c in description.build(prm).closures
+    }
     motor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "motor_1")
     slide = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "rod_slide")
     assert m.dof_damping[m.jnt_dofadr[motor]] == prm.f_v and m.dof_frictionloss[m.jnt_dofadr[motor]] == prm.f_c

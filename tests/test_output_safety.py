@@ -106,7 +106,11 @@ COMMANDS = [
     ("urdf", lambda o, i: ["urdf", "--out", o], "dir"),
     ("torques", lambda o, i: ["torques", "--trajectory", "gate", "--out", o], "file"),
     ("torques-terms", lambda o, i: ["torques", "--trajectory", "gate", "--out", o.with_name("tau.csv"), "--terms", o], "file"),
-    ("torques-out-with-terms", lambda o, i: ["torques", "--trajectory", "gate", "--terms", o.with_name("t.csv"), "--out", o], "file"),
+    (
+        "torques-out-with-terms",
+        lambda o, i: ["torques", "--trajectory", "gate", "--terms", o.with_name("t.csv"), "--out", o],
+        "file",
+    ),
     ("joints", lambda o, i: ["joints", "--trajectory", "gate", "--out", o], "file"),
     ("rod", lambda o, i: ["rod", "--trajectory", "gate", "--out", o], "file"),
     ("trajectory", lambda o, i: ["trajectory", "gate", "--out", o], "file"),
@@ -251,8 +255,10 @@ def test_control_failing_rerun_leaves_nothing_and_a_rerun_replaces_completely(tm
         raise OSError(28, "No space left on device")
 
     monkeypatch.setattr(control, "figure", no_figure)
-    one_error_line(invoke("control", "--trajectory", "gate", "--feedforward", "reference", "--out", out, "--quiet"),
-                   "No space left on device")
+    one_error_line(
+        invoke("control", "--trajectory", "gate", "--feedforward", "reference", "--out", out, "--quiet"),
+        "No space left on device",
+    )
     safety.assert_unchanged(before, tmp_path)  # not metrics.json and the log without the figure
     fresh = tmp_path / "fresh"
     one_error_line(invoke("control", "--trajectory", "gate", "--out", fresh, "--quiet"), "No space left")
@@ -301,7 +307,11 @@ def test_study_outputs_are_one_set_and_its_cases_a_cache(tmp_path, monkeypatch):
     out = tmp_path / "ws"
     with cf.ThreadPoolExecutor(1) as ex:
         res = study_report.run(st, out, ex, progress=False)
-    assert res.table_path.parent == out and res.summary == out / "summary.md" and all(p.parent == out / "figures" for p in res.figures)
+    assert (
+        res.table_path.parent == out
+        and res.summary == out / "summary.md"
+        and all(p.parent == out / "figures" for p in res.figures)
+    )
     doc = json.loads((out / MANIFEST).read_text())
     assert doc["caches"] == ["cases"] and "summary.md" in doc["sets"]["."]["files"]
     before = safety.snapshot(tmp_path)
@@ -321,8 +331,10 @@ def test_a_rerun_into_an_earlier_campaign_leaves_no_stale_file_and_collisions_ge
     its own folder, and each index row links to its own report."""
     assert invoke("params", "paper-identified", "--out", tmp_path / "paper.yaml").exit_code == 0
     camp = tmp_path / "c.yaml"
-    camp.write_text("runs:\n  - trajectory: ['static:0,0,-0.8', 'static:0,0,-0.9']\n"
-                    f"  - trajectory: static:0,0,-0.8\n    params: {tmp_path / 'paper.yaml'}\n")
+    camp.write_text(
+        "runs:\n  - trajectory: ['static:0,0,-0.8', 'static:0,0,-0.9']\n"
+        f"  - trajectory: static:0,0,-0.8\n    params: {tmp_path / 'paper.yaml'}\n"
+    )
     out = tmp_path / "camp"
     assert invoke("validate", "--campaign", camp, "--out", out, "--quiet").exit_code == 0
     specs, _ = campaign.load(camp)
@@ -346,8 +358,16 @@ def test_a_rerun_into_an_earlier_campaign_leaves_no_stale_file_and_collisions_ge
 
 def test_campaign_folder_names():
     S = campaign.RunSpec
-    specs = [S("static:0,0,-0.8", "paper"), S("static:0,0,-0.9", "paper"), S("a/x.csv", "paper"), S("b/x.csv", "paper"),
-             S("gate", "paper"), S("gate", "paper.yaml"), S("gate", "paper"), S("line", "paper-identified")]
+    specs = [
+        S("static:0,0,-0.8", "paper"),
+        S("static:0,0,-0.9", "paper"),
+        S("a/x.csv", "paper"),
+        S("b/x.csv", "paper"),
+        S("gate", "paper"),
+        S("gate", "paper.yaml"),
+        S("gate", "paper"),
+        S("line", "paper-identified"),
+    ]
     names = campaign.slugs(specs)
     assert len({n.lower() for n in names}) == len(names)
     assert names[:2] == ["static-0_0_-0.8_paper", "static-0_0_-0.9_paper"]  # unique base names are kept as they are
@@ -374,8 +394,9 @@ def test_the_current_folder_works_and_an_empty_path_is_refused(tmp_path, monkeyp
     one_error_line(invoke("urdf", "--out", "."), "refusing to write into .", "mine.txt")
     assert invoke("urdf", "--out", ".", "--into-existing").exit_code == 0
     assert (tmp_path / "mine.txt").read_text() == "x\n"
-    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([MANIFEST, "mine.txt", description.URDF_NAME,
-                                                                  description.CLOSURES_NAME])
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        [MANIFEST, "mine.txt", description.URDF_NAME, description.CLOSURES_NAME]
+    )
 
 
 # --------------------------------------------------------------------------------- the library's rule
@@ -407,9 +428,11 @@ def test_output_dir_rule_in_the_library(tmp_path):
 
 
 def test_links_empty_folders_and_an_unreadable_list_are_foreign(tmp_path):
-    for name, make in (("link", lambda d: (d / "l").symlink_to("/etc/hostname")),
-                       ("empty folder", lambda d: (d / "mine").mkdir()),
-                       ("unreadable list", lambda d: (d / MANIFEST).write_text("{not json"))):
+    for name, make in (
+        ("link", lambda d: (d / "l").symlink_to("/etc/hostname")),
+        ("empty folder", lambda d: (d / "mine").mkdir()),
+        ("unreadable list", lambda d: (d / MANIFEST).write_text("{not json")),
+    ):
         d = tmp_path / name.replace(" ", "_")
         with files.atomic_dir(d) as tmp:
             (tmp / "x").write_text("x")
@@ -544,18 +567,28 @@ DRIVER = textwrap.dedent("""
 def start_stalled(argv, cwd):
     """Run the command in a subprocess whose writes stall half-way; return it once it is writing."""
     env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""), MPLBACKEND="Agg")
-    proc = subprocess.Popen([sys.executable, "-c", DRIVER, *map(str, argv)], cwd=cwd, env=env, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", DRIVER, *map(str, argv)],
+        cwd=cwd,
+        env=env,
+        text=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
     line = proc.stdout.readline()
     assert line.startswith("WRITING"), (line, proc.stderr.read() if proc.poll() is not None else "")
     return proc, Path(line.split(" ", 1)[1].strip())
 
 
-@pytest.mark.parametrize("sig, argv", [
-    (signal.SIGTERM, ["trajectory", "gate", "--out", "t.csv"]),
-    (signal.SIGINT, ["trajectory", "gate", "--out", "t.csv"]),
-    (signal.SIGTERM, ["urdf", "--out", "u"]),
-], ids=["SIGTERM-file", "SIGINT-file", "SIGTERM-folder"])
+@pytest.mark.parametrize(
+    "sig, argv",
+    [
+        (signal.SIGTERM, ["trajectory", "gate", "--out", "t.csv"]),
+        (signal.SIGINT, ["trajectory", "gate", "--out", "t.csv"]),
+        (signal.SIGTERM, ["urdf", "--out", "u"]),
+    ],
+    ids=["SIGTERM-file", "SIGINT-file", "SIGTERM-folder"],
+)
 def test_a_signal_during_a_write_removes_the_temporaries(tmp_path, sig, argv):
     assert invoke(*argv[:-1], tmp_path / argv[-1]).exit_code == 0  # an earlier output
     before = safety.snapshot(tmp_path)

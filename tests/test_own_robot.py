@@ -86,8 +86,10 @@ def monkeypatch_module():
 
 def test_the_page_yaml_is_the_committed_parameter_file(small):
     assert params.from_mapping({"base": "paper", **_doc_yaml()}) == small
-    assert all(getattr(small, k) == pytest.approx(getattr(params.preset("paper"), k) / 2, rel=0.02)
-               for k in ("R", "r", "a", "b", "h", "l1", "l2"))  # about half the paper's lengths
+    assert all(
+        getattr(small, k) == pytest.approx(getattr(params.preset("paper"), k) / 2, rel=0.02)
+        for k in ("R", "r", "a", "b", "h", "l1", "l2")
+    )  # about half the paper's lengths
 
 
 def test_walkthrough_validates_the_small_robot_with_no_manual_step(walk, small):
@@ -186,8 +188,12 @@ def test_a_rod_too_short_for_the_motion_is_refused_naming_the_sample(tmp_path, s
     assert "the telescopic rod cannot follow the platform" in msg and "max(l1, l2) = 0.3 m" in msg
     assert "the outer tube (l1) would pass through the platform" in msg
     # every entry point that takes both the robot and the motion refuses it the same way
-    for compute in (lambda: reference.build(small).torques(tr), lambda: paper_model.terms(small, tr),
-                    lambda: paper_model.rod_state(small, tr), lambda: K.trajectory_joints(small, tr)):
+    for compute in (
+        lambda: reference.build(small).torques(tr),
+        lambda: paper_model.terms(small, tr),
+        lambda: paper_model.rod_state(small, tr),
+        lambda: K.trajectory_joints(small, tr),
+    ):
         with pytest.raises(UnreachableError, match=rf"cannot follow the platform at sample {n} ") as info:
             compute()
         assert info.value.part == "rod" and info.value.distance == pytest.approx(0.3 - np.linalg.norm(tr.p[n]))
@@ -275,12 +281,17 @@ def test_h_does_nothing_for_the_dynamics(paper, gate):
 
 arm_sets = st.builds(
     lambda m_a, f_c, I_ac, I_m, m_b, m_p: params.preset("paper").replace(
-        m_a=m_a, a_c=f_c * 0.385, I_ac=I_ac, I_m=I_m, m_b=m_b, m_p=m_p),
+        m_a=m_a, a_c=f_c * 0.385, I_ac=I_ac, I_m=I_m, m_b=m_b, m_p=m_p
+    ),
     # |a_c| >= 3.85 mm or 0: MuJoCo takes a centre of mass within 1e-6 m of its body's frame to be at it
     # (docs/mujoco.md), an engine limit this test is not about
-    st.floats(0.05, 1.0), st.one_of(st.floats(-0.3, -0.01), st.just(0.0), st.floats(0.01, 1.2)), st.floats(0.0, 0.02),
-    st.floats(0.0, 0.02), st.floats(0.05, 0.5),
-    st.one_of(st.just(0.0), st.floats(0.01, 0.5)))  # MuJoCo refuses masses in (0, 1e-15] kg: not this test's subject
+    st.floats(0.05, 1.0),
+    st.one_of(st.floats(-0.3, -0.01), st.just(0.0), st.floats(0.01, 1.2)),
+    st.floats(0.0, 0.02),
+    st.floats(0.0, 0.02),
+    st.floats(0.05, 0.5),
+    st.one_of(st.just(0.0), st.floats(0.01, 0.5)),
+)  # MuJoCo refuses masses in (0, 1e-15] kg: not this test's subject
 
 
 @settings(derandomize=True, database=None, max_examples=12, deadline=None)

@@ -25,8 +25,7 @@ EZ = np.array([0.0, 0.0, 1.0])
 def diagonal() -> Trajectory:
     """A move in x, y and z at once, off both axes: theta and phi of system 2 both change (the metric's
     cross term acts)."""
-    return trajectories.from_segments("diagonal", [(-0.1, -0.12, -0.78), (0.12, 0.1, -0.85), (0.05, -0.1, -0.75)],
-                                      [0.3, 0.2])
+    return trajectories.from_segments("diagonal", [(-0.1, -0.12, -0.78), (0.12, 0.1, -0.85), (0.05, -0.1, -0.75)], [0.3, 0.2])
 
 
 def trajectory(name: str) -> Trajectory:
@@ -44,7 +43,7 @@ def ref_terms(refs):
 
 
 def sample(tr: Trajectory, n: int) -> Trajectory:
-    return Trajectory(tr.t[n:n + 1], tr.p[n:n + 1], tr.v[n:n + 1], tr.a[n:n + 1], name=f"{tr.name}[{n}]")
+    return Trajectory(tr.t[n : n + 1], tr.p[n : n + 1], tr.v[n : n + 1], tr.a[n : n + 1], name=f"{tr.name}[{n}]")
 
 
 # ------------------------------------------------------------------------------------------ against the reference
@@ -116,8 +115,12 @@ def test_each_switch_moves_the_model_towards_the_reference_where_it_acts(ref_ter
     params, tr = preset("paper-identified"), trajectories.standard("line")
     ref = ref_terms[("paper-identified", "line")]
     base = pm.terms(params, tr)
-    touched = {"rod-inertia": ("rod_inertia",), "rod-metric": ("rod_inertia",),
-               "platform-mass": ("platform_gravity", "platform_inertia"), "exact-bars": ("bars_inertia",)}
+    touched = {
+        "rod-inertia": ("rod_inertia",),
+        "rod-metric": ("rod_inertia",),
+        "platform-mass": ("platform_gravity", "platform_inertia"),
+        "exact-bars": ("bars_inertia",),
+    }
     for switch, names in touched.items():
         model = pm.terms(params, tr, {switch})
         for name in TERM_NAMES:
@@ -137,8 +140,13 @@ def eq39(params, tr):
     I_u = params.I_m + params.m_a * params.a**2 / 3 + params.m_b * params.a**2  # eq. (36)
     F = 3 * params.m_b * (tr.a + params.g * EZ)  # eqs. (37)-(39): 3 m_b (a_p - g_vec)
     tau_p = np.linalg.solve(np.swapaxes(jm.J, 1, 2), F[..., None])[..., 0]
-    return (I_u * jm.ddtheta - params.a * params.g * (params.m_a / 2 + params.m_b) * np.cos(jm.theta) + tau_p
-            + params.f_v * jm.dtheta + params.f_c * np.sign(jm.dtheta))
+    return (
+        I_u * jm.ddtheta
+        - params.a * params.g * (params.m_a / 2 + params.m_b) * np.cos(jm.theta)
+        + tau_p
+        + params.f_v * jm.dtheta
+        + params.f_c * np.sign(jm.dtheta)
+    )
 
 
 @pytest.mark.parametrize("ps", PARAM_SETS)
@@ -185,8 +193,11 @@ def _d5(f, x0, h):
     return (-f(x0 + 2 * h) + 8 * f(x0 + h) - 8 * f(x0 - h) + f(x0 - 2 * h)) / (12 * h)
 
 
-@pytest.mark.parametrize("fix", [frozenset(), {"rod-inertia"}, {"rod-metric"}, {"rod-inertia", "rod-metric"}],
-                         ids=["paper", "rod-inertia", "rod-metric", "both"])
+@pytest.mark.parametrize(
+    "fix",
+    [frozenset(), {"rod-inertia"}, {"rod-metric"}, {"rod-inertia", "rod-metric"}],
+    ids=["paper", "rod-inertia", "rod-metric", "both"],
+)
 @pytest.mark.parametrize("tn", TRAJS + ("diagonal",))
 def test_xi_is_the_euler_lagrange_expression(fix, tn):
     """xi (eq. 32) against d/dt dL/d(dq) - dL/dq + (c_d dl, 0, 0) by finite differences along the analytic path."""
@@ -302,8 +313,7 @@ def test_parse_fix():
         pm.parse_fix(None)  # type: ignore[arg-type]
     # text is accepted wherever switches are
     st = trajectories.static((0.05, 0.0, -0.8))
-    assert np.array_equal(pm.torques(preset("paper"), st, "platform-mass"),
-                          pm.torques(preset("paper"), st, {"platform-mass"}))
+    assert np.array_equal(pm.torques(preset("paper"), st, "platform-mass"), pm.torques(preset("paper"), st, {"platform-mass"}))
 
 
 def test_out_of_reach_names_the_sample():

@@ -13,14 +13,35 @@ from deltarod.core.errors import DeltarodError, UnreachableError
 
 # The specification's table, typed in from docs/specification.md (not read from the library).
 SPEC_PAPER = {
-    "R": 0.200, "r": 0.060, "a": 0.385, "b": 0.900, "h": 0.040, "alpha_deg": (0.0, 120.0, 240.0),
-    "m_a": 0.34, "I_m": 0.0075, "m_b": 0.22, "m_p": 0.20,
-    "l1": 0.600, "m_l1": 0.134, "l2": 0.523, "m_l2": 0.416,
-    "c_d": 0.0, "f_v": 0.0, "f_c": 0.0, "g": 9.81,
+    "R": 0.200,
+    "r": 0.060,
+    "a": 0.385,
+    "b": 0.900,
+    "h": 0.040,
+    "alpha_deg": (0.0, 120.0, 240.0),
+    "m_a": 0.34,
+    "I_m": 0.0075,
+    "m_b": 0.22,
+    "m_p": 0.20,
+    "l1": 0.600,
+    "m_l1": 0.134,
+    "l2": 0.523,
+    "m_l2": 0.416,
+    "c_d": 0.0,
+    "f_v": 0.0,
+    "f_c": 0.0,
+    "g": 9.81,
 }
 SPEC_IDENTIFIED = {
-    **SPEC_PAPER, "m_a": 0.524, "m_b": 0.433, "f_v": 0.451, "f_c": 0.832,
-    "m_l1": 0.134, "m_l2": 0.416, "c_d": 0.233, "I_m": 0.0,
+    **SPEC_PAPER,
+    "m_a": 0.524,
+    "m_b": 0.433,
+    "f_v": 0.451,
+    "f_c": 0.832,
+    "m_l1": 0.134,
+    "m_l2": 0.416,
+    "c_d": 0.233,
+    "I_m": 0.0,
 }
 LENGTH_KEYS = ("R", "r", "a", "b", "h", "l1", "l2")
 
@@ -182,8 +203,11 @@ def test_a_short_rod_makes_valid_parameters_and_the_motion_is_checked():
     short = params.from_mapping({"base": "paper", "l1": 0.3, "l2": 0.51})
     assert short.l1 + short.l2 == pytest.approx(0.81)
     gate = trajectories.standard("gate")
-    with pytest.raises(UnreachableError, match=r"telescopic rod cannot reach the platform at sample 0 \(t = 0 s\).*"
-                                               r"l1 \+ l2 = 0\.81 m, by 0\.00441 m") as info:
+    with pytest.raises(
+        UnreachableError,
+        match=r"telescopic rod cannot reach the platform at sample 0 \(t = 0 s\).*"
+        r"l1 \+ l2 = 0\.81 m, by 0\.00441 m",
+    ) as info:
         kinematics.check_reach(short, gate.p, gate.t)
     assert (info.value.index, info.value.part) == (0, "rod")
     assert info.value.distance == pytest.approx(math.hypot(0.1525, 0.8) - 0.81, rel=1e-12)

@@ -105,7 +105,7 @@ def test_vertical_rod_weight_on_platform(refs, pset):
     data = ref.model.createData()
     lam = CL.constraint_forces(ref.loop, data, st.q[0], st.v[0], st.a[0], tau)
     k = ref.loop.names.index("rod_end")
-    force_on_rod = lam[3 * k:3 * k + 3]  # acts on the lower rod's end (point1), -lambda on the platform
+    force_on_rod = lam[3 * k : 3 * k + 3]  # acts on the lower rod's end (point1), -lambda on the platform
     assert np.abs(force_on_rod - [0.0, 0.0, prm.m_l2 * prm.g]).max() < 1e-10
 
 
@@ -184,7 +184,9 @@ def test_planar_four_bar_by_hand():
     """A parallelogram four-bar (crank = rocker = L, coupler = ground = d) in a vertical plane: the coupler
     translates, so tau = (m1 L²/3 + m3 L²/3 + mc L²) q'' - g L (m1/2 + m3/2 + mc) cos q  (q about +y: z = -L sin q)."""
     L, d, m1, mc, m3, g = 0.3, 0.5, 1.2, 0.7, 0.9, 9.81
-    urdf = FOURBAR.format(L=L, h=L / 2, d=d, hd=d / 2, m1=m1, mc=mc, m3=m3, i1=m1 * L**2 / 12, ic=mc * d**2 / 12, i3=m3 * L**2 / 12)
+    urdf = FOURBAR.format(
+        L=L, h=L / 2, d=d, hd=d / 2, m1=m1, mc=mc, m3=m3, i1=m1 * L**2 / 12, ic=mc * d**2 / 12, i3=m3 * L**2 / 12
+    )
     model = pin.buildModelFromXML(urdf)
     loop = CL.from_model(model, [("tip", "coupler", (d, 0, 0), "rocker", (L, 0, 0))], ["crank_joint"])
     data = loop.model.createData()

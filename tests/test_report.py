@@ -27,15 +27,26 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.fixture(scope="module")
 def gate_report(tmp_path_factory):
     out = tmp_path_factory.mktemp("rep") / "gate"
-    res = CliRunner().invoke(main, ["validate", "--trajectory", "gate", "--params", "paper-identified", "--out", str(out), "--quiet"])
+    res = CliRunner().invoke(
+        main, ["validate", "--trajectory", "gate", "--params", "paper-identified", "--out", str(out), "--quiet"]
+    )
     assert res.exit_code == 0, res.output
     assert "main cause" in res.output and "PASS" in res.output  # the terminal summary table
     return out
 
 
 def test_outputs_exist(gate_report):
-    for name in ("report.html", "report.md", "metrics.json", "animation.html", "torques_reference.csv", "terms_reference.csv", "terms_paper.csv",
-                 "torques_paper.csv", "torques_paper_fix-all.csv"):
+    for name in (
+        "report.html",
+        "report.md",
+        "metrics.json",
+        "animation.html",
+        "torques_reference.csv",
+        "terms_reference.csv",
+        "terms_paper.csv",
+        "torques_paper.csv",
+        "torques_paper_fix-all.csv",
+    ):
         assert (gate_report / name).is_file(), name
     pngs = sorted(p.name for p in (gate_report / "figures").glob("*.png"))
     assert len(pngs) == 6

@@ -86,14 +86,18 @@ def test_relative_imports_of_a_module_written_for_the_flat_layout(tool, tmp_path
     f = src / "report.py"  # deltarod.report, now deltarod.reporting.report
     old = "from . import compare, files, plots\nfrom .params import Params\n\n\ndef g():\n    from . import __version__\n"
     rw = tool.Rewriter(tool.load_map(ROOT / "tools" / "module_map.txt"), old_layout=True)
-    assert rw.python(f, old) == ("from ..core import files\nfrom ..analysis import compare\nfrom . import plots\n"
-                                 "from ..core.params import Params\n\n\ndef g():\n    from .. import __version__\n")
+    assert rw.python(f, old) == (
+        "from ..core import files\nfrom ..analysis import compare\nfrom . import plots\n"
+        "from ..core.params import Params\n\n\ndef g():\n    from .. import __version__\n"
+    )
 
 
 def test_markdown_and_the_names_that_stay(rewriter):
     old = "::: deltarod.cli_options\n\n```python\nfrom deltarod import kinematics, reference\n```\nsee `src/deltarod/rod.py`\n"
-    new = ("::: deltarod.cli.options\n\n```python\nfrom deltarod.robots.delta_rod import kinematics\n"
-           "from deltarod.models import reference\n```\nsee `src/deltarod/robots/delta_rod/rod.py`\n")
+    new = (
+        "::: deltarod.cli.options\n\n```python\nfrom deltarod.robots.delta_rod import kinematics\n"
+        "from deltarod.models import reference\n```\nsee `src/deltarod/robots/delta_rod/rod.py`\n"
+    )
     assert rewriter.markdown(old) == new
     for kept in ("deltarod.cli.viz", "deltarod.cli.main", "deltarod.viz.frame_indices", "deltarod.core.params"):
         assert rewriter.dotted(kept) == kept  # already the layers' names (deltarod.cli.viz is a module now)

@@ -12,8 +12,9 @@ from deltarod.core.errors import DeltarodError
 
 RNG = np.random.default_rng(20220320)
 # points below the base, the z axis included
-POINTS = np.vstack([RNG.uniform([-0.3, -0.3, -1.0], [0.3, 0.3, -0.5], size=(40, 3)),
-                    [[0.0, 0.0, -0.8], [0.1, 0.0, -0.8], [0.0, -0.1, -0.7]]])
+POINTS = np.vstack(
+    [RNG.uniform([-0.3, -0.3, -1.0], [0.3, 0.3, -0.5], size=(40, 3)), [[0.0, 0.0, -0.8], [0.1, 0.0, -0.8], [0.0, -0.1, -0.7]]]
+)
 
 
 def fd_jacobian(f, x, h=1e-6):

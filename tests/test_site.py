@@ -41,8 +41,11 @@ def _nav_files(entry) -> list[str]:
 
 def _pages() -> set[str]:
     """Every Markdown page the site builds: docs/**/*.md but the folders mkdocs.yml excludes (docs/_ext)."""
-    return {p.relative_to(DOCS).as_posix() for p in DOCS.rglob("*.md")
-            if not any(part.startswith(("_", ".")) for part in p.relative_to(DOCS).parts)}
+    return {
+        p.relative_to(DOCS).as_posix()
+        for p in DOCS.rglob("*.md")
+        if not any(part.startswith(("_", ".")) for part in p.relative_to(DOCS).parts)
+    }
 
 
 def test_the_nav_lists_every_page_once_and_only_pages_that_exist(config):
@@ -125,8 +128,11 @@ def test_every_docstring_role_names_an_object_that_exists(sphinx_markup):
     package = griffe.load("deltarod", search_paths=[str(ROOT / "src")])
     roles = _roles(package, sphinx_markup, [])
     assert len(roles) > 100  # the regex finds them
-    bad = [f"{obj.path}: {m.group(0)}" for obj, m in roles
-           if not m.group(2).startswith(EXTERNAL) and sphinx_markup._target(obj, m.group(2)) is None]
+    bad = [
+        f"{obj.path}: {m.group(0)}"
+        for obj, m in roles
+        if not m.group(2).startswith(EXTERNAL) and sphinx_markup._target(obj, m.group(2)) is None
+    ]
     assert not bad, "docstring roles that name nothing in deltarod:\n" + "\n".join(bad)
 
 
@@ -138,15 +144,19 @@ def test_the_extension_turns_sphinx_markup_into_markdown(sphinx_markup, tmp_path
     (pkg / "__init__.py").write_text(
         '"""See :func:`thing`, :func:`~demo.sub.other`, :class:`click.Command` and :data:`missing`. Block::\n'
         '\n    x = 1\n\nEnd.\n"""\n\nfrom .sub import other\n\n#: The rate, in Hz.\nRATE = 1000\nUNDOCUMENTED = 2\n\n\n'
-        'def thing():\n    """Doc."""\n', encoding="utf-8")
+        'def thing():\n    """Doc."""\n',
+        encoding="utf-8",
+    )
     (pkg / "sub.py").write_text('def other():\n    """Beside :data:`demo.RATE` and :func:`other`."""\n', encoding="utf-8")
     demo = griffe.load("demo", search_paths=[str(tmp_path)], extensions=griffe.load_extensions(sphinx_markup.SphinxMarkup))
 
     def link(path: str, shown: str) -> str:
         return f'<autoref identifier="{path}" optional><code>{shown}</code></autoref>'
 
-    assert demo.docstring.value == (f"See {link('demo.thing', 'thing')}, {link('demo.sub.other', 'other')}, "
-                                    "`click.Command` and `missing`. Block:\n\n    x = 1\n\nEnd.")
+    assert demo.docstring.value == (
+        f"See {link('demo.thing', 'thing')}, {link('demo.sub.other', 'other')}, "
+        "`click.Command` and `missing`. Block:\n\n    x = 1\n\nEnd."
+    )
     assert demo["sub.other"].docstring.value == f"Beside {link('demo.RATE', 'demo.RATE')} and {link('demo.sub.other', 'other')}."
     assert demo["RATE"].docstring.value == "The rate, in Hz."
     assert demo["UNDOCUMENTED"].docstring is None

@@ -27,8 +27,22 @@ from deltarod.core.terms import TERM_NAMES
 # 0.6 m), which is farther out of reach there.
 WS = dict(x="-0.5:0.5:3", y="0", z="-1.15:-0.35:3")
 WS_ARGS = ["--x", WS["x"], "--y", WS["y"], "--z", WS["z"]]
-COLUMNS = ["case", "kind", "x", "y", "z", "status", "message", "rung", "term", "leg",
-           "reference_peak", "model_peak", "error_peak", "error_rms"]
+COLUMNS = [
+    "case",
+    "kind",
+    "x",
+    "y",
+    "z",
+    "status",
+    "message",
+    "rung",
+    "term",
+    "leg",
+    "reference_peak",
+    "model_peak",
+    "error_peak",
+    "error_rms",
+]
 
 
 def invoke(args):
@@ -58,10 +72,19 @@ def test_workspace_outputs_and_columns(ws):
     n_rows = len(st.cases) * len(studies.RUNGS) * len(studies.RESULT_TERMS) * 3
     assert len(table) == n_rows
     assert set(table["term"]) == set(TERM_NAMES) | {"total"}
-    assert list(dict.fromkeys(table["rung"])) == ["paper", "+rod-inertia", "+rod-metric", "+platform-mass", "+exact-bars",
-                                                  "all four"]
-    assert sorted(p.name for p in (out / "figures").glob("*.png")) == ["workspace_z-0.350.png", "workspace_z-0.750.png",
-                                                                       "workspace_z-1.150.png"]
+    assert list(dict.fromkeys(table["rung"])) == [
+        "paper",
+        "+rod-inertia",
+        "+rod-metric",
+        "+platform-mass",
+        "+exact-bars",
+        "all four",
+    ]
+    assert sorted(p.name for p in (out / "figures").glob("*.png")) == [
+        "workspace_z-0.350.png",
+        "workspace_z-0.750.png",
+        "workspace_z-1.150.png",
+    ]
     summary = (out / "summary.md").read_text()
     assert "The paper model is worst at" in summary and "the switch that explains it is" in summary
     assert len(list((out / "cases").glob("*.json"))) == 9
@@ -80,8 +103,9 @@ def test_a_case_rerun_alone_gives_the_tables_numbers(ws):
         np.testing.assert_array_equal(rows["model_peak"], again.model_peak.ravel())
         np.testing.assert_array_equal(rows["error_peak"], again.error_peak.ravel())
         np.testing.assert_array_equal(rows["error_rms"], again.error_rms.ravel())
-        np.testing.assert_array_equal(rows["reference_peak"],
-                                      np.broadcast_to(again.reference_peak, again.model_peak.shape).ravel())
+        np.testing.assert_array_equal(
+            rows["reference_peak"], np.broadcast_to(again.reference_peak, again.model_peak.shape).ravel()
+        )
         # the case is its own JSON: the stored copy rebuilds the same case, with the same key
         stored = json.loads((out / "cases" / f"{case.key}.json").read_text())
         assert studies.Case.from_dict(stored["case"]) == case and studies.Case.from_dict(stored["case"]).key == case.key
@@ -152,9 +176,14 @@ def test_sweep_table_and_validation(tmp_path):
     zero = table.where(m_p=0.0, rung="paper")
     assert np.all(zero.where(term="platform_gravity")["error_peak"] == 0)  # no platform, nothing missed
     assert np.all(table.where(m_p=0.4, rung="paper", term="platform_gravity")["error_peak"] > 0)
-    for bad, what in ((["m_a=-0.1:0.3:3"], "m_a must be positive"), (["l1=0.1:0.6:3"], "rod cannot reach"),
-                      (["alpha_deg=0:1:2"], "cannot be swept"), (["nope=0:1:2"], "expected one of"),
-                      (["m_p=0:1:2", "m_b=0.1:1:2", "a=0.3:0.4:2"], "one or two"), (["m_p=0:1:2.5"], "START:STOP:COUNT")):
+    for bad, what in (
+        (["m_a=-0.1:0.3:3"], "m_a must be positive"),
+        (["l1=0.1:0.6:3"], "rod cannot reach"),
+        (["alpha_deg=0:1:2"], "cannot be swept"),
+        (["nope=0:1:2"], "expected one of"),
+        (["m_p=0:1:2", "m_b=0.1:1:2", "a=0.3:0.4:2"], "one or two"),
+        (["m_p=0:1:2.5"], "START:STOP:COUNT"),
+    ):
         target = tmp_path / f"bad{len(what)}"
         with pytest.raises(DeltarodError, match=what):
             invoke(["sweep", *sum((["--param", b] for b in bad), []), "--quiet", "--out", str(target)])
@@ -164,8 +193,25 @@ def test_sweep_table_and_validation(tmp_path):
 # ------------------------------------------------------------------------------------------ resume after a kill
 def test_interrupted_study_resumes_without_recomputing(tmp_path):
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-c", "from deltarod.cli.studies import study; study()", "workspace", "--x", "-0.2:0.2:6",
-           "--y", "-0.2:0.2:5", "--z", "-0.8", "--workers", "1", "--batch", "1", "--quiet", "--out", str(out)]
+    cmd = [
+        sys.executable,
+        "-c",
+        "from deltarod.cli.studies import study; study()",
+        "workspace",
+        "--x",
+        "-0.2:0.2:6",
+        "--y",
+        "-0.2:0.2:5",
+        "--z",
+        "-0.8",
+        "--workers",
+        "1",
+        "--batch",
+        "1",
+        "--quiet",
+        "--out",
+        str(out),
+    ]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
     try:
         deadline = time.monotonic() + 60
@@ -196,8 +242,10 @@ def test_results_do_not_depend_on_the_executor(tmp_path):
     distributed = pytest.importorskip("distributed")
     st = studies.workspace("paper", x="-0.1:0.1:2", y="0", z="-1.15:-0.8:2")  # two reachable, two not
     a = study_report.run(st, tmp_path / "pool", workers=2, progress=False, figures=False)
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster, \
-            distributed.Client(cluster) as client:
+    with (
+        distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster,
+        distributed.Client(cluster) as client,
+    ):
         b = study_report.run(st, tmp_path / "dask", client.get_executor(), progress=False, figures=False)
     assert a.computed == b.computed == 4
     assert a.table.equals(b.table)
@@ -228,6 +276,10 @@ def test_the_code_hash_covers_every_module_that_makes_a_cases_numbers():
     # computation and the models it runs
     files = [studies.cases.module_file(m) for m in studies.NUMERIC_MODULES]
     assert all(f.is_file() for f in files), [str(f) for f in files if not f.is_file()]
-    assert {"deltarod.analysis.studies.cases", "deltarod.models.reference", "deltarod.models.paper_model",
-            "deltarod.analysis.compare"} <= set(studies.NUMERIC_MODULES)
+    assert {
+        "deltarod.analysis.studies.cases",
+        "deltarod.models.reference",
+        "deltarod.models.paper_model",
+        "deltarod.analysis.compare",
+    } <= set(studies.NUMERIC_MODULES)
     assert len(studies.code_hash()) == 16 and studies.code_hash() == studies.cases._hash_modules()

@@ -22,9 +22,11 @@ NAMES = tuple(SPEC)
 
 def s_law(tau):
     """The specification's time law and its tau-derivatives, written out independently of the library."""
-    return (10 * tau**3 - 15 * tau**4 + 6 * tau**5,
-            30 * tau**2 - 60 * tau**3 + 30 * tau**4,
-            60 * tau - 180 * tau**2 + 120 * tau**3)
+    return (
+        10 * tau**3 - 15 * tau**4 + 6 * tau**5,
+        30 * tau**2 - 60 * tau**3 + 30 * tau**4,
+        60 * tau - 180 * tau**2 + 120 * tau**3,
+    )
 
 
 @pytest.fixture(scope="module", params=NAMES)

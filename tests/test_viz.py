@@ -98,8 +98,7 @@ def force(gate):
 @pytest.fixture(scope="module")
 def page(tmp_path_factory, ref, gate, q, force):
     path = tmp_path_factory.mktemp("viz") / "gate.html"
-    res = viz.static_html(path, ref, q, gate.t, torque=ref.torques(gate), rod_force=force, force_scale=FORCE_SCALE,
-                          title="gate")
+    res = viz.static_html(path, ref, q, gate.t, torque=ref.torques(gate), rod_force=force, force_scale=FORCE_SCALE, title="gate")
     assert res.path == path and path.stat().st_size == res.size
     print(f"\nHTML page: {res.size / 1e6:.3f} MB, {res.frames} frames")
     return res, path.read_text()
@@ -116,7 +115,7 @@ def test_page_has_every_link_and_one_frame_per_displayed_sample(ref, gate, page)
     arms = {f"upper_arm_{i}" for i in (1, 2, 3)}
     for link, n_visuals in with_visual.items():
         mine = [p for p in objects if p.startswith(node(link) + "/")]
-        visuals = {p[len(node(link)) + 1:].split("/")[0] for p in mine}
+        visuals = {p[len(node(link)) + 1 :].split("/")[0] for p in mine}
         assert len(visuals) == n_visuals, (link, visuals)
         if link not in arms:
             assert len(mine) == n_visuals
@@ -213,7 +212,7 @@ def test_arm_colours_follow_the_torque(ref, gate, page):
     colors = {c["path"]: c["object"]["materials"][0]["color"] for c in cmds if c["type"] == "set_object"}
     for i in range(3):
         prefix = node(f"upper_arm_{i + 1}") + f"/upper_arm_{i + 1}_0/level_"
-        tracks = {int(p[len(prefix):]): track(c, "visible") for p, c in cl.items() if p.startswith(prefix)}
+        tracks = {int(p[len(prefix) :]): track(c, "visible") for p, c in cl.items() if p.startswith(prefix)}
         assert len(set(levels[idx, i])) > 2  # the colour does change along the gate
         for k, sample in enumerate(idx):
             shown = [lv for lv, (times, values) in tracks.items() if value_at(times, values, k)]
@@ -258,11 +257,26 @@ def _shoot(pages: dict[str, Path], out: Path) -> dict[str, np.ndarray]:
     for name, html in pages.items():
         profile = tempfile.mkdtemp(dir=out)
         procs[name] = subprocess.Popen(
-            [str(CHROMIUM), "--headless", "--no-sandbox", "--use-gl=angle", "--use-angle=swiftshader",
-             "--enable-unsafe-swiftshader", "--disable-background-networking", "--disable-component-update",
-             "--disable-sync", "--no-first-run", f"--user-data-dir={profile}", "--window-size=800,600",
-             "--virtual-time-budget=5000", f"--screenshot={out / (name + '.png')}", html.resolve().as_uri()],
-            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+            [
+                str(CHROMIUM),
+                "--headless",
+                "--no-sandbox",
+                "--use-gl=angle",
+                "--use-angle=swiftshader",
+                "--enable-unsafe-swiftshader",
+                "--disable-background-networking",
+                "--disable-component-update",
+                "--disable-sync",
+                "--no-first-run",
+                f"--user-data-dir={profile}",
+                "--window-size=800,600",
+                "--virtual-time-budget=5000",
+                f"--screenshot={out / (name + '.png')}",
+                html.resolve().as_uri(),
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+        )
     shots = {}
     for name, proc in procs.items():
         _, err = proc.communicate(timeout=90)
@@ -277,8 +291,12 @@ def test_chromium_shows_the_robot_at_first_and_last_frames(tmp_path, ref, gate, 
         pytest.skip("/usr/bin/chromium is not installed (CI installs Debian's chromium)")
     _, html = page
     k = html.rfind("</body>")
-    pages = {"empty": tmp_path / "empty.html", "page": tmp_path / "page.html",
-             "first": tmp_path / "first.html", "last": tmp_path / "last.html"}
+    pages = {
+        "empty": tmp_path / "empty.html",
+        "page": tmp_path / "page.html",
+        "first": tmp_path / "first.html",
+        "last": tmp_path / "last.html",
+    }
     viz.empty_html(pages["empty"])
     pages["page"].write_text(html)
     pages["first"].write_text(html[:k] + SEEK % "0" + html[k:])
@@ -289,10 +307,16 @@ def test_chromium_shows_the_robot_at_first_and_last_frames(tmp_path, ref, gate, 
     # legend (top left) and of meshcat's controls (top right)
     region = (slice(250, 600), slice(150, 650))
     differ = lambda a, b: int((np.abs(shots[a] - shots[b]).max(axis=2)[region] > 40).sum())  # noqa: E731
-    first, last, moved, as_opened = differ("first", "empty"), differ("last", "empty"), differ("first", "last"), \
-        differ("page", "first")
-    print(f"\ndiffering pixels vs the empty scene: first frame {first}, last frame {last}; first vs last {moved}; "
-          f"page as opened vs first frame {as_opened}")
+    first, last, moved, as_opened = (
+        differ("first", "empty"),
+        differ("last", "empty"),
+        differ("first", "last"),
+        differ("page", "first"),
+    )
+    print(
+        f"\ndiffering pixels vs the empty scene: first frame {first}, last frame {last}; first vs last {moved}; "
+        f"page as opened vs first frame {as_opened}"
+    )
     assert first > 3000 and last > 3000
     assert moved > 500  # the robot did move
     assert as_opened < 50  # the page opens at the first frame
@@ -306,8 +330,12 @@ def _tree(pid: int) -> list[psutil.Process]:
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_live_server_is_local_and_gone_after(sig):
-    proc = subprocess.Popen([sys.executable, "-m", "deltarod", "viz", "--trajectory", "gate", "--color-by", "reference"],
-                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "deltarod", "viz", "--trajectory", "gate", "--color-by", "reference"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
     lines: queue.Queue = queue.Queue()
     reader = threading.Thread(target=lambda: [lines.put(ln) for ln in proc.stdout], daemon=True)
     reader.start()
@@ -343,21 +371,24 @@ def test_live_server_is_local_and_gone_after(sig):
 # ------------------------------------------------------------------------------------------ command line
 def test_cli_html_and_errors(tmp_path):
     out = tmp_path / "v.html"
-    res = CliRunner().invoke(main, ["viz", "--trajectory", "gate", "--html", str(out), "--color-by", "reference",
-                                    "--fps", "30"])
+    res = CliRunner().invoke(main, ["viz", "--trajectory", "gate", "--html", str(out), "--color-by", "reference", "--fps", "30"])
     assert res.exit_code == 0, res.output
     assert "19 frames at 30 fps" in res.output and "N·m" in res.output
     assert len(clips(commands(out.read_text()))[node("platform")]["tracks"][0]["keys"]) == 19
-    assert not [p for p in psutil.Process().children(recursive=True)  # the temporary server is gone
-                if "meshcat_bridge" in " ".join(p.cmdline())]
-    for args, message in ((["--loop"], "--loop applies to the live viewer only"),
-                          (["--speed", "0"], "speed factor must be positive"),
-                          (["--fps", "-1"], "frame rate must be positive")):
+    assert not [
+        p
+        for p in psutil.Process().children(recursive=True)  # the temporary server is gone
+        if "meshcat_bridge" in " ".join(p.cmdline())
+    ]
+    for args, message in (
+        (["--loop"], "--loop applies to the live viewer only"),
+        (["--speed", "0"], "speed factor must be positive"),
+        (["--fps", "-1"], "frame rate must be positive"),
+    ):
         res = CliRunner().invoke(main, ["viz", "--trajectory", "gate", "--html", str(tmp_path / "x.html"), *args])
         assert res.exit_code == 2 and message in res.output, res.output
     assert not (tmp_path / "x.html").exists()
-    paper = ["viz", "--trajectory", "gate", "--html", str(tmp_path / "p.html"), "--color-by", "difference",
-             "--rod-force"]
+    paper = ["viz", "--trajectory", "gate", "--html", str(tmp_path / "p.html"), "--color-by", "difference", "--rod-force"]
     res = CliRunner().invoke(main, paper)
     if importlib.util.find_spec("deltarod.models.paper_model") is None:
         assert res.exit_code == 2 and "needs the paper's model (deltarod.models.paper_model)" in res.output

@@ -61,8 +61,13 @@ def test_axial_reach_agrees_with_the_clearance_on_the_axis():
 # ---------------------------------------------------------------------------------------- clearance
 robots = st.builds(
     lambda R, r, a, b, l1, l2: params.preset("paper").replace(R=R, r=r, a=a, b=b, l1=l1, l2=l2),
-    st.floats(0.05, 0.4), st.floats(0.01, 0.1), st.floats(0.1, 0.6), st.floats(0.2, 1.2), st.floats(0.1, 0.8),
-    st.floats(0.1, 0.8))
+    st.floats(0.05, 0.4),
+    st.floats(0.01, 0.1),
+    st.floats(0.1, 0.6),
+    st.floats(0.2, 1.2),
+    st.floats(0.1, 0.8),
+    st.floats(0.1, 0.8),
+)
 points = st.tuples(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0), st.floats(-1.5, -0.05))
 
 
@@ -216,7 +221,11 @@ def test_workspace_command_writes_figure_and_table(tmp_path):
     res = CliRunner().invoke(main, ["workspace", "--params", "validation/small-delta.yaml", "--out", str(out)])
     assert res.exit_code == 0, res.output
     assert sorted(p.name for p in out.iterdir() if p.name != ".deltarod-output.json") == [
-        "discs.csv", "workspace.json", "workspace.md", "workspace.png"]
+        "discs.csv",
+        "workspace.json",
+        "workspace.md",
+        "workspace.png",
+    ]
     assert (out / "workspace.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and (out / "workspace.png").stat().st_size > 20000
     doc = json.loads((out / "workspace.json").read_text())
     prm = params.load("validation/small-delta.yaml")

@@ -14,5 +14,13 @@ try:
 except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0+unknown"
 
-__all__ = ["DeltarodError", "UnreachableError", "Params", "Trajectory", "load_params", "preset",
-           "standard_trajectory", "__version__"]
+__all__ = [
+    "DeltarodError",
+    "UnreachableError",
+    "Params",
+    "Trajectory",
+    "load_params",
+    "preset",
+    "standard_trajectory",
+    "__version__",
+]

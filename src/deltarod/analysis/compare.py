@@ -21,8 +21,7 @@ def error_stats(ref_total: np.ndarray, tau: np.ndarray) -> dict[str, list[float]
     the leg's peak reference torque."""
     e = tau - ref_total
     scale = peak(ref_total)
-    return {"max": peak(e).tolist(), "rms": rms(e).tolist(),
-            "relative": (peak(e) / np.where(scale > 0, scale, 1.0)).tolist()}
+    return {"max": peak(e).tolist(), "rms": rms(e).tolist(), "relative": (peak(e) / np.where(scale > 0, scale, 1.0)).tolist()}
 
 
 def term_table(ref: TorqueTerms, model: TorqueTerms) -> list[dict]:
@@ -34,13 +33,19 @@ def term_table(ref: TorqueTerms, model: TorqueTerms) -> list[dict]:
         r, m = ref[name], model[name]
         d = m - r
         for i in range(3):
-            rows.append({
-                "term": name, "leg": i + 1,
-                "reference_peak": float(peak(r[:, i])), "reference_rms": float(rms(r[:, i])),
-                "model_peak": float(peak(m[:, i])), "model_rms": float(rms(m[:, i])),
-                "diff_max": float(peak(d[:, i])), "diff_rms": float(rms(d[:, i])),
-                "diff_relative": float(peak(d[:, i]) / scale[i]) if scale[i] > 0 else 0.0,
-            })
+            rows.append(
+                {
+                    "term": name,
+                    "leg": i + 1,
+                    "reference_peak": float(peak(r[:, i])),
+                    "reference_rms": float(rms(r[:, i])),
+                    "model_peak": float(peak(m[:, i])),
+                    "model_rms": float(rms(m[:, i])),
+                    "diff_max": float(peak(d[:, i])),
+                    "diff_rms": float(rms(d[:, i])),
+                    "diff_relative": float(peak(d[:, i]) / scale[i]) if scale[i] > 0 else 0.0,
+                }
+            )
     return rows
 
 
@@ -52,11 +57,15 @@ def without_rod(terms: TorqueTerms) -> np.ndarray:
 def rod_effect(terms: TorqueTerms) -> dict[str, list[float]]:
     """How much the rod changes the torques per leg (the paper's Figures 9-10): peak and RMS with and without it."""
     with_rod, without = terms.total, without_rod(terms)
-    return {"peak_with": peak(with_rod).tolist(), "peak_without": peak(without).tolist(),
-            "rms_with": rms(with_rod).tolist(), "rms_without": rms(without).tolist(),
-            "peak_increase_percent": (100 * (peak(with_rod) / peak(without) - 1)).tolist(),
-            "rms_increase_percent": (100 * (rms(with_rod) / rms(without) - 1)).tolist(),
-            "rod_torque_peak": peak(with_rod - without).tolist()}
+    return {
+        "peak_with": peak(with_rod).tolist(),
+        "peak_without": peak(without).tolist(),
+        "rms_with": rms(with_rod).tolist(),
+        "rms_without": rms(without).tolist(),
+        "peak_increase_percent": (100 * (peak(with_rod) / peak(without) - 1)).tolist(),
+        "rms_increase_percent": (100 * (rms(with_rod) / rms(without) - 1)).tolist(),
+        "rod_torque_peak": peak(with_rod - without).tolist(),
+    }
 
 
 # ---------------------------------------------------------------------------------------------- the ladder
@@ -73,12 +82,15 @@ def report_rungs() -> list[tuple[str, frozenset[str]]]:
 
 def ladder_rungs() -> list[tuple[str, frozenset[str]]]:
     """(label, switches) of the ladder: the paper's model, each switch alone, all four."""
-    return ([("paper", frozenset())] + [(f"+{s}", frozenset({s})) for s in paper_model.SWITCHES]
-            + [("all four", frozenset(paper_model.SWITCHES))])
+    return (
+        [("paper", frozenset())]
+        + [(f"+{s}", frozenset({s})) for s in paper_model.SWITCHES]
+        + [("all four", frozenset(paper_model.SWITCHES))]
+    )
 
 
 def rung_slug(label: str) -> str:
     """The file-name form of a rung's label: ``paper``, ``paper_fix-<switch>``, ``paper_fix-all``, ``paper_only-<switch>``."""
     if label.startswith("exact but "):
-        return "paper_only-" + label[len("exact but "):]
+        return "paper_only-" + label[len("exact but ") :]
     return {"paper": "paper", "all four": "paper_fix-all"}.get(label, "paper_fix-" + label.lstrip("+"))

@@ -143,8 +143,9 @@ def feedforward(kind: str, params: Params, traj: Trajectory, fix: frozenset[str]
     return registry.get(kind).total(params, traj, fix)
 
 
-def discrete_feedforward(params: Params, traj: Trajectory, theta_d: np.ndarray, T: float, substeps: int = 1,
-                         guess: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def discrete_feedforward(
+    params: Params, traj: Trajectory, theta_d: np.ndarray, T: float, substeps: int = 1, guess: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Sampled-data inverse dynamics of the exact model with parameters ``params``: the torques (K, 3) N·m to hold
     over each servo period T so that the model's motor angles equal ``theta_d`` (K, 3) rad at every servo instant
     (Newton on each interval, its Jacobian by finite differences), and the model's motor rates (K, 3) rad/s then."""
@@ -181,11 +182,23 @@ def discrete_feedforward(params: Params, traj: Trajectory, theta_d: np.ndarray, 
     return u_all, rates
 
 
-def simulate(plant: Plant, traj: Trajectory, ff_kind: str = registry.EXACT, ff_params: Params | None = None,
-             fix: frozenset[str] = frozenset(), gains: Gains = Gains(), servo_rate: float = 1000.0,
-             plant_dt: float = 1e-3, saturation: float | None = None, noise: tuple[float, float] = (0.0, 0.0),
-             seed: int = 0, progress: bool = False, hold: str = "midpoint", ff_substeps: int = 1,
-             max_samples: int = limits.MAX_SAMPLES) -> SimResult:
+def simulate(
+    plant: Plant,
+    traj: Trajectory,
+    ff_kind: str = registry.EXACT,
+    ff_params: Params | None = None,
+    fix: frozenset[str] = frozenset(),
+    gains: Gains = Gains(),
+    servo_rate: float = 1000.0,
+    plant_dt: float = 1e-3,
+    saturation: float | None = None,
+    noise: tuple[float, float] = (0.0, 0.0),
+    seed: int = 0,
+    progress: bool = False,
+    hold: str = "midpoint",
+    ff_substeps: int = 1,
+    max_samples: int = limits.MAX_SAMPLES,
+) -> SimResult:
     """Closed-loop simulation along ``traj``: PD + feedforward at ``servo_rate`` Hz, RK4 plant steps of at most
     ``plant_dt`` s inside each servo period; ``noise`` = (angle std rad, rate std rad/s) on the measurements;
     ``hold``: how the feedforward accounts for the zero-order hold (module docstring). More than ``max_samples``
@@ -193,8 +206,10 @@ def simulate(plant: Plant, traj: Trajectory, ff_kind: str = registry.EXACT, ff_p
     if hold not in HOLDS:
         raise DeltarodError(f"unknown hold {hold!r}; expected one of {', '.join(HOLDS)}")
     if hold == "discrete" and ff_kind != registry.EXACT:
-        raise DeltarodError("the discrete hold compensation needs the model's forward dynamics: use it with the "
-                            f"{registry.EXACT} (exact) feedforward")
+        raise DeltarodError(
+            "the discrete hold compensation needs the model's forward dynamics: use it with the "
+            f"{registry.EXACT} (exact) feedforward"
+        )
     for what, x, lo in (("servo rate (Hz)", servo_rate, 0.0), ("plant step (s)", plant_dt, 0.0)):
         if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) or not x > lo:
             raise DeltarodError(f"the {what} must be a positive finite number, got {shown(x)}")
@@ -203,8 +218,13 @@ def simulate(plant: Plant, traj: Trajectory, ff_kind: str = registry.EXACT, ff_p
             raise DeltarodError(f"the {what} must be a non-negative standard deviation, got {shown(x)}")
     if saturation is not None and not (math.isfinite(saturation) and saturation >= 0):
         raise DeltarodError(f"the torque saturation must be a non-negative number of N·m, got {shown(saturation)}")
-    limits.check_size(f"a {traj.duration:.6g} s simulation at {servo_rate:.6g} Hz", traj.duration * servo_rate + 1,
-                      max_samples, "servo samples", 3000.0)
+    limits.check_size(
+        f"a {traj.duration:.6g} s simulation at {servo_rate:.6g} Hz",
+        traj.duration * servo_rate + 1,
+        max_samples,
+        "servo samples",
+        3000.0,
+    )
     T = 1.0 / servo_rate
     sub = max(1, int(round(T / plant_dt)))
     h = T / sub
@@ -244,9 +264,14 @@ def simulate(plant: Plant, traj: Trajectory, ff_kind: str = registry.EXACT, ff_p
 def metrics(r: SimResult) -> dict:
     """RMS and peak tracking error per joint (rad), and the closures' largest residual (m)."""
     e = r.error
-    return {"rms_error": np.sqrt((e**2).mean(axis=0)).tolist(), "peak_error": np.abs(e).max(axis=0).tolist(),
-            "peak_torque": np.abs(r.tau).max(axis=0).tolist(), "closure_residual_max": float(r.residual.max()),
-            "samples": int(len(r.t)), "duration_s": float(r.t[-1] - r.t[0])}
+    return {
+        "rms_error": np.sqrt((e**2).mean(axis=0)).tolist(),
+        "peak_error": np.abs(e).max(axis=0).tolist(),
+        "peak_torque": np.abs(r.tau).max(axis=0).tolist(),
+        "closure_residual_max": float(r.residual.max()),
+        "samples": int(len(r.t)),
+        "duration_s": float(r.t[-1] - r.t[0]),
+    }
 
 
 @dataclass(frozen=True)
@@ -286,7 +311,11 @@ def about_half(traditional: dict, paper: dict, window: tuple[float, float] = ABO
 
 def write_log(r: SimResult, path) -> None:
     """The tracking log CSV: t, measured and desired angles and rates, commanded and feedforward torques."""
-    cols = ["t"] + [f"{k}{i}" for k in ("theta", "theta_d", "dtheta", "dtheta_d", "tau", "tau_ff") for i in (1, 2, 3)] + ["closure_residual"]
+    cols = (
+        ["t"]
+        + [f"{k}{i}" for k in ("theta", "theta_d", "dtheta", "dtheta_d", "tau", "tau_ff") for i in (1, 2, 3)]
+        + ["closure_residual"]
+    )
     write_csv(path, cols, np.column_stack([r.t, r.theta, r.theta_d, r.dtheta, r.dtheta_d, r.tau, r.tau_ff, r.residual]))
 
 

@@ -140,8 +140,14 @@ class FourierSeries:
         return Trajectory(t, p, v, a, name=name)
 
     def to_dict(self) -> dict:
-        return {"period": self.period, "base_frequency": self.base_frequency, "harmonics": self.harmonics,
-                "start": list(self.start), "A": self.A.tolist(), "B": self.B.tolist()}
+        return {
+            "period": self.period,
+            "base_frequency": self.base_frequency,
+            "harmonics": self.harmonics,
+            "start": list(self.start),
+            "A": self.A.tolist(),
+            "B": self.B.tolist(),
+        }
 
 
 # --------------------------------------------------------------------------------------------- constraints
@@ -185,7 +191,9 @@ def check(params: Params, traj: Trajectory, limits: Limits = Limits()) -> Feasib
         problems.append(f"leg {i + 1} margin {m:.3g} < {limits.margin:g} at t = {traj.t[n]:.6g} s")
     lmax = float(np.linalg.norm(traj.p, axis=1).max())
     if lmax > params.l1 + params.l2 - limits.rod_margin:
-        problems.append(f"rod length {lmax:.4g} m > l1 + l2 - {limits.rod_margin:g} m = {params.l1 + params.l2 - limits.rod_margin:.4g} m")
+        problems.append(
+            f"rod length {lmax:.4g} m > l1 + l2 - {limits.rod_margin:g} m = {params.l1 + params.l2 - limits.rod_margin:.4g} m"
+        )
     lmin = float(np.linalg.norm(traj.p, axis=1).min())
     shortest = max(params.l1, params.l2) + limits.rod_margin
     if lmin < shortest:
@@ -260,7 +268,9 @@ def _period(period: float | None, base_frequency: float | None) -> float:
             raise DeltarodError(f"base frequency must be positive (Hz), got {shown(base_frequency)}")
         T = 1.0 / base_frequency
         if period is not None and abs(period - T) > 1e-9 * T:
-            raise DeltarodError(f"period {shown(period)} s and base frequency {shown(base_frequency)} Hz disagree (the period is 1/f)")
+            raise DeltarodError(
+                f"period {shown(period)} s and base frequency {shown(base_frequency)} Hz disagree (the period is 1/f)"
+            )
         period = T
     if period is None or not (isinstance(period, (int, float)) and period > 0 and math.isfinite(period)):
         raise DeltarodError(f"the period must be a positive number of seconds, got {shown(period)}")
@@ -270,10 +280,24 @@ def _period(period: float | None, base_frequency: float | None) -> float:
     return n / RATE_HZ
 
 
-def design(params: Params, harmonics: int = 5, period: float | None = 10.0, *, base_frequency: float | None = None,
-           optimize: bool = True, seed: int = 0, limits: Limits = Limits(), fix="all",
-           start=None, bound: float = 0.3, restarts: int = 3, max_evaluations: int = 1500,
-           samples: int | None = None, name: str = "fourier", max_samples: int = limits_mod.MAX_SAMPLES) -> Design:
+def design(
+    params: Params,
+    harmonics: int = 5,
+    period: float | None = 10.0,
+    *,
+    base_frequency: float | None = None,
+    optimize: bool = True,
+    seed: int = 0,
+    limits: Limits = Limits(),
+    fix="all",
+    start=None,
+    bound: float = 0.3,
+    restarts: int = 3,
+    max_evaluations: int = 1500,
+    samples: int | None = None,
+    name: str = "fourier",
+    max_samples: int = limits_mod.MAX_SAMPLES,
+) -> Design:
     """An excitation trajectory (see the module). ``harmonics`` H >= 2; ``period`` T s (or ``base_frequency``
     1/T Hz), a whole number of ms; ``start`` the pose it starts and ends at, at rest (default: (0, 0, z_c), the
     placement centre of the standard trajectories in this robot's workspace,
@@ -283,13 +307,16 @@ def design(params: Params, harmonics: int = 5, period: float | None = 10.0, *, b
     ``samples`` the coarse grid of the optimisation (default max(300, 60 H)).
     With ``optimize=False`` the starting guess is returned. Deterministic for a given ``seed``."""
     if isinstance(harmonics, bool) or not isinstance(harmonics, (int, np.integer)) or harmonics < 2:
-        raise DeltarodError(f"harmonics must be a whole number >= 2 (the first harmonic is fixed by the rest "
-                            f"conditions), got {shown(harmonics)}")
+        raise DeltarodError(
+            f"harmonics must be a whole number >= 2 (the first harmonic is fixed by the rest conditions), got {shown(harmonics)}"
+        )
     for key, val in (("restarts", restarts), ("max_evaluations", max_evaluations)):
         if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < (1 if key == "restarts" else 0):
             raise DeltarodError(f"{key} must be a whole number >= {1 if key == 'restarts' else 0}, got {shown(val)}")
     if not (isinstance(bound, (int, float)) and math.isfinite(bound) and 0 < bound <= limits_mod.LENGTH_RANGE[1]):
-        raise DeltarodError(f"bound must be a positive amplitude in m, at most {limits_mod.LENGTH_RANGE[1]:g} m, got {shown(bound)}")
+        raise DeltarodError(
+            f"bound must be a positive amplitude in m, at most {limits_mod.LENGTH_RANGE[1]:g} m, got {shown(bound)}"
+        )
     T = _period(period, base_frequency)
     limits_mod.check_size(f"a {T:.6g} s excitation at {RATE_HZ} Hz", T * RATE_HZ + 1, max_samples, "trajectory samples", 3000.0)
     limits_mod.check_size(f"the optimisation grid of {harmonics} harmonics", max(300, 60 * harmonics), max_samples,
@@ -361,17 +388,35 @@ def design(params: Params, harmonics: int = 5, period: float | None = 10.0, *, b
     initial, init_traj, _ = polish(initial)
     cond_initial = cond_of(init_traj)
     if not optimize or max_evaluations == 0:
-        return Design(initial, init_traj, initial, cond_initial, cond_initial, fix, limits,
-                      check(params, init_traj, limits), False, 0, 0, int(seed))
+        return Design(
+            initial,
+            init_traj,
+            initial,
+            cond_initial,
+            cond_initial,
+            fix,
+            limits,
+            check(params, init_traj, limits),
+            False,
+            0,
+            0,
+            int(seed),
+        )
     objective(initial.free)
     starts = [initial.free] + [feasible_scale(rng.standard_normal(nfree) * weights).free for _ in range(restarts - 1)]
     bounds = [(-bound, bound)] * nfree
     for x0 in starts:
-        scipy.optimize.minimize(objective, np.clip(x0, -bound, bound), method="Nelder-Mead", bounds=bounds,
-                                options={"maxfev": int(max_evaluations), "adaptive": True, "xatol": 1e-7, "fatol": 1e-7})
+        scipy.optimize.minimize(
+            objective,
+            np.clip(x0, -bound, bound),
+            method="Nelder-Mead",
+            bounds=bounds,
+            options={"maxfev": int(max_evaluations), "adaptive": True, "xatol": 1e-7, "fatol": 1e-7},
+        )
     series, traj, feas = polish(FourierSeries.from_free(best["x"], T, start, H))
     cond = cond_of(traj)
     if cond > cond_initial:  # the coarse grid misjudged: keep the starting guess
         series, traj, feas, cond = initial, init_traj, check(params, init_traj, limits), cond_initial
-    return Design(series, traj, initial, cond, cond_initial, fix, limits, feas, True, evaluations, len(starts),
-                  int(seed), tuple(history))
+    return Design(
+        series, traj, initial, cond, cond_initial, fix, limits, feas, True, evaluations, len(starts), int(seed), tuple(history)
+    )

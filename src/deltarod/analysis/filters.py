@@ -39,7 +39,9 @@ def window_samples(dt: float, window: float = 0.025, order: int = 5) -> int:
     if not (window > 0 and math.isfinite(window)):
         raise DeltarodError(f"the smoothing window must be a positive time in s, got {shown(window)}")
     if not (isinstance(order, (int, np.integer)) and not isinstance(order, bool) and 2 <= order <= 12):
-        raise DeltarodError(f"the filter's polynomial order must be an integer from 2 to 12 (accelerations need 2), got {shown(order)}")
+        raise DeltarodError(
+            f"the filter's polynomial order must be an integer from 2 to 12 (accelerations need 2), got {shown(order)}"
+        )
     n = int(round(window / dt)) | 1
     return max(n, order + 2 + (order % 2 == 0))
 

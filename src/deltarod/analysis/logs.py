@@ -58,11 +58,27 @@ from ..models import reference
 from ..robots.delta_rod import kinematics
 from . import filters
 
-_UNITS = {"rad": 1.0, "deg": math.pi / 180, "rad/s": 1.0, "deg/s": math.pi / 180, "s": 1.0, "ms": 1e-3,
-          "N·m": 1.0, "Nm": 1.0, "N.m": 1.0, "A": 1.0, "mNm": 1e-3}
+_UNITS = {
+    "rad": 1.0,
+    "deg": math.pi / 180,
+    "rad/s": 1.0,
+    "deg/s": math.pi / 180,
+    "s": 1.0,
+    "ms": 1e-3,
+    "N·m": 1.0,
+    "Nm": 1.0,
+    "N.m": 1.0,
+    "A": 1.0,
+    "mNm": 1e-3,
+}
 #: The units each kind of column may carry (a column of another name may carry any known unit).
-_UNITS_OF = {"t": ("s", "ms"), "theta": ("rad", "deg"), "dtheta": ("rad/s", "deg/s"), "tau": ("N·m", "Nm", "N.m", "mNm"),
-             "current": ("A",)}
+_UNITS_OF = {
+    "t": ("s", "ms"),
+    "theta": ("rad", "deg"),
+    "dtheta": ("rad/s", "deg/s"),
+    "tau": ("N·m", "Nm", "N.m", "mNm"),
+    "current": ("A",),
+}
 _COL = re.compile(r"^\s*([A-Za-z_]+?)([123])?\s*(?:\[(.+)\])?\s*$")
 
 
@@ -92,8 +108,9 @@ class JointLog:
         return float(1.0 / np.median(np.diff(self.t)))
 
 
-def read_log(path: str | Path, deg: bool = False, torque_constants: tuple[float, float, float] | None = None,
-             gap_factor: float = 5.0) -> JointLog:
+def read_log(
+    path: str | Path, deg: bool = False, torque_constants: tuple[float, float, float] | None = None, gap_factor: float = 5.0
+) -> JointLog:
     """Read a joint log; errors name the file, the line and the column."""
     path = Path(path)
     lines = read_text(path, "log").splitlines()
@@ -106,10 +123,14 @@ def read_log(path: str | Path, deg: bool = False, torque_constants: tuple[float,
             raise DeltarodError(f"{path} line 1: cannot read column name {shown(raw.strip())}")
         base, leg, unit = m.group(1), m.group(2) or "", m.group(3)
         if unit is not None and unit not in _UNITS:
-            raise DeltarodError(f"{path} line 1, column {cut(raw.strip())}: unknown unit {shown(unit)}; known: {', '.join(_UNITS)}")
+            raise DeltarodError(
+                f"{path} line 1, column {cut(raw.strip())}: unknown unit {shown(unit)}; known: {', '.join(_UNITS)}"
+            )
         if unit is not None and base in _UNITS_OF and unit not in _UNITS_OF[base]:
-            raise DeltarodError(f"{path} line 1, column {cut(raw.strip())}: unit {shown(unit)} does not fit a {base} column; "
-                                f"expected one of {', '.join(_UNITS_OF[base])}")
+            raise DeltarodError(
+                f"{path} line 1, column {cut(raw.strip())}: unit {shown(unit)} does not fit a {base} column; "
+                f"expected one of {', '.join(_UNITS_OF[base])}"
+            )
         scale = _UNITS[unit] if unit is not None else (math.pi / 180 if deg and base in ("theta", "dtheta") else 1.0)
         names.append(base + leg)
         scales.append(scale)
@@ -123,12 +144,16 @@ def read_log(path: str | Path, deg: bool = False, torque_constants: tuple[float,
             lack = [f"{base}{i}" for i in (1, 2, 3) if f"{base}{i}" not in names]
             raise DeltarodError(f"{path} line 1: column(s) {', '.join(have)} without {', '.join(lack)}; give all three legs")
     if torque_constants is not None and "current1" not in names:
-        raise DeltarodError(f"{path} line 1: torque constants were given, but the log has no current columns "
-                            "(current1..current3) for them to convert" + (" (it has torques tau1..tau3)" if "tau1" in names else ""))
+        raise DeltarodError(
+            f"{path} line 1: torque constants were given, but the log has no current columns "
+            "(current1..current3) for them to convert" + (" (it has torques tau1..tau3)" if "tau1" in names else "")
+        )
     if "tau1" not in names and "current1" in names:
         if torque_constants is None:
-            raise DeltarodError(f"{path} line 1, columns current1..current3: the log has motor currents: give the torque "
-                                "constants (N·m/A, one per motor) to turn them into torques")
+            raise DeltarodError(
+                f"{path} line 1, columns current1..current3: the log has motor currents: give the torque "
+                "constants (N·m/A, one per motor) to turn them into torques"
+            )
         if len(torque_constants) != 3 or not all(math.isfinite(k) and k > 0 for k in torque_constants):
             raise DeltarodError(f"torque constants must be three positive numbers (N·m/A), got {shown(tuple(torque_constants))}")
     tmp = "\n".join([",".join(names)] + lines[1:])
@@ -143,8 +168,10 @@ def read_log(path: str | Path, deg: bool = False, torque_constants: tuple[float,
     dt = np.diff(t)
     if dt.size and np.any(dt > gap_factor * np.median(dt)):
         k = int(np.argmax(dt > gap_factor * np.median(dt))) + 1
-        raise DeltarodError(f"{path} line {line_of[k]}, column t: a gap in time of {dt[k - 1]:.6g} s after t = {t[k - 1]:.6g} s "
-                            f"(more than {gap_factor:g} x the median step {np.median(dt):.3g} s)")
+        raise DeltarodError(
+            f"{path} line {line_of[k]}, column t: a gap in time of {dt[k - 1]:.6g} s after t = {t[k - 1]:.6g} s "
+            f"(more than {gap_factor:g} x the median step {np.median(dt):.3g} s)"
+        )
     theta = np.column_stack([cols[f"theta{i}"] for i in (1, 2, 3)])
     dtheta = np.column_stack([cols[f"dtheta{i}"] for i in (1, 2, 3)]) if "dtheta1" in cols else None
     tau = None
@@ -158,8 +185,10 @@ def read_log(path: str | Path, deg: bool = False, torque_constants: tuple[float,
         if bad.any():
             k, leg = (int(x) for x in np.argwhere(bad)[0])
             col = f"tau{leg + 1}" if "tau1" in cols else f"current{leg + 1} (times its torque constant)"
-            raise DeltarodError(f"{path} line {line_of[k]}, column {col}: torque {tau[k, leg]:.6g} N·m is more than "
-                                f"{limits.MAX_TORQUE:g} N·m in size, beyond any motor")
+            raise DeltarodError(
+                f"{path} line {line_of[k]}, column {col}: torque {tau[k, leg]:.6g} N·m is more than "
+                f"{limits.MAX_TORQUE:g} N·m in size, beyond any motor"
+            )
     return JointLog(t, theta, dtheta, tau, str(path), line_of)
 
 
@@ -188,16 +217,20 @@ class Recovered:
     resampled: bool
 
 
-def platform_motion(params: Params, theta: np.ndarray, dtheta: np.ndarray, ddtheta: np.ndarray,
-                    t: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def platform_motion(
+    params: Params, theta: np.ndarray, dtheta: np.ndarray, ddtheta: np.ndarray, t: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Platform position (N, 3) m by forward kinematics, velocity v = J^-1 dtheta and acceleration from the
     differentiated closure s_i·(a - ...) (the inverse of kinematics.joint_motion's rate equations)."""
     try:
         return kinematics.platform_motion(params, theta, dtheta, ddtheta, t)
     except UnreachableError as exc:
         where = f" (t = {t[exc.index]:.6g} s)" if t is not None else ""
-        raise UnreachableError(f"joint angles at sample {exc.index}{where} are outside the reachable set: {exc}", exc.index,
-                               None if t is None else float(t[exc.index])) from None
+        raise UnreachableError(
+            f"joint angles at sample {exc.index}{where} are outside the reachable set: {exc}",
+            exc.index,
+            None if t is None else float(t[exc.index]),
+        ) from None
 
 
 def check_reach(params: Params, log: JointLog) -> None:
@@ -206,8 +239,12 @@ def check_reach(params: Params, log: JointLog) -> None:
 
     def fail(i: int, why: str) -> None:
         where = f"{log.source} line {log.line(i)}" if log.lines is not None else f"{log.source} sample {i}"
-        raise UnreachableError(f"{where}, columns theta1..theta3: joint angles ({', '.join(f'{x:.6g}' for x in log.theta[i])}) rad "
-                               f"at t = {log.t[i]:.6g} s are outside the reachable set: {why}", i, float(log.t[i])) from None
+        raise UnreachableError(
+            f"{where}, columns theta1..theta3: joint angles ({', '.join(f'{x:.6g}' for x in log.theta[i])}) rad "
+            f"at t = {log.t[i]:.6g} s are outside the reachable set: {why}",
+            i,
+            float(log.t[i]),
+        ) from None
 
     try:
         p = kinematics.forward_kinematics(params, log.theta)
@@ -246,9 +283,17 @@ def recover(params: Params, log: JointLog, filt: filters.Filter = filters.Savitz
     return Recovered(Trajectory(t, p, v, a, name=Path(log.source).stem), theta, dth, ddth, tau, resampled)
 
 
-def synthetic(params: Params, traj: Trajectory, rate_hz: float = 1000.0, torque_noise: float = 0.0,
-              angle_noise: float = 0.0, counts_per_rev: int | None = None, time_offset: float = 0.0,
-              seed: int = 0, max_samples: int = limits.MAX_SAMPLES) -> JointLog:
+def synthetic(
+    params: Params,
+    traj: Trajectory,
+    rate_hz: float = 1000.0,
+    torque_noise: float = 0.0,
+    angle_noise: float = 0.0,
+    counts_per_rev: int | None = None,
+    time_offset: float = 0.0,
+    seed: int = 0,
+    max_samples: int = limits.MAX_SAMPLES,
+) -> JointLog:
     """A "measured" log whose truth is known: the reference's motion and torques along ``traj`` sampled at
     ``rate_hz``, with Gaussian torque and angle noise, encoder quantisation and a time offset. More than
     ``max_samples`` samples are refused (:class:`~deltarod.core.errors.SizeError`) before any is computed; so is a time
@@ -257,16 +302,21 @@ def synthetic(params: Params, traj: Trajectory, rate_hz: float = 1000.0, torque_
         raise DeltarodError(f"the sampling rate must be a positive number of Hz, got {shown(rate_hz)}")
     if not math.isfinite(time_offset):
         raise DeltarodError(f"the time offset must be a finite time in s, got {shown(time_offset)}")
-    limits.check_size(f"a {traj.duration:.6g} s log at {rate_hz:.6g} Hz", traj.duration * rate_hz + 1, max_samples,
-                      "log samples", 3000.0)
+    limits.check_size(
+        f"a {traj.duration:.6g} s log at {rate_hz:.6g} Hz", traj.duration * rate_hz + 1, max_samples, "log samples", 3000.0
+    )
     end = max(abs(traj.t[0] + time_offset), abs(traj.t[-1] + time_offset))
     if end > limits.MAX_TIME or np.spacing(end) > 1e-3 / rate_hz:  # jitter below 0.1 % of a step
         raise DeltarodError(
             f"time offset {shown(time_offset)} s: time stamps near {end:.3g} s are "
-            + (f"beyond ±{limits.MAX_TIME:g} s" if end > limits.MAX_TIME else
-               f"{float(np.spacing(end)):.3g} s apart in double precision, "
-               f"too coarse for samples {1 / rate_hz:.3g} s apart "
-               "(they would repeat or jitter)"))
+            + (
+                f"beyond ±{limits.MAX_TIME:g} s"
+                if end > limits.MAX_TIME
+                else f"{float(np.spacing(end)):.3g} s apart in double precision, "
+                f"too coarse for samples {1 / rate_hz:.3g} s apart "
+                "(they would repeat or jitter)"
+            )
+        )
     n = int(round(traj.duration * rate_hz)) + 1
     if n < 2:
         raise DeltarodError(f"a {traj.duration:.6g} s log at {rate_hz:.6g} Hz has {n} sample: a log needs at least two")

@@ -51,7 +51,8 @@ DOCUMENTED_ACCURACY = (
     "30544 s^-2 for the default at 1 kHz): with s = 1e-5 rad, 2^20 counts/rev and 0.02 N·m torque noise, the "
     "platform acceleration's RMS error stays within 3 % (gate) and 7 % (line) of its peak and the torque "
     "predicted from the recovered motion within 0.12 N·m RMS (paper) and 0.17 N·m RMS (paper-identified) of the "
-    "true one, outside the samples where Coulomb friction changes sign.")
+    "true one, outside the samples where Coulomb friction changes sign."
+)
 
 
 def no_rod(params: Params) -> Params:
@@ -119,15 +120,23 @@ class Measured:
 def _trim(rec: logs.Recovered, k: int) -> logs.Recovered:
     s = slice(k, len(rec.traj) - k)
     tr = rec.traj
-    return logs.Recovered(Trajectory(tr.t[s], tr.p[s], tr.v[s], tr.a[s], name=tr.name), rec.theta[s], rec.dtheta[s],
-                          rec.ddtheta[s], None if rec.tau is None else rec.tau[s], rec.resampled)
+    return logs.Recovered(
+        Trajectory(tr.t[s], tr.p[s], tr.v[s], tr.a[s], name=tr.name),
+        rec.theta[s],
+        rec.dtheta[s],
+        rec.ddtheta[s],
+        None if rec.tau is None else rec.tau[s],
+        rec.resampled,
+    )
 
 
 def prepare(params: Params, log: logs.JointLog, window: float = DEFAULT_WINDOW, order: int = DEFAULT_ORDER) -> Measured:
     """Recover the motion of a log, trim the filter's one-sided ends, describe the sampling and the filter."""
     if log.tau is None:
-        raise DeltarodError(f"{log.source}: the log has no torques: a validation needs tau1..tau3 (N·m) or current1..current3 "
-                            "(A, with the torque constants)")
+        raise DeltarodError(
+            f"{log.source}: the log has no torques: a validation needs tau1..tau3 (N·m) or current1..current3 "
+            "(A, with the torque constants)"
+        )
     if log.t.shape[0] < 3:
         raise DeltarodError(f"{log.source}: {log.t.shape[0]} samples: too short a log to validate")
     steps = np.diff(log.t)
@@ -135,8 +144,10 @@ def prepare(params: Params, log: logs.JointLog, window: float = DEFAULT_WINDOW, 
     sg = filters.SavitzkyGolay(window, order)
     n = sg.samples(dt0)
     if log.t.shape[0] < 2 * n:
-        raise DeltarodError(f"{log.source}: {log.t.shape[0]} samples: a {window:g} s smoothing window takes {n} samples and "
-                            f"the log needs at least twice as many")
+        raise DeltarodError(
+            f"{log.source}: {log.t.shape[0]} samples: a {window:g} s smoothing window takes {n} samples and "
+            f"the log needs at least twice as many"
+        )
     full = logs.recover(params, log, sg)
     t = full.traj.t
     dt = float(np.mean(np.diff(t)))
@@ -145,28 +156,49 @@ def prepare(params: Params, log: logs.JointLog, window: float = DEFAULT_WINDOW, 
     rec = _trim(full, k)
     g0, g1, g2 = sg.noise_gains(dt)
     smooth = sg.apply(t, full.theta)[0]
-    resid = (full.theta - smooth)[k:len(t) - k]
+    resid = (full.theta - smooth)[k : len(t) - k]
     sigma = (np.std(resid, axis=0) / math.sqrt(max(1.0 - g0 * g0, 1e-12))).tolist()
     sampling = {
-        "samples_in_log": int(log.t.shape[0]), "log_start_s": float(log.t[0]), "log_end_s": float(log.t[-1]),
-        "rate_hz": log.rate_hz, "step_median_s": dt0, "step_min_s": float(steps.min()), "step_max_s": float(steps.max()),
-        "uniform": log.uniform, "resampled": full.resampled,
-        "resampling": ("cubic-spline interpolation of the angles and torques onto a uniform grid at the median step"
-                       if full.resampled else "none (uniform)"),
-        "grid_step_s": dt, "grid_rate_hz": 1.0 / dt, "grid_samples": int(len(t)),
-        "evaluated_samples": int(len(rec.traj)), "evaluated_start_s": float(rec.traj.t[0]),
-        "evaluated_end_s": float(rec.traj.t[-1]), "trimmed_each_end": int(k),
+        "samples_in_log": int(log.t.shape[0]),
+        "log_start_s": float(log.t[0]),
+        "log_end_s": float(log.t[-1]),
+        "rate_hz": log.rate_hz,
+        "step_median_s": dt0,
+        "step_min_s": float(steps.min()),
+        "step_max_s": float(steps.max()),
+        "uniform": log.uniform,
+        "resampled": full.resampled,
+        "resampling": (
+            "cubic-spline interpolation of the angles and torques onto a uniform grid at the median step"
+            if full.resampled
+            else "none (uniform)"
+        ),
+        "grid_step_s": dt,
+        "grid_rate_hz": 1.0 / dt,
+        "grid_samples": int(len(t)),
+        "evaluated_samples": int(len(rec.traj)),
+        "evaluated_start_s": float(rec.traj.t[0]),
+        "evaluated_end_s": float(rec.traj.t[-1]),
+        "trimmed_each_end": int(k),
     }
     default = window == DEFAULT_WINDOW and order == DEFAULT_ORDER and abs(1.0 / dt - 1000.0) < 1.0
     filt = {
-        "method": "Savitzky-Golay, zero-phase (symmetric window), derivatives analytic", "window_s": float(window),
-        "window_samples": int(n), "order": int(order), "default": bool(default),
-        "noise_gain_value": g0, "noise_gain_rate_per_s": g1, "noise_gain_acceleration_per_s2": g2,
+        "method": "Savitzky-Golay, zero-phase (symmetric window), derivatives analytic",
+        "window_s": float(window),
+        "window_samples": int(n),
+        "order": int(order),
+        "default": bool(default),
+        "noise_gain_value": g0,
+        "noise_gain_rate_per_s": g1,
+        "noise_gain_acceleration_per_s2": g2,
         "angle_noise_estimate_rad": sigma,
         "acceleration_noise_estimate_rad_s2": [g2 * s for s in sigma],
-        "documented_accuracy": DOCUMENTED_ACCURACY if default else
-        ("Not the default filter (or not a 1 kHz log): the documented accuracy is for 0.025 s, order 5 at 1 kHz; "
-         "docs/measured.md tabulates other windows and orders. " + DOCUMENTED_ACCURACY),
+        "documented_accuracy": DOCUMENTED_ACCURACY
+        if default
+        else (
+            "Not the default filter (or not a 1 kHz log): the documented accuracy is for 0.025 s, order 5 at 1 kHz; "
+            "docs/measured.md tabulates other windows and orders. " + DOCUMENTED_ACCURACY
+        ),
     }
     return Measured(log, rec, rec.tau, sampling, filt)  # type: ignore[arg-type]
 
@@ -182,8 +214,13 @@ def error_stats(measured: np.ndarray, predicted: np.ndarray) -> dict[str, list[f
         a, b = predicted[:, i] - predicted[:, i].mean(), measured[:, i] - measured[:, i].mean()
         den = math.sqrt(float(a @ a) * float(b @ b))
         corr.append(float(a @ b) / den if den > 0 else float("nan"))
-    return {"rms_error": compare.rms(e).tolist(), "max_error": compare.peak(e).tolist(), "mean_error": e.mean(axis=0).tolist(),
-            "correlation": corr, "rms_error_relative": (compare.rms(e) / np.where(scale > 0, scale, 1.0)).tolist()}
+    return {
+        "rms_error": compare.rms(e).tolist(),
+        "max_error": compare.peak(e).tolist(),
+        "mean_error": e.mean(axis=0).tolist(),
+        "correlation": corr,
+        "rms_error_relative": (compare.rms(e) / np.where(scale > 0, scale, 1.0)).tolist(),
+    }
 
 
 def welch_segment(n: int) -> int:
@@ -203,14 +240,22 @@ def spectrum_summary(f: np.ndarray, P: np.ndarray) -> dict[str, list[float]]:
     :data:`LOW_BAND_HZ`, per leg."""
     tot = P.sum(axis=0)
     low = P[f <= LOW_BAND_HZ].sum(axis=0)
-    return {"peak_frequency_hz": f[np.argmax(P, axis=0)].tolist(),
-            "low_band_fraction": (low / np.where(tot > 0, tot, 1.0)).tolist()}
+    return {
+        "peak_frequency_hz": f[np.argmax(P, axis=0)].tolist(),
+        "low_band_fraction": (low / np.where(tot > 0, tot, 1.0)).tolist(),
+    }
 
 
 def _rod_effect(with_rod: np.ndarray, without: np.ndarray) -> dict[str, list[float]]:
     pw, po, rw, ro = compare.peak(with_rod), compare.peak(without), compare.rms(with_rod), compare.rms(without)
-    return {"peak_with": pw.tolist(), "peak_without": po.tolist(), "rms_with": rw.tolist(), "rms_without": ro.tolist(),
-            "peak_increase_percent": (100 * (pw / po - 1)).tolist(), "rms_increase_percent": (100 * (rw / ro - 1)).tolist()}
+    return {
+        "peak_with": pw.tolist(),
+        "peak_without": po.tolist(),
+        "rms_with": rw.tolist(),
+        "rms_without": ro.tolist(),
+        "peak_increase_percent": (100 * (pw / po - 1)).tolist(),
+        "rms_increase_percent": (100 * (rw / ro - 1)).tolist(),
+    }
 
 
 @dataclass(frozen=True)
@@ -252,8 +297,16 @@ def _sha256(path: str) -> str | None:
     return hashlib.sha256(p.read_bytes()).hexdigest() if p.is_file() else None
 
 
-def run(params: Params, params_name: str, log: logs.JointLog, window: float = DEFAULT_WINDOW, order: int = DEFAULT_ORDER,
-        without_rod_log: logs.JointLog | None = None, command: str = "", mujoco: bool = True) -> MeasuredRun:
+def run(
+    params: Params,
+    params_name: str,
+    log: logs.JointLog,
+    window: float = DEFAULT_WINDOW,
+    order: int = DEFAULT_ORDER,
+    without_rod_log: logs.JointLog | None = None,
+    command: str = "",
+    mujoco: bool = True,
+) -> MeasuredRun:
     """Validate the models against a measured log (nothing is written)."""
     m = prepare(params, log, window, order)
     preds, status = predictions(params, m.rec.traj, mujoco)
@@ -264,8 +317,10 @@ def run(params: Params, params_name: str, log: logs.JointLog, window: float = DE
         m2 = prepare(params, without_rod_log, window, order)
         nr = no_rod(params)
         exact, trad = registry.get(registry.EXACT), registry.get("traditional")
-        p2 = {exact.name: Prediction(exact.name, exact.name, "exact, rod removed", (), exact.total(nr, m2.rec.traj)),
-              trad.name: Prediction(trad.name, trad.name, trad.kind, (), trad.total(params, m2.rec.traj))}
+        p2 = {
+            exact.name: Prediction(exact.name, exact.name, "exact, rod removed", (), exact.total(nr, m2.rec.traj)),
+            trad.name: Prediction(trad.name, trad.name, trad.kind, (), trad.total(params, m2.rec.traj)),
+        }
         wr = WithoutRod(m2, p2)
     r = MeasuredRun(params, params_name, m, preds, status, spectra, wr)
     r.metrics.update(metrics(r, command))
@@ -279,41 +334,69 @@ def metrics(r: MeasuredRun, command: str) -> dict:
     for lab, p in r.predictions.items():
         models[lab] = {"kind": p.kind, "fix": list(p.fix), "csv": f"torques_{p.slug}.csv", **error_stats(m.tau, p.tau)}
     f0 = next(iter(r.spectra.values()))[0]
-    spectra = {"csv": "residual_spectra.csv", "nperseg": welch_segment(len(r.t)), "resolution_hz": float(f0[1] - f0[0]),
-               "low_band_hz": LOW_BAND_HZ, "detrend": False, "window": "hann",
-               "models": {lab: spectrum_summary(f, P) for lab, (f, P) in r.spectra.items()}}
+    spectra = {
+        "csv": "residual_spectra.csv",
+        "nperseg": welch_segment(len(r.t)),
+        "resolution_hz": float(f0[1] - f0[0]),
+        "low_band_hz": LOW_BAND_HZ,
+        "detrend": False,
+        "window": "hann",
+        "models": {lab: spectrum_summary(f, P) for lab, (f, P) in r.spectra.items()},
+    }
     mean_rms = {lab: float(np.mean(v["rms_error"])) for lab, v in models.items()}
     best = min(mean_rms, key=mean_rms.get)  # type: ignore[arg-type]
     rod_fx = {registry.EXACT: compare.rod_effect(r.ref_terms)}
     if r.without_rod is not None:
         w = r.without_rod
         effect = {"source": "measured", **_rod_effect(m.tau, w.measured.tau)}
-        without = {"log": w.measured.log.source, "log_sha256": _sha256(w.measured.log.source),
-                   "sampling": w.measured.sampling, "csv_measured": "torques_measured_without_rod.csv",
-                   "models": {lab: {"kind": p.kind, "csv": f"torques_{p.slug}_without_rod.csv", **error_stats(w.measured.tau, p.tau)}
-                              for lab, p in w.predictions.items()}}
+        without = {
+            "log": w.measured.log.source,
+            "log_sha256": _sha256(w.measured.log.source),
+            "sampling": w.measured.sampling,
+            "csv_measured": "torques_measured_without_rod.csv",
+            "models": {
+                lab: {"kind": p.kind, "csv": f"torques_{p.slug}_without_rod.csv", **error_stats(w.measured.tau, p.tau)}
+                for lab, p in w.predictions.items()
+            },
+        }
     else:
         eff = compare.rod_effect(r.ref_terms)
-        effect = {"source": "predicted by the reference (with and without its rod terms), not measured",
-                  **{k: eff[k] for k in ("peak_with", "peak_without", "rms_with", "rms_without", "peak_increase_percent",
-                                         "rms_increase_percent")}}
+        effect = {
+            "source": "predicted by the reference (with and without its rod terms), not measured",
+            **{
+                k: eff[k]
+                for k in ("peak_with", "peak_without", "rms_with", "rms_without", "peak_increase_percent", "rms_increase_percent")
+            },
+        }
         without = None
     # where Coulomb friction's sign is uncertain: a rate within 3 noise deviations of zero
     rate_noise = np.array(m.filter["angle_noise_estimate_rad"]) * m.filter["noise_gain_rate_per_s"]
     near_rest = int(np.any(np.abs(m.rec.dtheta) <= 3 * rate_noise, axis=1).sum())
     return {
         "schema": SCHEMA,
-        "run": {"log": m.log.source, "log_sha256": _sha256(m.log.source), "params": r.params_name,
-                "samples": int(len(r.t)), "duration_s": float(r.t[-1] - r.t[0]), "command": command,
-                "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"), "versions": provenance.versions(),
-                "inputs_hash": provenance.inputs_hash(_sha256(m.log.source), prm.to_dict(), m.filter["window_s"],
-                                                     m.filter["order"])},
+        "run": {
+            "log": m.log.source,
+            "log_sha256": _sha256(m.log.source),
+            "params": r.params_name,
+            "samples": int(len(r.t)),
+            "duration_s": float(r.t[-1] - r.t[0]),
+            "command": command,
+            "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+            "versions": provenance.versions(),
+            "inputs_hash": provenance.inputs_hash(_sha256(m.log.source), prm.to_dict(), m.filter["window_s"], m.filter["order"]),
+        },
         "sampling": m.sampling,
         "filter": m.filter,
-        "parameters": {k: {"value": (list(v) if isinstance(v, tuple) else v), "unit": UNITS[k], "assumed": k in prm.assumed}
-                       for k, v in prm.to_dict().items()},
-        "measured": {"csv": "torques_measured.csv", "peak": compare.peak(m.tau).tolist(), "rms": compare.rms(m.tau).tolist(),
-                     "near_rest_samples": near_rest},
+        "parameters": {
+            k: {"value": (list(v) if isinstance(v, tuple) else v), "unit": UNITS[k], "assumed": k in prm.assumed}
+            for k, v in prm.to_dict().items()
+        },
+        "measured": {
+            "csv": "torques_measured.csv",
+            "peak": compare.peak(m.tau).tolist(),
+            "rms": compare.rms(m.tau).tolist(),
+            "near_rest_samples": near_rest,
+        },
         "models": models,
         "mujoco": {"available": "mujoco" in r.predictions, "status": r.mujoco_status},
         "best_model": best,

@@ -39,9 +39,16 @@ def inputs_hash(*parts: object) -> str:
 
 def versions() -> dict[str, str]:
     """The versions of deltarod, Pinocchio, numpy, Python and MuJoCo (or how to install it)."""
-    out = {"deltarod": __version__, "pinocchio": pinocchio.__version__, "numpy": np.__version__,
-           "python": platform.python_version()}
+    out = {
+        "deltarod": __version__,
+        "pinocchio": pinocchio.__version__,
+        "numpy": np.__version__,
+        "python": platform.python_version(),
+    }
     mujoco = optional.available("mujoco")
-    out["mujoco"] = (mujoco.__version__ if mujoco is not None else
-                     f"not installed ({optional.install_hint('mujoco')} for the engine cross-check)")
+    out["mujoco"] = (
+        mujoco.__version__
+        if mujoco is not None
+        else f"not installed ({optional.install_hint('mujoco')} for the engine cross-check)"
+    )
     return out

@@ -67,8 +67,16 @@ class UnreachableError(DeltarodError):
     without the sample's place (for callers that word the place themselves).
     """
 
-    def __init__(self, message: str, index: int, time: float | None = None, leg: int | None = None,
-                 distance: float | None = None, part: str | None = None, why: str | None = None):
+    def __init__(
+        self,
+        message: str,
+        index: int,
+        time: float | None = None,
+        leg: int | None = None,
+        distance: float | None = None,
+        part: str | None = None,
+        why: str | None = None,
+    ):
         super().__init__(message)
         self.index = index
         self.time = time
@@ -124,7 +132,7 @@ def number(x: SupportsFloat) -> str:
 def cut(text: str, limit: int = ECHO_LIMIT) -> str:
     """``text`` as it is, cut to ``limit`` characters (an ellipsis marks the cut)."""
     text = str(text)
-    return text if len(text) <= limit else text[:limit - 1] + "…"
+    return text if len(text) <= limit else text[: limit - 1] + "…"
 
 
 def shown(value: object, limit: int = ECHO_LIMIT) -> str:
@@ -139,8 +147,12 @@ def shown(value: object, limit: int = ECHO_LIMIT) -> str:
         return str(int(value))
     if isinstance(value, numbers.Real):
         return number(value)
-    if isinstance(value, (list, tuple)) and value and len(value) <= 6 and all(
-            isinstance(v, numbers.Real) and not isinstance(v, bool) for v in value):
+    if (
+        isinstance(value, (list, tuple))
+        and value
+        and len(value) <= 6
+        and all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in value)
+    ):
         text = "[" + ", ".join(number(v) for v in value) + "]"
     elif isinstance(value, np.ndarray) and value.size <= 6 and value.dtype.kind in "fiu":
         text = "[" + ", ".join(number(v) for v in value.ravel()) + "]"
@@ -152,8 +164,12 @@ def shown(value: object, limit: int = ECHO_LIMIT) -> str:
     return cut(text, limit)
 
 
-def require_finite(what: str, values: np.ndarray | Mapping[str, np.ndarray], t: np.ndarray | None = None,
-                   inputs: Callable[[int], str] | None = None) -> None:
+def require_finite(
+    what: str,
+    values: np.ndarray | Mapping[str, np.ndarray],
+    t: np.ndarray | None = None,
+    inputs: Callable[[int], str] | None = None,
+) -> None:
     """Raise :class:`NonFiniteError` if any value of a computed result is NaN or infinite.
 
     ``what`` names the result (e.g. "reference torques"); ``values`` is one array with samples on axis 0, or a
@@ -182,6 +198,10 @@ def require_finite(what: str, values: np.ndarray | Mapping[str, np.ndarray], t: 
     when = f" (t = {number(t[i])} s)" if t is not None and i < len(t) else ""
     term = f" (term {name})" if name else ""
     cause = f"; the input there: {inputs(i)}" if inputs is not None else ""
-    raise NonFiniteError(f"{what}{term} is not finite at sample {i}{when}: {detail}{cause}. The numbers overflow "
-                         "double precision: the input or the parameters are outside the range deltarod computes "
-                         "(docs/robustness.md)", i, None if t is None or i >= len(t) else float(t[i]))
+    raise NonFiniteError(
+        f"{what}{term} is not finite at sample {i}{when}: {detail}{cause}. The numbers overflow "
+        "double precision: the input or the parameters are outside the range deltarod computes "
+        "(docs/robustness.md)",
+        i,
+        None if t is None or i >= len(t) else float(t[i]),
+    )

@@ -77,9 +77,11 @@ def check_alpha(alpha_deg: tuple[float, float, float]) -> str | None:
         for j in range(i + 1, 3):
             gap = abs((alpha_deg[i] - alpha_deg[j] + 180.0) % 360.0 - 180.0)
             if gap < MIN_LEG_SEPARATION_DEG:
-                return (f"legs {i + 1} and {j + 1} coincide (alpha {number(alpha_deg[i])} and {number(alpha_deg[j])} deg are "
-                        f"{gap:.3g} deg apart, less than {MIN_LEG_SEPARATION_DEG:g} deg): the three legs must be distinct "
-                        "(the mechanism is degenerate, its Jacobian singular everywhere)")
+                return (
+                    f"legs {i + 1} and {j + 1} coincide (alpha {number(alpha_deg[i])} and {number(alpha_deg[j])} deg are "
+                    f"{gap:.3g} deg apart, less than {MIN_LEG_SEPARATION_DEG:g} deg): the three legs must be distinct "
+                    "(the mechanism is degenerate, its Jacobian singular everywhere)"
+                )
     return None
 
 
@@ -108,8 +110,10 @@ def time_problem(t: np.ndarray) -> tuple[int, str] | None:
         short = np.diff(t) < MIN_TIME_STEP
         if short.any():
             i = _first(short) + 1
-            return i, (f"time {number(t[i])} s is only {float(t[i] - t[i - 1]):.3g} s after the previous sample "
-                       f"(the shortest step deltarod computes with is {MIN_TIME_STEP:g} s)")
+            return i, (
+                f"time {number(t[i])} s is only {float(t[i] - t[i - 1]):.3g} s after the previous sample "
+                f"(the shortest step deltarod computes with is {MIN_TIME_STEP:g} s)"
+            )
     return None
 
 
@@ -132,16 +136,22 @@ def check_motion(traj) -> None:
             i = _first(bad)
             raise DeltarodError(
                 f"trajectory {name!r}: platform {what} {float(size[i]):.6g} {unit} at sample {i} (t = {number(t[i])} s) "
-                f"is more than {number(limit)} {unit}, beyond what any motor drives (docs/robustness.md)")
+                f"is more than {number(limit)} {unit}, beyond what any motor drives (docs/robustness.md)"
+            )
     above = ~(traj.p[:, 2] < 0)
     if above.any():
         i = _first(above)
-        raise UnreachableError(f"trajectory {name!r}: the platform is at or above the base at sample {i} (t = {number(t[i])} s): "
-                               f"z = {number(traj.p[i, 2])} m; the robot hangs below its base (z < 0)", i, float(t[i]))
+        raise UnreachableError(
+            f"trajectory {name!r}: the platform is at or above the base at sample {i} (t = {number(t[i])} s): "
+            f"z = {number(traj.p[i, 2])} m; the robot hangs below its base (z < 0)",
+            i,
+            float(t[i]),
+        )
 
 
-def check_size(what: str, needed: float, limit: int, unit: str, per_unit_bytes: float | None = None,
-               parameter: str = "max_samples") -> None:
+def check_size(
+    what: str, needed: float, limit: int, unit: str, per_unit_bytes: float | None = None, parameter: str = "max_samples"
+) -> None:
     """Refuse, before any memory is spent, a request of ``needed`` units (samples, frames, cases) above
     ``limit``; the message gives the size it would need and how to allow it."""
     if isinstance(limit, bool) or not isinstance(limit, (int, np.integer)) or limit < 1:
@@ -151,8 +161,9 @@ def check_size(what: str, needed: float, limit: int, unit: str, per_unit_bytes: 
         if per_unit_bytes is not None and math.isfinite(needed):
             mem = f" (about {_bytes(needed * per_unit_bytes)})"
         amount = f"{needed:.3g}" if math.isfinite(needed) else "infinitely many"
-        raise SizeError(f"{what} would need {amount} {unit}{mem}, more than the limit of {limit} {unit}", needed, int(limit),
-                        parameter)
+        raise SizeError(
+            f"{what} would need {amount} {unit}{mem}, more than the limit of {limit} {unit}", needed, int(limit), parameter
+        )
 
 
 def _bytes(n: float) -> str:

@@ -47,5 +47,6 @@ def require(module: str, what: str) -> ModuleType:
         return importlib.import_module(module)
     except ImportError as exc:
         package = module.split(".")[-1] if module.startswith("dask.") else module.split(".")[0]
-        raise DeltarodError(f"{what} needs the {package} package, which is not installed ({exc}); "
-                           f"install it with: {install_hint(module)}") from None
+        raise DeltarodError(
+            f"{what} needs the {package} package, which is not installed ({exc}); install it with: {install_hint(module)}"
+        ) from None

@@ -21,11 +21,26 @@ from .files import exists, read_text, write_text_atomic
 
 #: Parameter keys in specification order, with their units (for tables and error messages).
 UNITS: dict[str, str] = {
-    "R": "m", "r": "m", "a": "m", "b": "m", "h": "m", "alpha_deg": "deg",
-    "m_a": "kg", "I_m": "kg·m²", "m_b": "kg", "m_p": "kg",
-    "l1": "m", "m_l1": "kg", "l2": "m", "m_l2": "kg",
-    "c_d": "N·s/m", "f_v": "N·m·s/rad", "f_c": "N·m", "g": "m/s²",
-    "a_c": "m", "I_ac": "kg·m²",
+    "R": "m",
+    "r": "m",
+    "a": "m",
+    "b": "m",
+    "h": "m",
+    "alpha_deg": "deg",
+    "m_a": "kg",
+    "I_m": "kg·m²",
+    "m_b": "kg",
+    "m_p": "kg",
+    "l1": "m",
+    "m_l1": "kg",
+    "l2": "m",
+    "m_l2": "kg",
+    "c_d": "N·s/m",
+    "f_v": "N·m·s/rad",
+    "f_c": "N·m",
+    "g": "m/s²",
+    "a_c": "m",
+    "I_ac": "kg·m²",
 }
 #: What each key is, in words.
 DESCRIPTIONS: dict[str, str] = {
@@ -39,14 +54,17 @@ DESCRIPTIONS: dict[str, str] = {
     "I_m": "motor rotor inertia about v_i",
     "m_b": "mass of one parallelogram bar (a leg has two)",
     "m_p": "platform mass (point at P)",
-    "l1": "upper (outer) rod length", "m_l1": "upper rod mass",
-    "l2": "lower (inner) rod length", "m_l2": "lower rod mass",
+    "l1": "upper (outer) rod length",
+    "m_l1": "upper rod mass",
+    "l2": "lower (inner) rod length",
+    "m_l2": "lower rod mass",
     "c_d": "rod slide viscous damping",
-    "f_v": "actuator viscous friction", "f_c": "actuator Coulomb friction",
+    "f_v": "actuator viscous friction",
+    "f_c": "actuator Coulomb friction",
     "g": "gravity",
     "a_c": "upper arm's centre of mass: distance from the motor axis along the arm (optional; default a/2, a uniform arm)",
     "I_ac": "upper arm's inertia about its centre of mass, about the motor-axis direction "
-            "(optional; default m_a a²/12, a uniform thin rod)",
+    "(optional; default m_a a²/12, a uniform thin rod)",
 }
 #: Keys a parameter file may leave out: absent means the uniform upper arm of docs/modelling.md.
 OPTIONAL = ("a_c", "I_ac")
@@ -206,15 +224,36 @@ def arm_inertia(m_a: float, a: float, a_c: float | None = None, I_ac: float | No
 
 
 _PAPER: dict[str, Any] = {
-    "R": 0.200, "r": 0.060, "a": 0.385, "b": 0.900, "h": 0.040, "alpha_deg": [0.0, 120.0, 240.0],
-    "m_a": 0.34, "I_m": 0.0075, "m_b": 0.22, "m_p": 0.20,
-    "l1": 0.600, "m_l1": 0.134, "l2": 0.523, "m_l2": 0.416,
-    "c_d": 0.0, "f_v": 0.0, "f_c": 0.0, "g": 9.81,
+    "R": 0.200,
+    "r": 0.060,
+    "a": 0.385,
+    "b": 0.900,
+    "h": 0.040,
+    "alpha_deg": [0.0, 120.0, 240.0],
+    "m_a": 0.34,
+    "I_m": 0.0075,
+    "m_b": 0.22,
+    "m_p": 0.20,
+    "l1": 0.600,
+    "m_l1": 0.134,
+    "l2": 0.523,
+    "m_l2": 0.416,
+    "c_d": 0.0,
+    "f_v": 0.0,
+    "f_c": 0.0,
+    "g": 9.81,
 }
 # Table 2 of the paper; I_m = 0 because Table 2's I_u = 0.0886 leaves I_m < 0 by eq. (36) (docs/specification.md).
 _PAPER_IDENTIFIED: dict[str, Any] = {
-    **_PAPER, "m_a": 0.524, "m_b": 0.433, "f_v": 0.451, "f_c": 0.832,
-    "m_l1": 0.134, "m_l2": 0.416, "c_d": 0.233, "I_m": 0.0,
+    **_PAPER,
+    "m_a": 0.524,
+    "m_b": 0.433,
+    "f_v": 0.451,
+    "f_c": 0.832,
+    "m_l1": 0.134,
+    "m_l2": 0.416,
+    "c_d": 0.233,
+    "I_m": 0.0,
 }
 _ASSUMED = ("h", "m_p")
 PRESETS: dict[str, Mapping[str, Any]] = {"paper": _PAPER, "paper-identified": _PAPER_IDENTIFIED}
@@ -312,8 +351,11 @@ def _expanded_size(node: yaml.Node, limit: int) -> tuple[int, int]:
         n, done = stack.pop()
         if id(n) in memo:
             continue
-        kids = [] if isinstance(n, yaml.ScalarNode) else (
-            [x for kv in n.value for x in kv] if isinstance(n, yaml.MappingNode) else list(n.value))
+        kids = (
+            []
+            if isinstance(n, yaml.ScalarNode)
+            else ([x for kv in n.value for x in kv] if isinstance(n, yaml.MappingNode) else list(n.value))
+        )
         if done or not kids:
             memo[id(n)] = min(limit + 1, 1 + sum(memo.get(id(k), 0) for k in kids))
             continue
@@ -331,8 +373,10 @@ def parse_yaml(text: str, source: str) -> Any:
         if node is not None:
             expanded, distinct = _expanded_size(node, MAX_YAML_NODES + 1_000_000)
             if expanded - distinct > MAX_YAML_NODES:
-                raise DeltarodError(f"{source}: YAML aliases expand to more than {MAX_YAML_NODES} values beyond the file's own; "
-                                    "they are refused (a parameter or campaign file needs none of that size)")
+                raise DeltarodError(
+                    f"{source}: YAML aliases expand to more than {MAX_YAML_NODES} values beyond the file's own; "
+                    "they are refused (a parameter or campaign file needs none of that size)"
+                )
         return loader.construct_document(node) if node is not None else None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)

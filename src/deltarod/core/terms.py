@@ -11,8 +11,18 @@ import numpy as np
 from .errors import DeltarodError
 from .files import read_csv, write_csv
 
-TERM_NAMES = ("arms_gravity", "arms_inertia", "bars_gravity", "bars_inertia", "platform_gravity",
-              "platform_inertia", "rod_gravity", "rod_inertia", "rod_damping", "friction")
+TERM_NAMES = (
+    "arms_gravity",
+    "arms_inertia",
+    "bars_gravity",
+    "bars_inertia",
+    "platform_gravity",
+    "platform_inertia",
+    "rod_gravity",
+    "rod_inertia",
+    "rod_damping",
+    "friction",
+)
 GROUPS = ("arms", "bars", "platform", "rod")
 
 

@@ -94,7 +94,9 @@ class Trajectory:
             raise DeltarodError(f"trajectory {self.name!r}: t is not finite at sample {i}")
         if n > 1 and np.any(np.diff(t) <= 0):
             i = int(np.argmax(np.diff(t) <= 0)) + 1
-            raise DeltarodError(f"trajectory {self.name!r}: time is not strictly increasing at sample {i} (t = {float(t[i])!r} s)")
+            raise DeltarodError(
+                f"trajectory {self.name!r}: time is not strictly increasing at sample {i} (t = {float(t[i])!r} s)"
+            )
         object.__setattr__(self, "t", t)
 
     def __len__(self) -> int:
@@ -133,10 +135,14 @@ def from_segments(name: str, waypoints, durations, rate_hz: int = RATE_HZ) -> Tr
     for d in durations:
         n = round(float(d) * rate_hz)
         if n < 1 or abs(n - float(d) * rate_hz) > 1e-9 * max(1, n):
-            raise DeltarodError(f"trajectory {name!r}: segment duration {d!r} s is not a positive whole number of samples at {rate_hz} Hz")
+            raise DeltarodError(
+                f"trajectory {name!r}: segment duration {d!r} s is not a positive whole number of samples at {rate_hz} Hz"
+            )
         counts.append(n)
     if len(waypoints) != len(counts) + 1:
-        raise DeltarodError(f"trajectory {name!r}: {len(waypoints)} way-points need {len(waypoints) - 1} durations, got {len(counts)}")
+        raise DeltarodError(
+            f"trajectory {name!r}: {len(waypoints)} way-points need {len(waypoints) - 1} durations, got {len(counts)}"
+        )
     total = sum(counts)
     k = np.arange(total + 1)
     t = k / rate_hz
@@ -156,9 +162,11 @@ def from_segments(name: str, waypoints, durations, rate_hz: int = RATE_HZ) -> Tr
 def standard(name: str) -> Trajectory:
     """A standard trajectory of the specification: ``gate``, ``line``, ``line-axis``, or ``static:X,Y,Z``."""
     if name.startswith("static:"):
-        return static(_parse_point(name[len("static:"):], name))
+        return static(_parse_point(name[len("static:") :], name))
     if name not in STANDARD_WAYPOINTS:
-        raise DeltarodError(f"unknown trajectory {shown(name)}; expected one of {', '.join(STANDARD_NAMES)}, static:X,Y,Z, or a CSV file")
+        raise DeltarodError(
+            f"unknown trajectory {shown(name)}; expected one of {', '.join(STANDARD_NAMES)}, static:X,Y,Z, or a CSV file"
+        )
     durations = [n / RATE_HZ for n in STANDARD_SAMPLES[name]]
     return from_segments(name, STANDARD_WAYPOINTS[name], durations)
 

@@ -53,17 +53,26 @@ def closure_residuals(ref: Reference, st: States) -> tuple[float, float, float]:
     data = ref.model.createData()
     worst = np.zeros(3)
     for q, v, a in zip(st.q, st.v, st.a):
-        worst = np.maximum(worst, [np.abs(CL.residual(ref.loop, data, q)).max(),
-                                   np.abs(CL.velocity_residual(ref.loop, data, q, v)).max(),
-                                   np.abs(CL.acceleration_residual(ref.loop, data, q, v, a)).max()])
+        worst = np.maximum(
+            worst,
+            [
+                np.abs(CL.residual(ref.loop, data, q)).max(),
+                np.abs(CL.velocity_residual(ref.loop, data, q, v)).max(),
+                np.abs(CL.acceleration_residual(ref.loop, data, q, v, a)).max(),
+            ],
+        )
     return tuple(float(x) for x in worst)  # type: ignore[return-value]
 
 
 def energies(ref: Reference, st: States) -> np.ndarray:
     """Kinetic + potential energy (N,) J from Pinocchio."""
     data = ref.model.createData()
-    return np.array([pin.computeKineticEnergy(ref.model, data, q, v) + pin.computePotentialEnergy(ref.model, data, q)
-                     for q, v in zip(st.q, st.v)])
+    return np.array(
+        [
+            pin.computeKineticEnergy(ref.model, data, q, v) + pin.computePotentialEnergy(ref.model, data, q)
+            for q, v in zip(st.q, st.v)
+        ]
+    )
 
 
 def energy_rate(ref: Reference, traj: Trajectory, h: float = 1e-3) -> np.ndarray:
@@ -72,9 +81,11 @@ def energy_rate(ref: Reference, traj: Trajectory, h: float = 1e-3) -> np.ndarray
     Without: 4th-order differences of the sampled energy (second order at the two ends)."""
     if not traj.segments:
         if len(traj) < MIN_SAMPLED:
-            raise DeltarodError(f"trajectory {traj.name!r} has {len(traj)} sample{'s' if len(traj) != 1 else ''}: the power-balance "
-                                f"check differentiates the energy over time and needs at least {MIN_SAMPLED} samples "
-                                "(a standard trajectory or static:X,Y,Z has analytic derivatives and needs only one)")
+            raise DeltarodError(
+                f"trajectory {traj.name!r} has {len(traj)} sample{'s' if len(traj) != 1 else ''}: the power-balance "
+                f"check differentiates the energy over time and needs at least {MIN_SAMPLED} samples "
+                "(a standard trajectory or static:X,Y,Z has analytic derivatives and needs only one)"
+            )
         E = energies(ref, ref.states(traj))
         return np.gradient(E, traj.t, edge_order=2) if len(E) < 5 else _fd4(E, traj.t)
     seg = traj.segment_of()
@@ -131,13 +142,35 @@ def run_all(ref: Reference, traj: Trajectory, st: States | None = None, tau: np.
     analytic = bool(traj.segments)
     pb_tol = TOLERANCES["power_balance" if analytic else "power_balance_sampled"]
     return [
-        Check("closure position residual", pos, TOLERANCES["closure_position"], "m", "largest |point1 - point2| over the 7 closures and all samples"),
+        Check(
+            "closure position residual",
+            pos,
+            TOLERANCES["closure_position"],
+            "m",
+            "largest |point1 - point2| over the 7 closures and all samples",
+        ),
         Check("closure velocity residual", vel, TOLERANCES["closure_velocity"], "m/s", "same, on the points' velocities"),
-        Check("closure acceleration residual", acc, TOLERANCES["closure_acceleration"], "m/s²", "same, on their classical accelerations"),
-        Check("power balance", pb, pb_tol, "of peak power",
-              f"max |Σ tau·dtheta − dE/dt − damping − friction| / {peak:.4g} W; dE/dt "
-              + ("8th-order on the analytic trajectory" if analytic else "4th-order on the samples")),
-        Check("forward consistency", forward_consistency(ref, st, tau), TOLERANCES["forward_consistency"], "rad/s², m/s²",
-              "largest |constraintDynamics(tau) − planned acceleration| over all joints and samples (the KKT system solved "
-              "densely where a body and all it carries are massless)"),
+        Check(
+            "closure acceleration residual",
+            acc,
+            TOLERANCES["closure_acceleration"],
+            "m/s²",
+            "same, on their classical accelerations",
+        ),
+        Check(
+            "power balance",
+            pb,
+            pb_tol,
+            "of peak power",
+            f"max |Σ tau·dtheta − dE/dt − damping − friction| / {peak:.4g} W; dE/dt "
+            + ("8th-order on the analytic trajectory" if analytic else "4th-order on the samples"),
+        ),
+        Check(
+            "forward consistency",
+            forward_consistency(ref, st, tau),
+            TOLERANCES["forward_consistency"],
+            "rad/s², m/s²",
+            "largest |constraintDynamics(tau) − planned acceleration| over all joints and samples (the KKT system solved "
+            "densely where a body and all it carries are massless)",
+        ),
     ]

@@ -45,16 +45,20 @@ class ClosedLoop:
         cms = pin.StdVec_RigidConstraintModel()
         for f1, f2 in zip(self.points1, self.points2):
             a, b = self.model.frames[f1], self.model.frames[f2]
-            cms.append(pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, self.model, a.parentJoint, a.placement,
-                                                b.parentJoint, b.placement, LWA))
+            cms.append(
+                pin.RigidConstraintModel(
+                    pin.ContactType.CONTACT_3D, self.model, a.parentJoint, a.placement, b.parentJoint, b.placement, LWA
+                )
+            )
         cds = pin.StdVec_RigidConstraintData()
         for cm in cms:
             cds.append(cm.createData())
         return cms, cds
 
 
-def from_model(model: pin.Model, closures: Sequence[tuple[str, str, Sequence[float], str, Sequence[float]]],
-               actuated: Sequence[str]) -> ClosedLoop:
+def from_model(
+    model: pin.Model, closures: Sequence[tuple[str, str, Sequence[float], str, Sequence[float]]], actuated: Sequence[str]
+) -> ClosedLoop:
     """Add one frame per closure point and return the closed-loop model.
 
     ``closures``: (name, link1, xyz1, link2, xyz2) with points in the links' frames (m); ``actuated``: joint names.
@@ -87,8 +91,11 @@ def from_model(model: pin.Model, closures: Sequence[tuple[str, str, Sequence[flo
 def residual(cl: ClosedLoop, data: pin.Data, q: np.ndarray) -> np.ndarray:
     """Closure position residuals (3m,) m: point1 - point2, world frame."""
     pin.framesForwardKinematics(cl.model, data, q)
-    return np.concatenate([data.oMf[a].translation - data.oMf[b].translation for a, b in zip(cl.points1, cl.points2)]) \
-        if cl.points1 else np.zeros(0)
+    return (
+        np.concatenate([data.oMf[a].translation - data.oMf[b].translation for a, b in zip(cl.points1, cl.points2)])
+        if cl.points1
+        else np.zeros(0)
+    )
 
 
 def jacobian(cl: ClosedLoop, data: pin.Data, q: np.ndarray) -> np.ndarray:
@@ -97,15 +104,27 @@ def jacobian(cl: ClosedLoop, data: pin.Data, q: np.ndarray) -> np.ndarray:
         return np.zeros((0, cl.model.nv))
     pin.computeJointJacobians(cl.model, data, q)
     pin.updateFramePlacements(cl.model, data)
-    return np.vstack([pin.getFrameJacobian(cl.model, data, a, LWA)[:3] - pin.getFrameJacobian(cl.model, data, b, LWA)[:3]
-                      for a, b in zip(cl.points1, cl.points2)])
+    return np.vstack(
+        [
+            pin.getFrameJacobian(cl.model, data, a, LWA)[:3] - pin.getFrameJacobian(cl.model, data, b, LWA)[:3]
+            for a, b in zip(cl.points1, cl.points2)
+        ]
+    )
 
 
 def velocity_residual(cl: ClosedLoop, data: pin.Data, q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Closure velocity residuals (3m,) m/s."""
     pin.forwardKinematics(cl.model, data, q, v)
-    return np.concatenate([pin.getFrameVelocity(cl.model, data, a, LWA).linear - pin.getFrameVelocity(cl.model, data, b, LWA).linear
-                           for a, b in zip(cl.points1, cl.points2)]) if cl.points1 else np.zeros(0)
+    return (
+        np.concatenate(
+            [
+                pin.getFrameVelocity(cl.model, data, a, LWA).linear - pin.getFrameVelocity(cl.model, data, b, LWA).linear
+                for a, b in zip(cl.points1, cl.points2)
+            ]
+        )
+        if cl.points1
+        else np.zeros(0)
+    )
 
 
 def acceleration_residual(cl: ClosedLoop, data: pin.Data, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
@@ -151,8 +170,9 @@ def complete_acceleration(cl: ClosedLoop, data: pin.Data, q: np.ndarray, v: np.n
     return a
 
 
-def solve_positions(cl: ClosedLoop, q0: np.ndarray, q_act: np.ndarray | None = None, tol: float = 1e-13,
-                    max_iter: int = 50) -> np.ndarray:
+def solve_positions(
+    cl: ClosedLoop, q0: np.ndarray, q_act: np.ndarray | None = None, tol: float = 1e-13, max_iter: int = 50
+) -> np.ndarray:
     """Newton's method on the closures from ``q0``, the actuated joints held (at ``q_act`` if given)."""
     model, data = cl.model, cl.model.createData()
     q = np.array(q0, dtype=float)
@@ -225,8 +245,9 @@ class ForwardDynamics:
         return np.linalg.solve(K, np.concatenate([u - b, target]))[:nv]
 
 
-def constraint_forces(cl: ClosedLoop, data: pin.Data, q: np.ndarray, v: np.ndarray, a: np.ndarray,
-                      tau_act: np.ndarray) -> np.ndarray:
+def constraint_forces(
+    cl: ClosedLoop, data: pin.Data, q: np.ndarray, v: np.ndarray, a: np.ndarray, tau_act: np.ndarray
+) -> np.ndarray:
     """Closure forces lambda (3m,) N with rnea + loads = S^T tau_act + J_c^T lambda (on point1; -lambda on point2)."""
     rhs = pin.rnea(cl.model, data, q, v, a) + generalized_loads(cl.model, v)
     rhs[list(cl.actuated_v)] -= tau_act

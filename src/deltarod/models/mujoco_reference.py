@@ -67,11 +67,14 @@ def import_mujoco() -> ModuleType:
 def _quat_to_matrix(wxyz: np.ndarray) -> np.ndarray:
     """Rotation matrices (N, 3, 3) of unit quaternions (N, 4) given as (w, x, y, z)."""
     w, x, y, z = (wxyz[:, k] for k in range(4))
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], axis=-1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], axis=-1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1),
-    ], axis=-2)
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], axis=-1),
+            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], axis=-1),
+            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1),
+        ],
+        axis=-2,
+    )
 
 
 @dataclass(frozen=True)
@@ -118,17 +121,17 @@ class MujocoReference:
             if kind in (int(mj.mjtJoint.mjJNT_HINGE), int(mj.mjtJoint.mjJNT_SLIDE)):
                 qpos[:, mq], qvel[:, mv], qacc[:, mv] = st.q[:, pq], st.v[:, pv], st.a[:, pv]
             elif kind == int(mj.mjtJoint.mjJNT_FREE):
-                xyzw = st.q[:, pq + 3:pq + 7]
+                xyzw = st.q[:, pq + 3 : pq + 7]
                 wxyz = np.column_stack([xyzw[:, 3], xyzw[:, :3]])
                 R = _quat_to_matrix(wxyz)
-                v_lin, w = st.v[:, pv:pv + 3], st.v[:, pv + 3:pv + 6]
-                a_lin, dw = st.a[:, pv:pv + 3], st.a[:, pv + 3:pv + 6]
-                qpos[:, mq:mq + 3], qpos[:, mq + 3:mq + 7] = st.q[:, pq:pq + 3], wxyz
-                qvel[:, mv:mv + 3] = np.einsum("nij,nj->ni", R, v_lin)  # world linear velocity of the origin
-                qvel[:, mv + 3:mv + 6] = w  # local angular velocity, as Pinocchio's
+                v_lin, w = st.v[:, pv : pv + 3], st.v[:, pv + 3 : pv + 6]
+                a_lin, dw = st.a[:, pv : pv + 3], st.a[:, pv + 3 : pv + 6]
+                qpos[:, mq : mq + 3], qpos[:, mq + 3 : mq + 7] = st.q[:, pq : pq + 3], wxyz
+                qvel[:, mv : mv + 3] = np.einsum("nij,nj->ni", R, v_lin)  # world linear velocity of the origin
+                qvel[:, mv + 3 : mv + 6] = w  # local angular velocity, as Pinocchio's
                 # Pinocchio's a is d/dt of the local components: the world acceleration is R (a + w x v)
-                qacc[:, mv:mv + 3] = np.einsum("nij,nj->ni", R, a_lin + np.cross(w, v_lin))
-                qacc[:, mv + 3:mv + 6] = dw
+                qacc[:, mv : mv + 3] = np.einsum("nij,nj->ni", R, a_lin + np.cross(w, v_lin))
+                qacc[:, mv + 3 : mv + 6] = dw
             else:  # pragma: no cover - the MJCF has none
                 raise DeltarodError(f"MJCF joint {name!r}: joint type {kind} is not supported")
         return MujocoStates(qpos, qvel, qacc, st)
@@ -158,8 +161,16 @@ class MujocoReference:
                     m.body_inertia[b] = 0.0
         return m
 
-    def _run(self, model: Any, ms: MujocoStates, velocity: bool = True, acceleration: bool = True,
-             jacobians: bool = False, friction: bool = False, rne_only: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    def _run(
+        self,
+        model: Any,
+        ms: MujocoStates,
+        velocity: bool = True,
+        acceleration: bool = True,
+        jacobians: bool = False,
+        friction: bool = False,
+        rne_only: bool = False,
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Tree inverse dynamics of ``model`` at every sample (N, nv), with the dry friction if asked, and the
         closure Jacobians (N, 21, nv) if asked (else an empty (N, 0, nv) array).
 
@@ -191,7 +202,7 @@ class MujocoReference:
                 for k, (sa, sb) in enumerate(self.sites):
                     mj.mj_jacSite(model, d, ja, None, sa)
                     mj.mj_jacSite(model, d, jb, None, sb)
-                    Jc[n, 3 * k:3 * k + 3] = ja - jb
+                    Jc[n, 3 * k : 3 * k + 3] = ja - jb
         if friction and velocity:
             out += model.dof_frictionloss * np.sign(ms.qvel)
         return out, Jc
@@ -235,8 +246,9 @@ class MujocoReference:
         out: dict[str, np.ndarray] = {}
         for group in GROUPS:
             bodies = self.groups[group]
-            out[f"{group}_gravity"] = project(self._run(self._tree_model(bodies), ms, velocity=False, acceleration=False,
-                                                        rne_only=True)[0])
+            out[f"{group}_gravity"] = project(
+                self._run(self._tree_model(bodies), ms, velocity=False, acceleration=False, rne_only=True)[0]
+            )
             out[f"{group}_inertia"] = project(self._run(self._tree_model(bodies, gravity=False), ms, rne_only=True)[0])
         damp = self.model.dof_damping * ms.qvel
         rod = np.zeros_like(damp)
@@ -256,8 +268,7 @@ class MujocoReference:
         ms = self.states(traj) if states is None else states
         mj = self._mj
         m = copy.deepcopy(self.model)
-        self._flags(m, mj.mjtDisableBit.mjDSBL_CONTACT, mj.mjtDisableBit.mjDSBL_LIMIT,
-                    mj.mjtDisableBit.mjDSBL_FRICTIONLOSS)
+        self._flags(m, mj.mjtDisableBit.mjDSBL_CONTACT, mj.mjtDisableBit.mjDSBL_LIMIT, mj.mjtDisableBit.mjDSBL_FRICTIONLOSS)
         out, _ = self._run(m, ms)
         return out[:, list(self.motor_dofs)]
 
@@ -280,8 +291,14 @@ class MujocoReference:
                 mj.mj_objectVelocity(m, d, site, sb, vb, 0)
                 mj.mj_objectAcceleration(m, d, site, sa, aa, 0)
                 mj.mj_objectAcceleration(m, d, site, sb, ab, 0)
-                worst = np.maximum(worst, [np.abs(d.site_xpos[sa] - d.site_xpos[sb]).max(),
-                                           np.abs(va[3:] - vb[3:]).max(), np.abs(aa[3:] - ab[3:]).max()])
+                worst = np.maximum(
+                    worst,
+                    [
+                        np.abs(d.site_xpos[sa] - d.site_xpos[sb]).max(),
+                        np.abs(va[3:] - vb[3:]).max(),
+                        np.abs(aa[3:] - ab[3:]).max(),
+                    ],
+                )
         return float(worst[0]), float(worst[1]), float(worst[2])
 
 
@@ -307,8 +324,9 @@ def build(params: Params) -> MujocoReference:
     motors = tuple(int(model.jnt_dofadr[mj.mj_name2id(model, mj.mjtObj.mjOBJ_JOINT, a)]) for a in desc.actuated)
     site = lambda name: mj.mj_name2id(model, mj.mjtObj.mjOBJ_SITE, name)  # noqa: E731
     sites = tuple((site(a), site(b)) for _, a, b in mjcf.closure_sites(params))
-    return MujocoReference(params, model, reference.build(params), xml, {g: tuple(v) for g, v in groups.items()},
-                           motors, sites, mj)
+    return MujocoReference(
+        params, model, reference.build(params), xml, {g: tuple(v) for g, v in groups.items()}, motors, sites, mj
+    )
 
 
 def torques(params: Params, traj: Trajectory) -> np.ndarray:

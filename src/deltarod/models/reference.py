@@ -87,8 +87,17 @@ class Reference:
         c, s_ = np.cos(th)[..., None], np.sin(th)[..., None]
         xa = c * u - s_ * kinematics.EZ  # arm frame axes in the world, (N, 3, 3)
         za = s_ * u + c * kinematics.EZ
-        geo = dict(theta=th, xa=xa, za=za, vax=vax, s=jm.legs.s, dB=jm.legs.dB, ddB=jm.legs.ddB, P=traj.p,
-                   l=np.linalg.norm(traj.p, axis=1))
+        geo = dict(
+            theta=th,
+            xa=xa,
+            za=za,
+            vax=vax,
+            s=jm.legs.s,
+            dB=jm.legs.dB,
+            ddB=jm.legs.ddB,
+            P=traj.p,
+            l=np.linalg.norm(traj.p, axis=1),
+        )
         q = np.zeros((N, self.model.nq))
         q[:, self.iq["platform_free"] + 6] = 1.0  # identity quaternion: the platform never rotates
         v, a = self._motion(geo, traj.v, dth, traj.a, ddth, q)
@@ -96,10 +105,13 @@ class Reference:
             Jinv = np.linalg.inv(jm.J)  # v_P = J^-1 dtheta
         except np.linalg.LinAlgError:
             n = int(np.argmax(np.abs(np.linalg.det(jm.J)) == 0))
-            raise UnreachableError(f"the platform is at a singular pose at sample {n} (t = {traj.t[n]:.6g} s): the legs' "
-                                   "Jacobian cannot be inverted", n, float(traj.t[n])) from None
-        G = np.stack([self._motion(geo, Jinv[:, :, k], np.broadcast_to(np.eye(3)[k], (N, 3)))[0] for k in range(3)],
-                     axis=-1)
+            raise UnreachableError(
+                f"the platform is at a singular pose at sample {n} (t = {traj.t[n]:.6g} s): the legs' "
+                "Jacobian cannot be inverted",
+                n,
+                float(traj.t[n]),
+            ) from None
+        G = np.stack([self._motion(geo, Jinv[:, :, k], np.broadcast_to(np.eye(3)[k], (N, 3)))[0] for k in range(3)], axis=-1)
         return States(q, v, a, G, jm)
 
     def _motion(self, geo, vP, dth, aP=None, ddth=None, q=None):
@@ -119,9 +131,17 @@ class Reference:
         if aP is not None:
             sdd = aP[:, None, :] - geo["dB"] * ddth[..., None] - geo["ddB"] * (dth**2)[..., None]
             xsd, zsd = dot(xa, sd), dot(za, sd)
-            ddd = np.stack([dot(xa, sdd) - 2 * dth * zsd - ddth * zs - dth**2 * xs,
-                            np.einsum("nik,ik->ni", sdd, vax),
-                            dot(za, sdd) + 2 * dth * xsd + ddth * xs - dth**2 * zs], axis=-1) / b
+            ddd = (
+                np.stack(
+                    [
+                        dot(xa, sdd) - 2 * dth * zsd - ddth * zs - dth**2 * xs,
+                        np.einsum("nik,ik->ni", sdd, vax),
+                        dot(za, sdd) + 2 * dth * xsd + ddth * xs - dth**2 * zs,
+                    ],
+                    axis=-1,
+                )
+                / b
+            )
         (q1, q2), (dq1, dq2), acc = _universal(d, dd, ddd)
         for i in range(3):
             v[:, iv[f"motor_{i + 1}"]] = dth[:, i]
@@ -146,16 +166,16 @@ class Reference:
         (r1, r2), (dr1, dr2), racc = _universal(dr, drd, drdd)
         v[:, iv["rod_swing"]], v[:, iv["rod_tilt"]], v[:, iv["rod_slide"]] = dr1, dr2, ldot
         k = iv["platform_free"]
-        v[:, k:k + 3] = vP  # LOCAL = world-aligned: the platform's orientation is the identity
+        v[:, k : k + 3] = vP  # LOCAL = world-aligned: the platform's orientation is the identity
         if a is not None:
             a[:, iv["rod_swing"]], a[:, iv["rod_tilt"]], a[:, iv["rod_slide"]] = racc[0], racc[1], ldd
-            a[:, k:k + 3] = aP  # spatial = classical acceleration when the angular velocity is zero
+            a[:, k : k + 3] = aP  # spatial = classical acceleration when the angular velocity is zero
         if q is not None:
             for i in range(3):
                 q[:, iq[f"motor_{i + 1}"]] = geo["theta"][:, i]
             q[:, iq["rod_swing"]], q[:, iq["rod_tilt"]], q[:, iq["rod_slide"]] = r1, r2, l
             kq = iq["platform_free"]
-            q[:, kq:kq + 3] = P
+            q[:, kq : kq + 3] = P
         return v, a
 
     # ------------------------------------------------------------------ dynamics
@@ -215,8 +235,7 @@ def from_description(params: Params, desc: description.Description) -> Reference
     except (ValueError, RuntimeError) as exc:
         raise DeltarodError(f"URDF ({desc.source}) could not be loaded by Pinocchio: {exc}") from None
     model.gravity = pin.Motion(np.array([0.0, 0.0, -params.g]), np.zeros(3))  # the parameters' g, not Pinocchio's 9.81
-    loop = closed_loop.from_model(model, [(c.name, c.link1, c.xyz1, c.link2, c.xyz2) for c in desc.closures],
-                                  desc.actuated)
+    loop = closed_loop.from_model(model, [(c.name, c.link1, c.xyz1, c.link2, c.xyz2) for c in desc.closures], desc.actuated)
     m = loop.model
     iq = {m.names[j]: m.joints[j].idx_q for j in range(1, m.njoints)}
     iv = {m.names[j]: m.joints[j].idx_v for j in range(1, m.njoints)}

@@ -31,7 +31,11 @@ class RunSpec:
         """A readable folder name: ``<trajectory>_<params>``, a standard trajectory or ``static:X,Y,Z`` as
         written (``:`` as ``-``, ``,`` as ``_``), a file by its stem; a preset by its name. Not unique: two runs
         may share it (see :func:`slugs`)."""
-        t = self.trajectory if self.trajectory in STANDARD_NAMES or self.trajectory.startswith("static:") else Path(self.trajectory).stem
+        t = (
+            self.trajectory
+            if self.trajectory in STANDARD_NAMES or self.trajectory.startswith("static:")
+            else Path(self.trajectory).stem
+        )
         p = self.params if self.params in params_mod.PRESETS else Path(self.params).stem
         name = f"{t}_{p}".replace(":", "-").replace(",", "_")
         return re.sub(r"[^A-Za-z0-9._+-]", "-", name).lstrip(".") or "run"
@@ -42,6 +46,7 @@ def slugs(specs: list[RunSpec]) -> list[str]:
     with ``-<8 hex digits of the SHA-256 of the trajectory and parameter texts>`` where runs differing in them
     share a base name (``a/x.csv`` and ``b/x.csv``, ``paper`` and ``paper.yaml``), and ``-2``, ``-3``, ... for a
     run listed again (compared without case, for case-insensitive file systems)."""
+
     def digest(s: RunSpec) -> str:
         return hashlib.sha256((s.trajectory + "\n" + s.params).encode()).hexdigest()[:8]
 
@@ -83,16 +88,23 @@ def load(path: str | Path) -> tuple[list[RunSpec], str]:
         for what, names in (("trajectory", trajs), ("params", psets)):
             bad = [x for x in names if not isinstance(x, str) or not x]
             if bad or not names:
-                raise DeltarodError(f"{path}: run {k}: each {what} must be a name or a file path, got "
-                                    f"{shown(bad[0]) if bad else 'an empty list'}")
+                raise DeltarodError(
+                    f"{path}: run {k}: each {what} must be a name or a file path, got {shown(bad[0]) if bad else 'an empty list'}"
+                )
         if len(runs) + len(trajs) * len(psets) > MAX_RUNS:
             raise DeltarodError(f"{path}: more than {MAX_RUNS} runs (trajectories x parameter sets); split the campaign")
         runs += [RunSpec(t, p) for t in trajs for p in psets]
     return runs, text
 
 
-def run_many(specs: list[RunSpec], out_dir: str | Path, command: str = "", extra_hash: str = "",
-             progress: bool = True, load_trajectory=None) -> list[dict]:
+def run_many(
+    specs: list[RunSpec],
+    out_dir: str | Path,
+    command: str = "",
+    extra_hash: str = "",
+    progress: bool = True,
+    load_trajectory=None,
+) -> list[dict]:
     """Run and write each spec into its own folder ``out_dir/<slug>/`` (:func:`slugs`), then the index; return
     the metrics. The campaign is one output set: written whole, or (a run failing) not at all, the earlier
     output in ``out_dir`` then left as it was (:func:`deltarod.core.output.atomic_dir`)."""
@@ -118,22 +130,67 @@ def write_index(out_dir: Path, slugs: list[str], results: list[dict], command: s
     for slug, m in zip(slugs, results):
         h = m["headline"]
         pl = m["run"].get("placement")
-        where = ("as given" if pl is None else "the paper's way-points" if pl["paper_waypoints"]
-                 else f"centre z = {pl['centre_z']:.4g} m, scale {pl['scale']:g}")
-        rows.append((slug, m["run"]["trajectory"], m["run"]["params"], "PASS" if m["checks_passed"] else "FAIL",
-                     f"{h['paper_max_error']:.3f} N·m (leg {h['worst_leg']}, {100 * h['paper_max_error_relative']:.1f} %)",
-                     h["main_cause"], f"{h['all_switches_max_error']:.1e} N·m", where))
-    head = ["trajectory", "params", "reference checks", "paper model's largest error", "main cause (ladder)", "all four switches",
-            "placed (docs/workspace.md)"]
-    md = ["# deltarod validation campaign", "", f"Command: `{command}`", "",
-          "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        where = (
+            "as given"
+            if pl is None
+            else "the paper's way-points"
+            if pl["paper_waypoints"]
+            else f"centre z = {pl['centre_z']:.4g} m, scale {pl['scale']:g}"
+        )
+        rows.append(
+            (
+                slug,
+                m["run"]["trajectory"],
+                m["run"]["params"],
+                "PASS" if m["checks_passed"] else "FAIL",
+                f"{h['paper_max_error']:.3f} N·m (leg {h['worst_leg']}, {100 * h['paper_max_error_relative']:.1f} %)",
+                h["main_cause"],
+                f"{h['all_switches_max_error']:.1e} N·m",
+                where,
+            )
+        )
+    head = [
+        "trajectory",
+        "params",
+        "reference checks",
+        "paper model's largest error",
+        "main cause (ladder)",
+        "all four switches",
+        "placed (docs/workspace.md)",
+    ]
+    md = [
+        "# deltarod validation campaign",
+        "",
+        f"Command: `{command}`",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(head),
+    ]
     md += [f"| [{r[1]}]({r[0]}/report.md) | {r[2]} | {r[3]} | {r[4]} | `{r[5]}` | {r[6]} | {r[7]} |" for r in rows]
     files.write_text_atomic(out_dir / "index.md", "\n".join(md) + "\n")
-    trs = "".join(f"<tr><td><a href='{r[0]}/report.html'>{r[1]}</a></td>" + "".join(f"<td>{c}</td>" for c in r[2:]) + "</tr>" for r in rows)
-    page = ("<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>deltarod validation campaign</title>"
-            "<style>body{font-family:system-ui,sans-serif;margin:2em}td,th{border:1px solid #ccc;padding:4px 8px}"
-            "table{border-collapse:collapse}</style></head><body><h1>deltarod validation campaign</h1>"
-            f"<p>Command: <code>{command}</code></p><table><tr>" + "".join(f"<th>{h}</th>" for h in head) + f"</tr>{trs}</table></body></html>\n")
+    trs = "".join(
+        f"<tr><td><a href='{r[0]}/report.html'>{r[1]}</a></td>" + "".join(f"<td>{c}</td>" for c in r[2:]) + "</tr>" for r in rows
+    )
+    page = (
+        "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>deltarod validation campaign</title>"
+        "<style>body{font-family:system-ui,sans-serif;margin:2em}td,th{border:1px solid #ccc;padding:4px 8px}"
+        "table{border-collapse:collapse}</style></head><body><h1>deltarod validation campaign</h1>"
+        f"<p>Command: <code>{command}</code></p><table><tr>"
+        + "".join(f"<th>{h}</th>" for h in head)
+        + f"</tr>{trs}</table></body></html>\n"
+    )
     files.write_text_atomic(out_dir / "index.html", page)
-    files.write_text_atomic(out_dir / "index.json", json.dumps([{"run": s, **{"headline": m["headline"], "checks_passed": m["checks_passed"],
-                                                                               "inputs_hash": m["run"]["inputs_hash"]}} for s, m in zip(slugs, results)], indent=1) + "\n")
+    files.write_text_atomic(
+        out_dir / "index.json",
+        json.dumps(
+            [
+                {
+                    "run": s,
+                    **{"headline": m["headline"], "checks_passed": m["checks_passed"], "inputs_hash": m["run"]["inputs_hash"]},
+                }
+                for s, m in zip(slugs, results)
+            ],
+            indent=1,
+        )
+        + "\n",
+    )

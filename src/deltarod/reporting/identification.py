@@ -35,8 +35,7 @@ def _md_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
 
 
 def _figure_verification(v: Verification, title: str):
-    fig, axs = plt.subplots(2, 3, figsize=(13, 5.5), sharex=True, constrained_layout=True,
-                            gridspec_kw={"height_ratios": [2, 1]})
+    fig, axs = plt.subplots(2, 3, figsize=(13, 5.5), sharex=True, constrained_layout=True, gridspec_kw={"height_ratios": [2, 1]})
     for i in range(3):
         ax = axs[0, i]
         ax.plot(v.t, v.predicted[:, i], color=LEG_COLORS[i], label=f"1: predicted τ{i + 1}")
@@ -74,8 +73,12 @@ def _figure_conditioning(ident: Identification, title: str):
     fig, ax = plt.subplots(figsize=(8, 3.6), constrained_layout=True)
     for step in ident.steps:
         s = step.fit.singular_values
-        ax.semilogy(np.arange(1, s.size + 1), np.maximum(s / s[0], 1e-17), "o-",
-                    label=f"{step.label.split(':')[0]}: cond {_fmt(step.fit.cond_normalized, 3)}")
+        ax.semilogy(
+            np.arange(1, s.size + 1),
+            np.maximum(s / s[0], 1e-17),
+            "o-",
+            label=f"{step.label.split(':')[0]}: cond {_fmt(step.fit.cond_normalized, 3)}",
+        )
     ax.set_xlabel("singular value #")
     ax.set_ylabel("σ_k / σ_1 (unit-norm columns)")
     ax.grid(alpha=0.3)
@@ -91,8 +94,11 @@ def _figure_fit(ident: Identification, title: str):
         pred = Y.predict(ident.values)
         for i in range(3):
             ax.plot(Y.t, tau[:, i] - pred[:, i], color=LEG_COLORS[i], lw=0.8, label=f"leg {i + 1}")
-        ax.set_title(f"{step.label}: measured − identified model on the identification data "
-                     f"(RMS {np.sqrt(np.mean((tau - pred) ** 2)):.3g} N·m)", fontsize=9)
+        ax.set_title(
+            f"{step.label}: measured − identified model on the identification data "
+            f"(RMS {np.sqrt(np.mean((tau - pred) ** 2)):.3g} N·m)",
+            fontsize=9,
+        )
         ax.set_ylabel("residual (N·m)")
         ax.set_xlabel("t (s)")
         ax.grid(alpha=0.3)
@@ -101,8 +107,13 @@ def _figure_fit(ident: Identification, title: str):
     return fig
 
 
-def report_data(ident: Identification, truth: Params | None = None, verification: Verification | None = None,
-                params_result: tuple[Params | None, list[str], str | None] | None = None, command: str = "") -> dict:
+def report_data(
+    ident: Identification,
+    truth: Params | None = None,
+    verification: Verification | None = None,
+    params_result: tuple[Params | None, list[str], str | None] | None = None,
+    command: str = "",
+) -> dict:
     """Every number of the identification report, machine-readable (``identification.json``)."""
     rows = estimate_table(ident, truth)
     out = {
@@ -110,27 +121,51 @@ def report_data(ident: Identification, truth: Params | None = None, verification
         "command": command,
         "model": ident.model,
         "fix": sorted(ident.fix),
-        "steps": [{"label": s.label, "measurement": s.measurement, "samples": s.samples, "space": s.space,
-                   "parameters": list(s.names), "rows": s.fit.rows, "rank": s.fit.rank,
-                   "cond": s.fit.cond, "cond_normalized": s.fit.cond_normalized, "cond_base": s.fit.cond_base,
-                   "sigma": s.fit.sigma, "residual_rms": s.fit.residual_rms,
-                   "identifiable": dict(zip(s.names, s.fit.identifiable)),
-                   "base_parameters": [{"expression": b.expression, "value": b.value, "std": b.std}
-                                       for b in s.fit.base]} for s in ident.steps],
+        "steps": [
+            {
+                "label": s.label,
+                "measurement": s.measurement,
+                "samples": s.samples,
+                "space": s.space,
+                "parameters": list(s.names),
+                "rows": s.fit.rows,
+                "rank": s.fit.rank,
+                "cond": s.fit.cond,
+                "cond_normalized": s.fit.cond_normalized,
+                "cond_base": s.fit.cond_base,
+                "sigma": s.fit.sigma,
+                "residual_rms": s.fit.residual_rms,
+                "identifiable": dict(zip(s.names, s.fit.identifiable)),
+                "base_parameters": [{"expression": b.expression, "value": b.value, "std": b.std} for b in s.fit.base],
+            }
+            for s in ident.steps
+        ],
         "estimates": rows,
     }
     if verification is not None:
-        out["verification"] = {"measurement": verification.name, "rms": verification.rms.tolist(),
-                               "max": verification.max.tolist(), "peak": verification.peak.tolist()}
+        out["verification"] = {
+            "measurement": verification.name,
+            "rms": verification.rms.tolist(),
+            "max": verification.max.tolist(),
+            "peak": verification.peak.tolist(),
+        }
     if params_result is not None:
         prm, notes, error = params_result
         out["params_file"] = {"written": prm is not None, "notes": notes, "error": error}
     return out
 
 
-def write_report(ident: Identification, out_dir: str | Path, *, truth: Params | None = None,
-                 truth_name: str = "truth", base_name: str = "base", verification: Verification | None = None,
-                 command: str = "", clamp: bool = False) -> tuple[Params | None, str | None]:
+def write_report(
+    ident: Identification,
+    out_dir: str | Path,
+    *,
+    truth: Params | None = None,
+    truth_name: str = "truth",
+    base_name: str = "base",
+    verification: Verification | None = None,
+    command: str = "",
+    clamp: bool = False,
+) -> tuple[Params | None, str | None]:
     """Write ``out_dir``: ``identified.yaml`` (when the result is a valid parameter set), ``report.md`` with
     ``figures/*.png``, ``identification.json`` and ``verification.csv``. Returns the identified parameters
     (or None) and the error that prevented them (or None). Written as a whole or not at all; a run into
@@ -139,8 +174,16 @@ def write_report(ident: Identification, out_dir: str | Path, *, truth: Params | 
         return _write_report_into(out, ident, truth, truth_name, base_name, verification, command, clamp)
 
 
-def _write_report_into(out: Path, ident: Identification, truth: Params | None, truth_name: str, base_name: str,
-                       verification: Verification | None, command: str, clamp: bool) -> tuple[Params | None, str | None]:
+def _write_report_into(
+    out: Path,
+    ident: Identification,
+    truth: Params | None,
+    truth_name: str,
+    base_name: str,
+    verification: Verification | None,
+    command: str,
+    clamp: bool,
+) -> tuple[Params | None, str | None]:
     (out / "figures").mkdir()
     try:
         prm, notes = to_params(ident, clamp=clamp)
@@ -155,9 +198,11 @@ def _write_report_into(out: Path, ident: Identification, truth: Params | None, t
     if verification is not None:
         figures.save(_figure_verification(verification, f"{verification.name}, {title}"), out / "figures" / "verification.png")
         figs.append(("verification.png", f"Verification on `{verification.name}` (the paper's Figure 13)"))
-        files.write_csv(out / "verification.csv", ("t", "tau1_measured", "tau2_measured", "tau3_measured",
-                                                    "tau1_predicted", "tau2_predicted", "tau3_predicted"),
-                        np.column_stack([verification.t, verification.measured, verification.predicted]))
+        files.write_csv(
+            out / "verification.csv",
+            ("t", "tau1_measured", "tau2_measured", "tau3_measured", "tau1_predicted", "tau2_predicted", "tau3_predicted"),
+            np.column_stack([verification.t, verification.measured, verification.predicted]),
+        )
     if truth is not None:
         figures.save(_figure_estimates(rows, title), out / "figures" / "estimates.png")
         figs.append(("estimates.png", "Identified against true values, with ± 3 standard deviations"))
@@ -169,16 +214,30 @@ def _write_report_into(out: Path, ident: Identification, truth: Params | None, t
     md = [f"# Identification — model `{ident.model}`", ""]
     if command:
         md += [f"Command: `{command}`", ""]
-    md += [f"Model: `{ident.model}` (switches: {', '.join(sorted(ident.fix)) or 'none'}). Base parameter set "
-           f"(geometry, g, and every value not identified): `{base_name}`."
-           + (f" Virtual robot (truth): `{truth_name}`." if truth is not None else ""), ""]
-    md += ["Steps: " + "; ".join(f"{s.label} from `{s.measurement}` ({s.samples} samples"
-                                  + (", xi-space of eq. 44" if s.space == "xi" else "") + ")" for s in ident.steps) + ".", ""]
-    md += ["## Estimates", "",
-           "I_u is identified (the paper's Table 2); I_m = I_u − m_a a²/3 − m_b a² (eq. 36) is derived. A "
-           "standard deviation is σ √diag((YᵀY)⁻¹) with σ from the residual; step 2's includes step 1's, propagated. "
-           "'—' marks a parameter that is not identifiable alone (it keeps the base set's value; see the base "
-           "parameters).", ""]
+    md += [
+        f"Model: `{ident.model}` (switches: {', '.join(sorted(ident.fix)) or 'none'}). Base parameter set "
+        f"(geometry, g, and every value not identified): `{base_name}`."
+        + (f" Virtual robot (truth): `{truth_name}`." if truth is not None else ""),
+        "",
+    ]
+    md += [
+        "Steps: "
+        + "; ".join(
+            f"{s.label} from `{s.measurement}` ({s.samples} samples" + (", xi-space of eq. 44" if s.space == "xi" else "") + ")"
+            for s in ident.steps
+        )
+        + ".",
+        "",
+    ]
+    md += [
+        "## Estimates",
+        "",
+        "I_u is identified (the paper's Table 2); I_m = I_u − m_a a²/3 − m_b a² (eq. 36) is derived. A "
+        "standard deviation is σ √diag((YᵀY)⁻¹) with σ from the residual; step 2's includes step 1's, propagated. "
+        "'—' marks a parameter that is not identifiable alone (it keeps the base set's value; see the base "
+        "parameters).",
+        "",
+    ]
     head = ["parameter", "unit", "estimate", "std"]
     if truth is not None:
         head += ["truth", "bias", "bias / std", "bias / truth"]
@@ -186,35 +245,77 @@ def _write_report_into(out: Path, ident: Identification, truth: Params | None, t
     for r in rows:
         row = [r["name"] + (" (derived)" if r["derived"] else ""), r["unit"], _fmt(r["estimate"], 6), _fmt(r["std"], 3)]
         if truth is not None:
-            row += [_fmt(r["truth"], 6), _fmt(r["bias"], 3), _fmt(r["bias_sigmas"], 3),
-                    "—" if not math.isfinite(r["relative"]) else f"{100 * r['relative']:.3g} %"]
+            row += [
+                _fmt(r["truth"], 6),
+                _fmt(r["bias"], 3),
+                _fmt(r["bias_sigmas"], 3),
+                "—" if not math.isfinite(r["relative"]) else f"{100 * r['relative']:.3g} %",
+            ]
         table.append(row)
     md += [_md_table(head, table), ""]
     if truth is not None:
         biased = [r["name"] for r in rows if r["identified"] and r["significant"]]
-        md += [("Biased (beyond 3 standard deviations and round-off): " + ", ".join(biased) + ".") if biased
-               else "Every identified value is within 3 standard deviations (or round-off) of the truth.", ""]
+        md += [
+            ("Biased (beyond 3 standard deviations and round-off): " + ", ".join(biased) + ".")
+            if biased
+            else "Every identified value is within 3 standard deviations (or round-off) of the truth.",
+            "",
+        ]
     md += ["## Identifiability", ""]
-    md += [_md_table(["step", "parameters", "rows", "rank", "cond(Y)", "cond(Y), unit columns", "cond, base columns",
-                      "residual σ (N·m)"],
-                     [[s.label, ", ".join(s.names), str(s.fit.rows), f"{s.fit.rank} of {len(s.names)}", _fmt(s.fit.cond, 4),
-                       _fmt(s.fit.cond_normalized, 4), _fmt(s.fit.cond_base, 4),
-                       _fmt(s.fit.sigma, 3) + (" (ξ: N and N·m)" if s.space == "xi" else "")]
-                      for s in ident.steps]), ""]
+    md += [
+        _md_table(
+            ["step", "parameters", "rows", "rank", "cond(Y)", "cond(Y), unit columns", "cond, base columns", "residual σ (N·m)"],
+            [
+                [
+                    s.label,
+                    ", ".join(s.names),
+                    str(s.fit.rows),
+                    f"{s.fit.rank} of {len(s.names)}",
+                    _fmt(s.fit.cond, 4),
+                    _fmt(s.fit.cond_normalized, 4),
+                    _fmt(s.fit.cond_base, 4),
+                    _fmt(s.fit.sigma, 3) + (" (ξ: N and N·m)" if s.space == "xi" else ""),
+                ]
+                for s in ident.steps
+            ],
+        ),
+        "",
+    ]
     combos = [b for b in base_table(ident) if b["combination"]]
     if combos:
-        md += ["Only these combinations are identifiable (base parameters, by QR with column pivoting):", "",
-               _md_table(["step", "base parameter", "value", "std"],
-                         [[b["step"], b["expression"], _fmt(b["value"], 6), _fmt(b["std"], 3)] for b in combos]), ""]
+        md += [
+            "Only these combinations are identifiable (base parameters, by QR with column pivoting):",
+            "",
+            _md_table(
+                ["step", "base parameter", "value", "std"],
+                [[b["step"], b["expression"], _fmt(b["value"], 6), _fmt(b["std"], 3)] for b in combos],
+            ),
+            "",
+        ]
     else:
         md += ["Every parameter is identifiable alone (full rank).", ""]
     if verification is not None:
         v = verification
-        md += [f"## Verification on `{v.name}` (the paper's Figure 13)", "",
-               "The identified model predicts the torques of a trajectory it was not fitted to.", "",
-               _md_table(["leg", "RMS error (N·m)", "max error (N·m)", "peak |τ| (N·m)", "RMS / peak"],
-                         [[str(i + 1), _fmt(float(v.rms[i]), 3), _fmt(float(v.max[i]), 3), _fmt(float(v.peak[i]), 4),
-                           f"{100 * v.rms[i] / v.peak[i]:.3g} %"] for i in range(3)]), ""]
+        md += [
+            f"## Verification on `{v.name}` (the paper's Figure 13)",
+            "",
+            "The identified model predicts the torques of a trajectory it was not fitted to.",
+            "",
+            _md_table(
+                ["leg", "RMS error (N·m)", "max error (N·m)", "peak |τ| (N·m)", "RMS / peak"],
+                [
+                    [
+                        str(i + 1),
+                        _fmt(float(v.rms[i]), 3),
+                        _fmt(float(v.max[i]), 3),
+                        _fmt(float(v.peak[i]), 4),
+                        f"{100 * v.rms[i] / v.peak[i]:.3g} %",
+                    ]
+                    for i in range(3)
+                ],
+            ),
+            "",
+        ]
     md += ["## Parameter file", ""]
     if prm is not None:
         md += ["`identified.yaml`: the base set with the identified values (usable as `--params` by every command)."]

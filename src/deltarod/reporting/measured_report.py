@@ -29,8 +29,12 @@ def _plt():
 
 
 SHOWN = ("reference", "paper", "traditional", "mujoco")
-STYLE = {"reference": ("tab:red", "-"), "paper": ("tab:blue", "--"), "traditional": ("tab:green", ":"),
-         "mujoco": ("tab:purple", "-.")}
+STYLE = {
+    "reference": ("tab:red", "-"),
+    "paper": ("tab:blue", "--"),
+    "traditional": ("tab:green", ":"),
+    "mujoco": ("tab:purple", "-."),
+}
 
 
 def fig_predicted_vs_measured(r: MeasuredRun, title: str):
@@ -69,14 +73,19 @@ def fig_with_without_rod(r: MeasuredRun, title: str):
         else:
             ax.plot(t, r.measured.tau[:, i], color="0.75", lw=2.5, label="measured, with rod")
             ax.plot(t, r.ref_terms.total[:, i], color="tab:red", label="1: with rod (PREDICTED, reference)")
-            ax.plot(t, compare.without_rod(r.ref_terms)[:, i], "--", color="tab:blue", label="2: without rod (PREDICTED, reference)")
+            ax.plot(
+                t, compare.without_rod(r.ref_terms)[:, i], "--", color="tab:blue", label="2: without rod (PREDICTED, reference)"
+            )
         ax.set_title(f"leg {i + 1}")
         ax.set_xlabel("t from the log's first evaluated sample (s)")
         ax.set_ylabel("τ (N·m)")
         ax.grid(alpha=0.3)
     axs[0].legend(fontsize=7)
-    what = ("measured, two logs" if r.without_rod is not None else
-            "\nPREDICTED by the reference, not measured: no log without the rod was given (--measured-without-rod)")
+    what = (
+        "measured, two logs"
+        if r.without_rod is not None
+        else "\nPREDICTED by the reference, not measured: no log without the rod was given (--measured-without-rod)"
+    )
     fig.suptitle(f"Actuator torques with and without the telescopic rod (the paper's Figure 12), {what} — {title}")
     return fig
 
@@ -122,8 +131,11 @@ def fig_joints(r: MeasuredRun, title: str):
     """The joint motion as filtered: angles, rates, accelerations."""
     rec = r.measured.rec
     fig, axs = plt.subplots(1, 3, figsize=(13, 3.6), constrained_layout=True)
-    for ax, y, lab in zip(axs, (rec.theta, rec.dtheta, rec.ddtheta), ("θ (rad), as measured", "dθ/dt (rad/s), filtered",
-                                                                       "d²θ/dt² (rad/s²), filtered")):
+    for ax, y, lab in zip(
+        axs,
+        (rec.theta, rec.dtheta, rec.ddtheta),
+        ("θ (rad), as measured", "dθ/dt (rad/s), filtered", "d²θ/dt² (rad/s²), filtered"),
+    ):
         for i in range(3):
             ax.plot(rec.traj.t, y[:, i], color=LEG_COLORS[i], label=f"leg {i + 1}")
         ax.set_xlabel("t (s)")
@@ -131,26 +143,41 @@ def fig_joints(r: MeasuredRun, title: str):
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     f = r.measured.filter
-    fig.suptitle(f"Joint motion, Savitzky-Golay {f['window_s']:g} s ({f['window_samples']} samples), order {f['order']} — {title}")
+    fig.suptitle(
+        f"Joint motion, Savitzky-Golay {f['window_s']:g} s ({f['window_samples']} samples), order {f['order']} — {title}"
+    )
     return fig
 
 
 def _figures(r: MeasuredRun) -> list[tuple[str, str, object]]:
     title = f"{Path(r.measured.log.source).name}, {r.params_name}"
     tr = r.measured.rec.traj
-    fig12 = ("Actuator torques with and without the rod (the paper's Figure 12): " +
-             ("both measured" if r.without_rod is not None else "PREDICTED by the reference, no log without the rod was given"))
+    fig12 = "Actuator torques with and without the rod (the paper's Figure 12): " + (
+        "both measured" if r.without_rod is not None else "PREDICTED by the reference, no log without the rod was given"
+    )
     return [
-        ("platform_motion", ("Platform motion recovered from the joint log (forward kinematics of the measured angles, "
-         "rates and accelerations of the filtered ones)"), lambda: plots.platform_motion(tr.t, tr.p, tr.v, tr.a, title + ", recovered")),
+        (
+            "platform_motion",
+            (
+                "Platform motion recovered from the joint log (forward kinematics of the measured angles, "
+                "rates and accelerations of the filtered ones)"
+            ),
+            lambda: plots.platform_motion(tr.t, tr.p, tr.v, tr.a, title + ", recovered"),
+        ),
         ("joint_motion", "Joint motion: measured angles, filtered rates and accelerations", lambda: fig_joints(r, title)),
-        ("fig13_predicted_vs_measured", "Predicted against measured torques per leg (the paper's Figure 13), residuals below",
-         lambda: fig_predicted_vs_measured(r, title)),
+        (
+            "fig13_predicted_vs_measured",
+            "Predicted against measured torques per leg (the paper's Figure 13), residuals below",
+            lambda: fig_predicted_vs_measured(r, title),
+        ),
         ("errors_by_model", "RMS error of each model against the measurement, per leg", lambda: fig_errors(r, title)),
         ("residual_spectra", "Spectra of measured − predicted per leg (Welch)", lambda: fig_spectra(r, title)),
         ("fig12_with_without_rod", fig12, lambda: fig_with_without_rod(r, title)),
-        ("terms_reference", "The reference's torque along the recovered motion split into the specification's terms",
-         lambda: plots.stacked_terms(tr.t, {k: r.ref_terms[k] for k in TERM_NAMES}, title)),
+        (
+            "terms_reference",
+            "The reference's torque along the recovered motion split into the specification's terms",
+            lambda: plots.stacked_terms(tr.t, {k: r.ref_terms[k] for k in TERM_NAMES}, title),
+        ),
     ]
 
 
@@ -161,23 +188,30 @@ def _legs(x: list[float], fmt=_fmt) -> list[str]:
 
 def sampling_text(m: dict) -> str:
     s = m["sampling"]
-    how = (f"uniform at {s['rate_hz']:.6g} Hz" if s["uniform"] else
-           f"NON-UNIFORM (steps {s['step_min_s']:.4g} to {s['step_max_s']:.4g} s, median {s['step_median_s']:.4g} s): "
-           f"resampled by {s['resampling']}, {s['grid_rate_hz']:.6g} Hz")
-    return (f"{s['samples_in_log']} samples from t = {s['log_start_s']:.6g} s to {s['log_end_s']:.6g} s, {how}; "
-            f"{s['evaluated_samples']} samples evaluated, from {s['evaluated_start_s']:.6g} to {s['evaluated_end_s']:.6g} s "
-            f"({s['trimmed_each_end']} left out at each end, where the filter is one-sided).")
+    how = (
+        f"uniform at {s['rate_hz']:.6g} Hz"
+        if s["uniform"]
+        else f"NON-UNIFORM (steps {s['step_min_s']:.4g} to {s['step_max_s']:.4g} s, median {s['step_median_s']:.4g} s): "
+        f"resampled by {s['resampling']}, {s['grid_rate_hz']:.6g} Hz"
+    )
+    return (
+        f"{s['samples_in_log']} samples from t = {s['log_start_s']:.6g} s to {s['log_end_s']:.6g} s, {how}; "
+        f"{s['evaluated_samples']} samples evaluated, from {s['evaluated_start_s']:.6g} to {s['evaluated_end_s']:.6g} s "
+        f"({s['trimmed_each_end']} left out at each end, where the filter is one-sided)."
+    )
 
 
 def filter_text(m: dict) -> str:
     f = m["filter"]
     sig = ", ".join(f"{x:.2g}" for x in f["angle_noise_estimate_rad"])
     acc = ", ".join(f"{x:.2g}" for x in f["acceleration_noise_estimate_rad_s2"])
-    return (f"{f['method']}: window {f['window_s']:g} s = {f['window_samples']} samples, polynomial order {f['order']}"
-            f"{' (the default)' if f['default'] else ''}. Noise gains: rate {f['noise_gain_rate_per_s']:.4g} s⁻¹, acceleration "
-            f"{f['noise_gain_acceleration_per_s2']:.4g} s⁻² per rad of white angle noise. Angle noise estimated from the "
-            f"filter's residual (an upper bound: it includes the filter's own error): {sig} rad per leg, so about {acc} "
-            f"rad/s² of noise on the joint accelerations.")
+    return (
+        f"{f['method']}: window {f['window_s']:g} s = {f['window_samples']} samples, polynomial order {f['order']}"
+        f"{' (the default)' if f['default'] else ''}. Noise gains: rate {f['noise_gain_rate_per_s']:.4g} s⁻¹, acceleration "
+        f"{f['noise_gain_acceleration_per_s2']:.4g} s⁻² per rad of white angle noise. Angle noise estimated from the "
+        f"filter's residual (an upper bound: it includes the filter's own error): {sig} rad per leg, so about {acc} "
+        f"rad/s² of noise on the joint accelerations."
+    )
 
 
 def headline(m: dict) -> str:
@@ -185,51 +219,131 @@ def headline(m: dict) -> str:
     part = lambda lab: f"{lab} {', '.join(_legs(mods[lab]['rms_error']))}"
     shown = [lab for lab in ("reference", "paper", "all four", "traditional", "mujoco") if lab in mods]
     ref = m["spectra"]["models"]["reference"]["low_band_fraction"]
-    where = ("mostly in the motion's band: a model or parameter error rather than sensor noise" if min(ref) > 0.5 else
-             "spread over the spectrum: mostly noise")
-    return ("RMS error against the measured torques per leg (N·m): " + "; ".join(part(lab) for lab in shown) +
-            f". Best: {m['best_model']}. The reference's residual is {where} "
-            f"({', '.join(f'{100 * x:.0f} %' for x in ref)} of its power below {m['spectra']['low_band_hz']:g} Hz).")
+    where = (
+        "mostly in the motion's band: a model or parameter error rather than sensor noise"
+        if min(ref) > 0.5
+        else "spread over the spectrum: mostly noise"
+    )
+    return (
+        "RMS error against the measured torques per leg (N·m): "
+        + "; ".join(part(lab) for lab in shown)
+        + f". Best: {m['best_model']}. The reference's residual is {where} "
+        f"({', '.join(f'{100 * x:.0f} %' for x in ref)} of its power below {m['spectra']['low_band_hz']:g} Hz)."
+    )
 
 
 def _tables(r: MeasuredRun) -> dict[str, tuple[list[str], list[list[str]]]]:
     m = r.metrics
     s, f = m["sampling"], m["filter"]
     out = {}
-    out["run"] = (["quantity", "value"], [
-        ["log", m["run"]["log"]], ["log SHA-256", str(m["run"]["log_sha256"])], ["parameters", m["run"]["params"]],
-        ["sampling", sampling_text(m)], ["filter", filter_text(m)], ["documented accuracy of the filter", f["documented_accuracy"]],
-        ["samples near rest (a joint rate within 3 noise deviations of 0: the sign of Coulomb friction uncertain)",
-         str(m["measured"]["near_rest_samples"])],
-        ["MuJoCo", ("evaluated: " if m["mujoco"]["available"] else "skipped: ") + m["mujoco"]["status"]],
-        ["peak measured torque per leg (N·m)", ", ".join(_legs(m["measured"]["peak"]))],
-        ["grid", f"{s['grid_samples']} samples, step {s['grid_step_s']:.6g} s"]])
-    out["params"] = (["key", "value", "unit", "meaning"],
-                     [[k, (", ".join(_fmt(x) for x in v["value"]) if isinstance(v["value"], list) else _fmt(v["value"]))
-                       + (" (assumed)" if v["assumed"] else ""), v["unit"], DESCRIPTIONS[k]] for k, v in m["parameters"].items()])
-    out["models"] = (["model", "RMS err leg 1", "leg 2", "leg 3", "peak err leg 1", "leg 2", "leg 3", "corr leg 1", "leg 2",
-                      "leg 3", "RMS / peak τ (worst leg)"],
-                     [[lab] + _legs(v["rms_error"]) + _legs(v["max_error"]) + [f"{c:.4f}" for c in v["correlation"]]
-                      + [f"{100 * max(v['rms_error_relative']):.2f} %"] for lab, v in m["models"].items()])
+    out["run"] = (
+        ["quantity", "value"],
+        [
+            ["log", m["run"]["log"]],
+            ["log SHA-256", str(m["run"]["log_sha256"])],
+            ["parameters", m["run"]["params"]],
+            ["sampling", sampling_text(m)],
+            ["filter", filter_text(m)],
+            ["documented accuracy of the filter", f["documented_accuracy"]],
+            [
+                "samples near rest (a joint rate within 3 noise deviations of 0: the sign of Coulomb friction uncertain)",
+                str(m["measured"]["near_rest_samples"]),
+            ],
+            ["MuJoCo", ("evaluated: " if m["mujoco"]["available"] else "skipped: ") + m["mujoco"]["status"]],
+            ["peak measured torque per leg (N·m)", ", ".join(_legs(m["measured"]["peak"]))],
+            ["grid", f"{s['grid_samples']} samples, step {s['grid_step_s']:.6g} s"],
+        ],
+    )
+    out["params"] = (
+        ["key", "value", "unit", "meaning"],
+        [
+            [
+                k,
+                (", ".join(_fmt(x) for x in v["value"]) if isinstance(v["value"], list) else _fmt(v["value"]))
+                + (" (assumed)" if v["assumed"] else ""),
+                v["unit"],
+                DESCRIPTIONS[k],
+            ]
+            for k, v in m["parameters"].items()
+        ],
+    )
+    out["models"] = (
+        [
+            "model",
+            "RMS err leg 1",
+            "leg 2",
+            "leg 3",
+            "peak err leg 1",
+            "leg 2",
+            "leg 3",
+            "corr leg 1",
+            "leg 2",
+            "leg 3",
+            "RMS / peak τ (worst leg)",
+        ],
+        [
+            [lab]
+            + _legs(v["rms_error"])
+            + _legs(v["max_error"])
+            + [f"{c:.4f}" for c in v["correlation"]]
+            + [f"{100 * max(v['rms_error_relative']):.2f} %"]
+            for lab, v in m["models"].items()
+        ],
+    )
     sp = m["spectra"]
-    out["spectra"] = (["model", "PSD peak at, leg 1 (Hz)", "leg 2", "leg 3", f"power ≤ {sp['low_band_hz']:g} Hz, leg 1", "leg 2", "leg 3"],
-                      [[lab] + [f"{x:.3g}" for x in v["peak_frequency_hz"]] + [f"{100 * x:.1f} %" for x in v["low_band_fraction"]]
-                       for lab, v in sp["models"].items()])
-    out["terms"] = (["term", "leg", "ref peak", "ref RMS", "paper peak", "paper RMS", "diff max", "diff RMS", "diff / peak τ"],
-                    [[row["term"], str(row["leg"])] + [_fmt(row[k]) for k in ("reference_peak", "reference_rms", "model_peak",
-                                                                                 "model_rms", "diff_max", "diff_rms")]
-                     + [f"{100 * row['diff_relative']:.2f} %"] for row in m["terms"]])
+    out["spectra"] = (
+        ["model", "PSD peak at, leg 1 (Hz)", "leg 2", "leg 3", f"power ≤ {sp['low_band_hz']:g} Hz, leg 1", "leg 2", "leg 3"],
+        [
+            [lab] + [f"{x:.3g}" for x in v["peak_frequency_hz"]] + [f"{100 * x:.1f} %" for x in v["low_band_fraction"]]
+            for lab, v in sp["models"].items()
+        ],
+    )
+    out["terms"] = (
+        ["term", "leg", "ref peak", "ref RMS", "paper peak", "paper RMS", "diff max", "diff RMS", "diff / peak τ"],
+        [
+            [row["term"], str(row["leg"])]
+            + [_fmt(row[k]) for k in ("reference_peak", "reference_rms", "model_peak", "model_rms", "diff_max", "diff_rms")]
+            + [f"{100 * row['diff_relative']:.2f} %"]
+            for row in m["terms"]
+        ],
+    )
     e = m["rod_effect"]
-    out["rod_effect"] = (["leg", "peak without rod", "peak with", "change", "RMS without", "RMS with", "change", "source"],
-                         [[str(i + 1), _fmt(e["peak_without"][i]), _fmt(e["peak_with"][i]), f"{e['peak_increase_percent'][i]:+.1f} %",
-                           _fmt(e["rms_without"][i]), _fmt(e["rms_with"][i]), f"{e['rms_increase_percent'][i]:+.1f} %", e["source"]]
-                          for i in range(3)])
+    out["rod_effect"] = (
+        ["leg", "peak without rod", "peak with", "change", "RMS without", "RMS with", "change", "source"],
+        [
+            [
+                str(i + 1),
+                _fmt(e["peak_without"][i]),
+                _fmt(e["peak_with"][i]),
+                f"{e['peak_increase_percent'][i]:+.1f} %",
+                _fmt(e["rms_without"][i]),
+                _fmt(e["rms_with"][i]),
+                f"{e['rms_increase_percent'][i]:+.1f} %",
+                e["source"],
+            ]
+            for i in range(3)
+        ],
+    )
     if m["without_rod"] is not None:
         w = m["without_rod"]
-        out["without_rod"] = (["model (robot without rod)", "RMS err leg 1", "leg 2", "leg 3", "peak err leg 1", "leg 2", "leg 3",
-                               "corr leg 1", "leg 2", "leg 3"],
-                              [[lab] + _legs(v["rms_error"]) + _legs(v["max_error"]) + [f"{c:.4f}" for c in v["correlation"]]
-                               for lab, v in w["models"].items()])
+        out["without_rod"] = (
+            [
+                "model (robot without rod)",
+                "RMS err leg 1",
+                "leg 2",
+                "leg 3",
+                "peak err leg 1",
+                "leg 2",
+                "leg 3",
+                "corr leg 1",
+                "leg 2",
+                "leg 3",
+            ],
+            [
+                [lab] + _legs(v["rms_error"]) + _legs(v["max_error"]) + [f"{c:.4f}" for c in v["correlation"]]
+                for lab, v in w["models"].items()
+            ],
+        )
     return out
 
 
@@ -237,25 +351,53 @@ def _sections(r: MeasuredRun) -> list[tuple[str, list[str], list[str], str]]:
     """(title, table keys, figure names, text) of each section."""
     wr = r.without_rod is not None
     return [
-        ("1. The log and how it was processed", ["run"], ["platform_motion", "joint_motion"],
-         ("Every model is evaluated on the platform motion recovered from the measured joint angles: the pose by forward "
-         "kinematics of the measured angles, velocity and acceleration from the filtered joint rates and accelerations.")),
-        ("2. Predicted against measured (the paper's Figure 13)", ["models"], ["fig13_predicted_vs_measured", "errors_by_model"],
-         ("Errors are predicted − measured; the correlation is Pearson's, of the predicted with the measured torque. "
-         "'paper' is the paper's model, '+switch' that model with one of its choices made exact, 'all four' the exact "
-         "model written the paper's way (equal to the reference), 'traditional' the paper's model without the rod.")),
-        ("3. Residual spectra", ["spectra"], ["residual_spectra"],
-         (f"Welch's estimate (Hann window, {r.metrics['spectra']['nperseg']} samples per segment, half overlap, no detrending, "
-         f"resolution {r.metrics['spectra']['resolution_hz']:.3g} Hz) of the PSD of measured − predicted. A model's error "
-         f"follows the motion and lies below about {LOW_BAND_HZ:g} Hz; sensor noise is spread over the whole spectrum.")),
-        ("4. The rod: torques with and without it (the paper's Figure 12)", ["rod_effect"] + (["without_rod"] if wr else []),
-         ["fig12_with_without_rod"],
-         ("Both measured: this log with the rod, the second log without it (each against time from its first evaluated sample)."
-          " The second table compares the models of the robot without its rod with the second log." if wr else
-          "PREDICTED, not measured: no log without the rod was given (--measured-without-rod), so the reference's "
-          "prediction along this log's motion is shown with and without its rod terms.")),
-        ("5. Term by term: reference against the paper's model along the recovered motion", ["terms"], ["terms_reference"],
-         "The same breakdown as for planned trajectories (compare.term_table)."),
+        (
+            "1. The log and how it was processed",
+            ["run"],
+            ["platform_motion", "joint_motion"],
+            (
+                "Every model is evaluated on the platform motion recovered from the measured joint angles: the pose by forward "
+                "kinematics of the measured angles, velocity and acceleration from the filtered joint rates and accelerations."
+            ),
+        ),
+        (
+            "2. Predicted against measured (the paper's Figure 13)",
+            ["models"],
+            ["fig13_predicted_vs_measured", "errors_by_model"],
+            (
+                "Errors are predicted − measured; the correlation is Pearson's, of the predicted with the measured torque. "
+                "'paper' is the paper's model, '+switch' that model with one of its choices made exact, 'all four' the exact "
+                "model written the paper's way (equal to the reference), 'traditional' the paper's model without the rod."
+            ),
+        ),
+        (
+            "3. Residual spectra",
+            ["spectra"],
+            ["residual_spectra"],
+            (
+                f"Welch's estimate (Hann window, {r.metrics['spectra']['nperseg']} samples per segment, half overlap, no detrending, "
+                f"resolution {r.metrics['spectra']['resolution_hz']:.3g} Hz) of the PSD of measured − predicted. A model's error "
+                f"follows the motion and lies below about {LOW_BAND_HZ:g} Hz; sensor noise is spread over the whole spectrum."
+            ),
+        ),
+        (
+            "4. The rod: torques with and without it (the paper's Figure 12)",
+            ["rod_effect"] + (["without_rod"] if wr else []),
+            ["fig12_with_without_rod"],
+            (
+                "Both measured: this log with the rod, the second log without it (each against time from its first evaluated sample)."
+                " The second table compares the models of the robot without its rod with the second log."
+                if wr
+                else "PREDICTED, not measured: no log without the rod was given (--measured-without-rod), so the reference's "
+                "prediction along this log's motion is shown with and without its rod terms."
+            ),
+        ),
+        (
+            "5. Term by term: reference against the paper's model along the recovered motion",
+            ["terms"],
+            ["terms_reference"],
+            "The same breakdown as for planned trajectories (compare.term_table).",
+        ),
         ("6. Parameters", ["params"], [], ""),
     ]
 
@@ -298,9 +440,22 @@ def _write_into(r: MeasuredRun, d: Path) -> None:
     m = r.metrics
     v = m["run"]["versions"]
     title = f"Validation against measurements: `{Path(m['run']['log']).name}` with `{m['run']['params']}`"
-    meta = (f"deltarod {v['deltarod']}, Pinocchio {v['pinocchio']}, numpy {v['numpy']}, Python {v['python']}; {m['run']['date']}; "
-            f"{m['run']['samples']} samples over {m['run']['duration_s']:.3g} s; command: `{m['run']['command']}`")
-    md = [f"# {title}", "", "**" + headline(m) + "**", "", "Sampling: " + sampling_text(m), "", "Filter: " + filter_text(m), "", meta, ""]
+    meta = (
+        f"deltarod {v['deltarod']}, Pinocchio {v['pinocchio']}, numpy {v['numpy']}, Python {v['python']}; {m['run']['date']}; "
+        f"{m['run']['samples']} samples over {m['run']['duration_s']:.3g} s; command: `{m['run']['command']}`"
+    )
+    md = [
+        f"# {title}",
+        "",
+        "**" + headline(m) + "**",
+        "",
+        "Sampling: " + sampling_text(m),
+        "",
+        "Filter: " + filter_text(m),
+        "",
+        meta,
+        "",
+    ]
     for sec, keys, fig_names, text in _sections(r):
         md += ["", f"## {sec}", ""] + ([text, ""] if text else [])
         for k in keys:
@@ -308,9 +463,13 @@ def _write_into(r: MeasuredRun, d: Path) -> None:
         md += [f"![{captions[f]}](figures/{f}.png)\n\n*{captions[f]}*\n" for f in fig_names]
     md += ["", "## 7. Files", "", _files_text(r)]
     files.write_text_atomic(d / "report.md", "\n".join(md) + "\n")
-    body = [f"<h1>{html.escape(title.replace('`', ''))}</h1>", f"<p class='headline'>{html.escape(headline(m))}</p>",
-            f"<p><b>Sampling:</b> {html.escape(sampling_text(m))}</p>", f"<p><b>Filter:</b> {html.escape(filter_text(m))}</p>",
-            f"<p class='meta'>{html.escape(meta)}</p>"]
+    body = [
+        f"<h1>{html.escape(title.replace('`', ''))}</h1>",
+        f"<p class='headline'>{html.escape(headline(m))}</p>",
+        f"<p><b>Sampling:</b> {html.escape(sampling_text(m))}</p>",
+        f"<p><b>Filter:</b> {html.escape(filter_text(m))}</p>",
+        f"<p class='meta'>{html.escape(meta)}</p>",
+    ]
     for sec, keys, fig_names, text in _sections(r):
         body.append(f"<h2>{html.escape(sec)}</h2>")
         if text:
@@ -318,22 +477,31 @@ def _write_into(r: MeasuredRun, d: Path) -> None:
         body += [html_table(*tables[k]) for k in keys]
         for f in fig_names:
             data = base64.b64encode((d / "figures" / f"{f}.png").read_bytes()).decode()
-            body.append(f"<figure><img alt='{html.escape(captions[f])}' src='data:image/png;base64,{data}'/>"
-                        f"<figcaption>{html.escape(captions[f])}</figcaption></figure>")
+            body.append(
+                f"<figure><img alt='{html.escape(captions[f])}' src='data:image/png;base64,{data}'/>"
+                f"<figcaption>{html.escape(captions[f])}</figcaption></figure>"
+            )
     body += ["<h2>7. Files</h2>", f"<p>{html.escape(_files_text(r))}</p>"]
-    files.write_text_atomic(d / "report.html", page(f"deltarod measured validation — {Path(m['run']['log']).name}, "
-                                                                f"{m['run']['params']}", body))
+    files.write_text_atomic(
+        d / "report.html", page(f"deltarod measured validation — {Path(m['run']['log']).name}, {m['run']['params']}", body)
+    )
 
 
 def _files_text(r: MeasuredRun) -> str:
     names = ", ".join(f"`torques_{p.slug}.csv`" for p in r.predictions.values())
-    extra = (" The log without the rod: `torques_measured_without_rod.csv`, `motion_recovered_without_rod.csv`, "
-             "`torques_reference_without_rod.csv`, `torques_traditional_without_rod.csv`." if r.without_rod is not None else "")
-    return ("Every number follows from these files (all on the evaluated samples): the measured torques "
-            "`torques_measured.csv`; the predictions " + names + "; the terms `terms_reference.csv`, `terms_paper.csv`; the "
-            "recovered motion `motion_recovered.csv` (platform) and `joints_recovered.csv` (joints); the residual PSDs "
-            "`residual_spectra.csv` (column `<model>_<leg>`, (N·m)²/Hz); all numbers in `metrics.json` (keys: docs/measured.md)."
-            + extra)
+    extra = (
+        " The log without the rod: `torques_measured_without_rod.csv`, `motion_recovered_without_rod.csv`, "
+        "`torques_reference_without_rod.csv`, `torques_traditional_without_rod.csv`."
+        if r.without_rod is not None
+        else ""
+    )
+    return (
+        "Every number follows from these files (all on the evaluated samples): the measured torques "
+        "`torques_measured.csv`; the predictions " + names + "; the terms `terms_reference.csv`, `terms_paper.csv`; the "
+        "recovered motion `motion_recovered.csv` (platform) and `joints_recovered.csv` (joints); the residual PSDs "
+        "`residual_spectra.csv` (column `<model>_<leg>`, (N·m)²/Hz); all numbers in `metrics.json` (keys: docs/measured.md)."
+        + extra
+    )
 
 
 def summary_table(m: dict) -> str:
@@ -341,6 +509,8 @@ def summary_table(m: dict) -> str:
     head = f"{'model':<16} {'RMS error per leg (N·m)':>30} {'peak error per leg (N·m)':>30} {'correlation':>22}"
     lines = [head, "-" * len(head)]
     for lab, v in m["models"].items():
-        lines.append(f"{lab:<16} {' '.join(f'{x:9.4f}' for x in v['rms_error']):>30} {' '.join(f'{x:9.4f}' for x in v['max_error']):>30} "
-                     f"{' '.join(f'{x:7.4f}' for x in v['correlation']):>22}")
+        lines.append(
+            f"{lab:<16} {' '.join(f'{x:9.4f}' for x in v['rms_error']):>30} {' '.join(f'{x:9.4f}' for x in v['max_error']):>30} "
+            f"{' '.join(f'{x:7.4f}' for x in v['correlation']):>22}"
+        )
     return "\n".join(lines)

@@ -84,8 +84,7 @@ def with_without_rod(t, with_rod, without, title):
 
 def reference_vs_model(t, ref, model, title, model_label="paper model"):
     """Reference against the paper's model per leg, with the error below."""
-    fig, axs = plt.subplots(2, 3, figsize=(13, 5.5), sharex=True, constrained_layout=True,
-                            gridspec_kw={"height_ratios": [2, 1]})
+    fig, axs = plt.subplots(2, 3, figsize=(13, 5.5), sharex=True, constrained_layout=True, gridspec_kw={"height_ratios": [2, 1]})
     for i in range(3):
         axs[0, i].plot(t, ref[:, i], color="k", label="reference")
         axs[0, i].plot(t, model[:, i], "--", color=LEG_COLORS[i], label=model_label)

@@ -67,8 +67,9 @@ def _rod_force_reference(ref: reference.Reference, st: reference.States, tau: np
     """Force (N, 3) N the platform exerts on the rod at P in the reference (minus the closure force on the platform)."""
     data = ref.model.createData()
     k = ref.loop.names.index("rod_end")
-    return np.array([CL.constraint_forces(ref.loop, data, q, v, a, t)[3 * k:3 * k + 3]
-                     for q, v, a, t in zip(st.q, st.v, st.a, tau)])
+    return np.array(
+        [CL.constraint_forces(ref.loop, data, q, v, a, t)[3 * k : 3 * k + 3] for q, v, a, t in zip(st.q, st.v, st.a, tau)]
+    )
 
 
 def run(params: Params, params_name: str, traj: Trajectory, command: str = "", extra_hash: str = "") -> Run:
@@ -102,9 +103,14 @@ def engine_check(params: Params, traj: Trajectory, ref_tau: np.ndarray) -> check
     except Exception:  # noqa: BLE001 - optional engine: the report says it was not run
         return None
     diff = float(np.abs(mujoco_reference.torques(params, traj) - ref_tau).max())
-    return checks_mod.Check("engine cross-check (MuJoCo)", diff, ENGINE_TOLERANCE, "N·m",
-                            "largest |tau_MuJoCo − tau_Pinocchio| over legs and samples: MuJoCo's own kinematics, site "
-                            "Jacobians and mj_inverse (constraints off), projected like the reference (docs/mujoco.md)")
+    return checks_mod.Check(
+        "engine cross-check (MuJoCo)",
+        diff,
+        ENGINE_TOLERANCE,
+        "N·m",
+        "largest |tau_MuJoCo − tau_Pinocchio| over legs and samples: MuJoCo's own kinematics, site "
+        "Jacobians and mj_inverse (constraints off), projected like the reference (docs/mujoco.md)",
+    )
 
 
 def trajectory_note(traj: Trajectory, params: Params) -> str:
@@ -112,8 +118,10 @@ def trajectory_note(traj: Trajectory, params: Params) -> str:
     if traj.placement is not None:
         return traj.placement.reason
     c = float(kinematics.clearance(params, traj.p).min())
-    return (f"{traj.name}: used as given (a file, a static pose or the paper's way-points unplaced); every sample is "
-            f"within the robot's reach, the closest {c:.3g} m from the workspace's boundary.")
+    return (
+        f"{traj.name}: used as given (a file, a static pose or the paper's way-points unplaced); every sample is "
+        f"within the robot's reach, the closest {c:.3g} m from the workspace's boundary."
+    )
 
 
 def metrics(r: Run, command: str, extra_hash: str) -> dict:
@@ -137,38 +145,60 @@ def metrics(r: Run, command: str, extra_hash: str) -> dict:
     F = np.asarray(rs.F)
     return {
         "schema": SCHEMA,
-        "run": {"trajectory": traj.name, "params": r.params_name, "samples": len(traj), "duration_s": traj.duration,
-                "command": command, "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-                "versions": provenance.versions(),
-                "inputs_hash": provenance.inputs_hash(prm.to_dict(), traj.t, traj.p, traj.v, traj.a, extra_hash),
-                "placement": traj.placement.to_dict() if traj.placement is not None else None,
-                "clearance_min": float(kinematics.clearance(prm, traj.p).min()),
-                "trajectory_note": trajectory_note(traj, prm)},
-        "parameters": {**{k: {"value": (list(v) if isinstance(v, tuple) else v), "unit": UNITS[k],
-                              "assumed": k in prm.assumed} for k, v in prm.to_dict().items()},
-                       **{k: {"value": v, "unit": UNITS[k], "assumed": False, "default": True}
-                          for k, v in (("a_c", prm.arm_com), ("I_ac", prm.arm_inertia - prm.m_a * prm.arm_com**2))
-                          if getattr(prm, k) is None}},
+        "run": {
+            "trajectory": traj.name,
+            "params": r.params_name,
+            "samples": len(traj),
+            "duration_s": traj.duration,
+            "command": command,
+            "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+            "versions": provenance.versions(),
+            "inputs_hash": provenance.inputs_hash(prm.to_dict(), traj.t, traj.p, traj.v, traj.a, extra_hash),
+            "placement": traj.placement.to_dict() if traj.placement is not None else None,
+            "clearance_min": float(kinematics.clearance(prm, traj.p).min()),
+            "trajectory_note": trajectory_note(traj, prm),
+        },
+        "parameters": {
+            **{
+                k: {"value": (list(v) if isinstance(v, tuple) else v), "unit": UNITS[k], "assumed": k in prm.assumed}
+                for k, v in prm.to_dict().items()
+            },
+            **{
+                k: {"value": v, "unit": UNITS[k], "assumed": False, "default": True}
+                for k, v in (("a_c", prm.arm_com), ("I_ac", prm.arm_inertia - prm.m_a * prm.arm_com**2))
+                if getattr(prm, k) is None
+            },
+        },
         "checks_passed": r.passed,
-        "checks": [{"name": c.name, "value": c.value, "tolerance": c.tolerance, "unit": c.unit, "passed": c.passed,
-                    "how": c.how} for c in r.checks],
+        "checks": [
+            {"name": c.name, "value": c.value, "tolerance": c.tolerance, "unit": c.unit, "passed": c.passed, "how": c.how}
+            for c in r.checks
+        ],
         "peak_torque_reference": compare.peak(ref_total).tolist(),
         "terms": compare.term_table(r.ref_terms, r.paper_terms),
         "ladder": ladder,
-        "headline": {"paper_max_error": float(base.max()), "worst_leg": worst_leg + 1,
-                     "paper_max_error_relative": ladder["paper"]["relative"][worst_leg],
-                     "main_cause": cause, "error_of_choice_alone": own, "reduction_by_switch": reductions,
-                     "best_single_switch": best_alone,
-                     "all_switches_max_error": float(max(ladder["all four"]["max"]))},
+        "headline": {
+            "paper_max_error": float(base.max()),
+            "worst_leg": worst_leg + 1,
+            "paper_max_error_relative": ladder["paper"]["relative"][worst_leg],
+            "main_cause": cause,
+            "error_of_choice_alone": own,
+            "reduction_by_switch": reductions,
+            "best_single_switch": best_alone,
+            "all_switches_max_error": float(max(ladder["all four"]["max"])),
+        },
         "rod_effect": {"reference": compare.rod_effect(r.ref_terms), "paper": compare.rod_effect(r.paper_terms)},
-        "rod": {"paper_force_peak": compare.peak(F).tolist(),
-                "reference_force_peak": compare.peak(r.ref_rod_force).tolist(),
-                "paper_force_error_max": compare.peak(F - r.ref_rod_force).tolist(),
-                "moment_on_platform": 0.0,
-                "system1_phi_largest_step": jump1, "system2_phi_largest_step": jump2,
-                "system1_theta_min": float(np.abs(phi1[:, 1]).min()),
-                "system1_det_min": float(np.abs(rod.det_jacobian_t1(phi1)).min()),
-                "system2_det_min": float(np.abs(rod.det_jacobian_t2(phi2)).min())},
+        "rod": {
+            "paper_force_peak": compare.peak(F).tolist(),
+            "reference_force_peak": compare.peak(r.ref_rod_force).tolist(),
+            "paper_force_error_max": compare.peak(F - r.ref_rod_force).tolist(),
+            "moment_on_platform": 0.0,
+            "system1_phi_largest_step": jump1,
+            "system2_phi_largest_step": jump2,
+            "system1_theta_min": float(np.abs(phi1[:, 1]).min()),
+            "system1_det_min": float(np.abs(rod.det_jacobian_t1(phi1)).min()),
+            "system2_det_min": float(np.abs(rod.det_jacobian_t2(phi2)).min()),
+        },
     }
 
 
@@ -179,56 +209,111 @@ def _figures(r: Run) -> list[tuple[str, str, object]]:
     ladder_labels = [label for label, _ in report_rungs()]
     errs = [r.metrics["ladder"][lab]["max"] for lab in ladder_labels]
     return [
-        ("platform_motion", "Platform position, velocity and acceleration (the paper's Figure 7)",
-         lambda: plots.platform_motion(t, r.traj.p, r.traj.v, r.traj.a, title)),
-        ("rod_axes", "Rod axis variables in both systems, rates, accelerations, force on the platform (Figures 6 and 8)",
-         lambda: plots.rod_axes(t, np.asarray(rs.phi1), np.asarray(rs.phi2), np.asarray(rs.dphi2),
-                                np.asarray(rs.ddphi2), np.asarray(rs.F), title)),
-        ("torques_with_without_rod", "Actuator torques without and with the rod, reference (Figures 9-10)",
-         lambda: plots.with_without_rod(t, r.ref_terms.total, compare.without_rod(r.ref_terms), title)),
-        ("reference_vs_paper", "Reference against the paper's model, per leg, with the error",
-         lambda: plots.reference_vs_model(t, r.ref_terms.total, r.paper_terms.total, title)),
-        ("terms_reference", "The reference's torque split into the specification's terms",
-         lambda: plots.stacked_terms(t, {k: r.ref_terms[k] for k in TERM_NAMES}, title)),
-        ("ladder", "Largest error of each rung of the ladder, per leg",
-         lambda: plots.ladder(ladder_labels, errs, title)),
+        (
+            "platform_motion",
+            "Platform position, velocity and acceleration (the paper's Figure 7)",
+            lambda: plots.platform_motion(t, r.traj.p, r.traj.v, r.traj.a, title),
+        ),
+        (
+            "rod_axes",
+            "Rod axis variables in both systems, rates, accelerations, force on the platform (Figures 6 and 8)",
+            lambda: plots.rod_axes(
+                t, np.asarray(rs.phi1), np.asarray(rs.phi2), np.asarray(rs.dphi2), np.asarray(rs.ddphi2), np.asarray(rs.F), title
+            ),
+        ),
+        (
+            "torques_with_without_rod",
+            "Actuator torques without and with the rod, reference (Figures 9-10)",
+            lambda: plots.with_without_rod(t, r.ref_terms.total, compare.without_rod(r.ref_terms), title),
+        ),
+        (
+            "reference_vs_paper",
+            "Reference against the paper's model, per leg, with the error",
+            lambda: plots.reference_vs_model(t, r.ref_terms.total, r.paper_terms.total, title),
+        ),
+        (
+            "terms_reference",
+            "The reference's torque split into the specification's terms",
+            lambda: plots.stacked_terms(t, {k: r.ref_terms[k] for k in TERM_NAMES}, title),
+        ),
+        ("ladder", "Largest error of each rung of the ladder, per leg", lambda: plots.ladder(ladder_labels, errs, title)),
     ]
 
 
 def _tables(r: Run) -> dict[str, tuple[list[str], list[list[str]]]]:
     m = r.metrics
     out = {}
-    out["params"] = (["key", "value", "unit", "meaning"],
-                     [[k, (", ".join(_fmt(x) for x in v["value"]) if isinstance(v["value"], list) else _fmt(v["value"]))
-                       + (" (assumed)" if v["assumed"] else "") + (" (default: uniform arm)" if v.get("default") else ""), v["unit"], DESCRIPTIONS[k]] for k, v in m["parameters"].items()])
-    out["checks"] = (["check", "value", "tolerance", "unit", "result", "how"],
-                     [[c["name"], _fmt(c["value"]), _fmt(c["tolerance"]), c["unit"], "PASS" if c["passed"] else "FAIL", c["how"]]
-                      for c in m["checks"]])
-    out["terms"] = (["term", "leg", "ref peak", "ref RMS", "paper peak", "paper RMS", "diff max", "diff RMS", "diff / peak τ"],
-                    [[row["term"], str(row["leg"])] + [_fmt(row[k]) for k in ("reference_peak", "reference_rms", "model_peak",
-                                                                                 "model_rms", "diff_max", "diff_rms")]
-                     + [f"{100 * row['diff_relative']:.2f} %"] for row in m["terms"]])
-    out["ladder"] = (["model", "max err leg 1", "leg 2", "leg 3", "RMS err leg 1", "leg 2", "leg 3", "max / peak τ (worst leg)"],
-                     [[lab] + [_fmt(x) for x in v["max"]] + [_fmt(x) for x in v["rms"]] + [f"{100 * max(v['relative']):.2f} %"]
-                      for lab, v in m["ladder"].items()])
+    out["params"] = (
+        ["key", "value", "unit", "meaning"],
+        [
+            [
+                k,
+                (", ".join(_fmt(x) for x in v["value"]) if isinstance(v["value"], list) else _fmt(v["value"]))
+                + (" (assumed)" if v["assumed"] else "")
+                + (" (default: uniform arm)" if v.get("default") else ""),
+                v["unit"],
+                DESCRIPTIONS[k],
+            ]
+            for k, v in m["parameters"].items()
+        ],
+    )
+    out["checks"] = (
+        ["check", "value", "tolerance", "unit", "result", "how"],
+        [
+            [c["name"], _fmt(c["value"]), _fmt(c["tolerance"]), c["unit"], "PASS" if c["passed"] else "FAIL", c["how"]]
+            for c in m["checks"]
+        ],
+    )
+    out["terms"] = (
+        ["term", "leg", "ref peak", "ref RMS", "paper peak", "paper RMS", "diff max", "diff RMS", "diff / peak τ"],
+        [
+            [row["term"], str(row["leg"])]
+            + [_fmt(row[k]) for k in ("reference_peak", "reference_rms", "model_peak", "model_rms", "diff_max", "diff_rms")]
+            + [f"{100 * row['diff_relative']:.2f} %"]
+            for row in m["terms"]
+        ],
+    )
+    out["ladder"] = (
+        ["model", "max err leg 1", "leg 2", "leg 3", "RMS err leg 1", "leg 2", "leg 3", "max / peak τ (worst leg)"],
+        [
+            [lab] + [_fmt(x) for x in v["max"]] + [_fmt(x) for x in v["rms"]] + [f"{100 * max(v['relative']):.2f} %"]
+            for lab, v in m["ladder"].items()
+        ],
+    )
     rows = []
     for model in ("reference", "paper"):
         e = m["rod_effect"][model]
         for i in range(3):
-            rows.append([model, str(i + 1), _fmt(e["peak_without"][i]), _fmt(e["peak_with"][i]), f"{e['peak_increase_percent'][i]:+.1f} %",
-                         _fmt(e["rms_without"][i]), _fmt(e["rms_with"][i]), f"{e['rms_increase_percent'][i]:+.1f} %"])
+            rows.append(
+                [
+                    model,
+                    str(i + 1),
+                    _fmt(e["peak_without"][i]),
+                    _fmt(e["peak_with"][i]),
+                    f"{e['peak_increase_percent'][i]:+.1f} %",
+                    _fmt(e["rms_without"][i]),
+                    _fmt(e["rms_with"][i]),
+                    f"{e['rms_increase_percent'][i]:+.1f} %",
+                ]
+            )
     out["rod_effect"] = (["model", "leg", "peak without rod", "peak with", "change", "RMS without", "RMS with", "change"], rows)
     rod = m["rod"]
-    out["rod"] = (["quantity", "value"], [
-        ["peak rod force on the platform, paper model (x, y, z)", ", ".join(_fmt(x) for x in rod["paper_force_peak"]) + " N"],
-        ["peak rod force on the platform, reference (x, y, z)", ", ".join(_fmt(x) for x in rod["reference_force_peak"]) + " N"],
-        ["largest difference paper − reference (x, y, z)", ", ".join(_fmt(x) for x in rod["paper_force_error_max"]) + " N"],
-        ["moment of the rod on the platform", "0 (a point joint at P; the rod's spin is held by the fourth motor)"],
-        ["system 1: largest step of φ between samples", f"{_fmt(rod['system1_phi_largest_step'])} rad"],
-        ["system 2: largest step of φ between samples", f"{_fmt(rod['system2_phi_largest_step'])} rad"],
-        ["system 1: smallest |θ| (0 = on the singular axis)", f"{_fmt(rod['system1_theta_min'])} rad"],
-        ["smallest |det J_t1| / |det J_t2|", f"{_fmt(rod['system1_det_min'])} / {_fmt(rod['system2_det_min'])}"],
-    ])
+    out["rod"] = (
+        ["quantity", "value"],
+        [
+            ["peak rod force on the platform, paper model (x, y, z)", ", ".join(_fmt(x) for x in rod["paper_force_peak"]) + " N"],
+            [
+                "peak rod force on the platform, reference (x, y, z)",
+                ", ".join(_fmt(x) for x in rod["reference_force_peak"]) + " N",
+            ],
+            ["largest difference paper − reference (x, y, z)", ", ".join(_fmt(x) for x in rod["paper_force_error_max"]) + " N"],
+            ["moment of the rod on the platform", "0 (a point joint at P; the rod's spin is held by the fourth motor)"],
+            ["system 1: largest step of φ between samples", f"{_fmt(rod['system1_phi_largest_step'])} rad"],
+            ["system 2: largest step of φ between samples", f"{_fmt(rod['system2_phi_largest_step'])} rad"],
+            ["system 1: smallest |θ| (0 = on the singular axis)", f"{_fmt(rod['system1_theta_min'])} rad"],
+            ["smallest |det J_t1| / |det J_t2|", f"{_fmt(rod['system1_det_min'])} / {_fmt(rod['system2_det_min'])}"],
+        ],
+    )
     return out
 
 
@@ -238,19 +323,27 @@ def _headline(r: Run) -> str:
     cause, best = h["main_cause"], h["best_single_switch"]
     own = h["error_of_choice_alone"][cause][leg]
     red = h["reduction_by_switch"][best][leg]
-    single = (f"The single switch that helps most is `{best}` (it removes {red:.3g} N·m)." if red > 1e-9 else
-              "No single switch reduces it: the choices' errors partly cancel, so each fixed alone leaves the rest uncancelled.")
-    return (f"The paper's model is off by up to {h['paper_max_error']:.3g} N·m ({100 * h['paper_max_error_relative']:.1f} % of the "
-            f"peak torque) on leg {h['worst_leg']}. Its main cause is `{cause}`: that choice alone, with the rest exact, errs by "
-            f"{own:.3g} N·m there. {single} With all four switches the model meets the reference to "
-            f"{h['all_switches_max_error']:.1e} N·m.")
+    single = (
+        f"The single switch that helps most is `{best}` (it removes {red:.3g} N·m)."
+        if red > 1e-9
+        else "No single switch reduces it: the choices' errors partly cancel, so each fixed alone leaves the rest uncancelled."
+    )
+    return (
+        f"The paper's model is off by up to {h['paper_max_error']:.3g} N·m ({100 * h['paper_max_error_relative']:.1f} % of the "
+        f"peak torque) on leg {h['worst_leg']}. Its main cause is `{cause}`: that choice alone, with the rest exact, errs by "
+        f"{own:.3g} N·m there. {single} With all four switches the model meets the reference to "
+        f"{h['all_switches_max_error']:.1e} N·m."
+    )
 
 
-SECTIONS = [("1. What was run", "params"), ("2. The reference checks its own work, and against a second engine (MuJoCo)", "checks"),
-            ("3. Term by term: reference against the paper's model", "terms"),
-            ("4. The ladder: the paper's error attributed to its causes", "ladder"),
-            ("5a. The paper's claim: the rod makes the torques larger (Figures 9-10)", "rod_effect"),
-            ("5b. The rod's force on the platform and its coordinate systems (Figures 6, 8d)", "rod")]
+SECTIONS = [
+    ("1. What was run", "params"),
+    ("2. The reference checks its own work, and against a second engine (MuJoCo)", "checks"),
+    ("3. Term by term: reference against the paper's model", "terms"),
+    ("4. The ladder: the paper's error attributed to its causes", "ladder"),
+    ("5a. The paper's claim: the rod makes the torques larger (Figures 9-10)", "rod_effect"),
+    ("5b. The rod's force on the platform and its coordinate systems (Figures 6, 8d)", "rod"),
+]
 
 
 def write(r: Run, out_dir: str | Path, links: dict[str, str] | None = None, animation: bool = True) -> Path:
@@ -261,9 +354,14 @@ def write(r: Run, out_dir: str | Path, links: dict[str, str] | None = None, anim
     with files.atomic_dir(out_dir) as tmp:
         links = dict(links or {})
         if animation:
-            viz.static_html(tmp / "animation.html", r.reference, r.q, r.traj.t,
-                            torque=r.paper_terms.total - r.ref_terms.total,
-                            title=f"{r.traj.name}, {r.params_name}: arms coloured by the paper model's torque error (N·m)")
+            viz.static_html(
+                tmp / "animation.html",
+                r.reference,
+                r.q,
+                r.traj.t,
+                torque=r.paper_terms.total - r.ref_terms.total,
+                title=f"{r.traj.name}, {r.params_name}: arms coloured by the paper model's torque error (N·m)",
+            )
             links = {"animation of this run (meshcat, offline)": "animation.html", **links}
         _write_into(r, tmp, links)
     return out_dir
@@ -282,52 +380,88 @@ def _write_into(r: Run, d: Path, links: dict[str, str]) -> None:
     captions = figures.save_all(_figures(r), d / "figures")
     tables = _tables(r)
     m = r.metrics
-    status = ("All reference checks PASS." if r.passed else
-              "**FAIL: the reference failed a self-check (section 2); its numbers below are not to be trusted.**")
+    status = (
+        "All reference checks PASS."
+        if r.passed
+        else "**FAIL: the reference failed a self-check (section 2); its numbers below are not to be trusted.**"
+    )
     errata = ERRATA.read_text() if ERRATA.exists() else "(docs/paper-errata.md not found)"
-    md = [f"# Validation: `{m['run']['trajectory']}` with `{m['run']['params']}`", "", status, "", "**" + _headline(r) + "**", "",
-          f"deltarod {m['run']['versions']['deltarod']}, Pinocchio {m['run']['versions']['pinocchio']}, numpy "
-          f"{m['run']['versions']['numpy']}, Python {m['run']['versions']['python']}; {m['run']['date']}; "
-          f"{m['run']['samples']} samples over {m['run']['duration_s']:.3g} s; command: `{m['run']['command']}`", ""]
+    md = [
+        f"# Validation: `{m['run']['trajectory']}` with `{m['run']['params']}`",
+        "",
+        status,
+        "",
+        "**" + _headline(r) + "**",
+        "",
+        f"deltarod {m['run']['versions']['deltarod']}, Pinocchio {m['run']['versions']['pinocchio']}, numpy "
+        f"{m['run']['versions']['numpy']}, Python {m['run']['versions']['python']}; {m['run']['date']}; "
+        f"{m['run']['samples']} samples over {m['run']['duration_s']:.3g} s; command: `{m['run']['command']}`",
+        "",
+    ]
     for k, v in links.items():
         md.append(f"[{k}]({v})  ")
     md += ["", f"**Trajectory.** {m['run']['trajectory_note']} (`trajectory.csv`; docs/workspace.md)"]
-    fig_of = {"params": ["platform_motion"], "checks": [], "terms": ["reference_vs_paper", "terms_reference"],
-              "ladder": ["ladder"], "rod_effect": ["torques_with_without_rod"], "rod": ["rod_axes"]}
+    fig_of = {
+        "params": ["platform_motion"],
+        "checks": [],
+        "terms": ["reference_vs_paper", "terms_reference"],
+        "ladder": ["ladder"],
+        "rod_effect": ["torques_with_without_rod"],
+        "rod": ["rod_axes"],
+    }
     for title, key in SECTIONS:
         md += ["", f"## {title}", "", md_table(*tables[key]), ""]
         md += [f"![{captions[f]}](figures/{f}.png)\n\n*{captions[f]}*\n" for f in fig_of[key]]
-    md += ["", "## 6. Files", "", "The motion as run: `trajectory.csv`. Torques behind every number: `torques_reference.csv`, "
-           "`terms_reference.csv`, `terms_paper.csv`, `torques_<rung>.csv` for each rung of the ladder; all numbers in "
-           "`metrics.json` (schema: docs/metrics-schema.md).",
-           "", "## 7. Errata of the paper", "", errata]
+    md += [
+        "",
+        "## 6. Files",
+        "",
+        "The motion as run: `trajectory.csv`. Torques behind every number: `torques_reference.csv`, "
+        "`terms_reference.csv`, `terms_paper.csv`, `torques_<rung>.csv` for each rung of the ladder; all numbers in "
+        "`metrics.json` (schema: docs/metrics-schema.md).",
+        "",
+        "## 7. Errata of the paper",
+        "",
+        errata,
+    ]
     files.write_text_atomic(d / "report.md", "\n".join(md) + "\n")
-    body = [f"<h1>Validation: <code>{html.escape(m['run']['trajectory'])}</code> "
-            f"with <code>{html.escape(m['run']['params'])}</code></h1>",
-            f"<p class='{'pass' if r.passed else 'fail'}'><b>{html.escape(status.strip('*'))}</b></p>",
-            f"<p class='headline'>{html.escape(_headline(r))}</p>",
-            f"<p class='meta'>{html.escape(md[6])}</p>"]
+    body = [
+        f"<h1>Validation: <code>{html.escape(m['run']['trajectory'])}</code> "
+        f"with <code>{html.escape(m['run']['params'])}</code></h1>",
+        f"<p class='{'pass' if r.passed else 'fail'}'><b>{html.escape(status.strip('*'))}</b></p>",
+        f"<p class='headline'>{html.escape(_headline(r))}</p>",
+        f"<p class='meta'>{html.escape(md[6])}</p>",
+    ]
     body += [f"<p><a href='{html.escape(v)}'>{html.escape(k)}</a></p>" for k, v in links.items()]
-    body.append(f"<p><b>Trajectory.</b> {html.escape(m['run']['trajectory_note'])} (<code>trajectory.csv</code>; docs/workspace.md)</p>")
+    body.append(
+        f"<p><b>Trajectory.</b> {html.escape(m['run']['trajectory_note'])} (<code>trajectory.csv</code>; docs/workspace.md)</p>"
+    )
     for title, key in SECTIONS:
         body += [f"<h2>{html.escape(title)}</h2>", html_table(*tables[key])]
         for f in fig_of[key]:
             data = base64.b64encode((d / "figures" / f"{f}.png").read_bytes()).decode()
-            body.append(f"<figure><img alt='{html.escape(captions[f])}' src='data:image/png;base64,{data}'/>"
-                        f"<figcaption>{html.escape(captions[f])}</figcaption></figure>")
+            body.append(
+                f"<figure><img alt='{html.escape(captions[f])}' src='data:image/png;base64,{data}'/>"
+                f"<figcaption>{html.escape(captions[f])}</figcaption></figure>"
+            )
     body += ["<h2>7. Errata of the paper</h2>", f"<pre class='errata'>{html.escape(errata)}</pre>"]
-    files.write_text_atomic(d / "report.html", page(f"deltarod validation — {m['run']['trajectory']}, {m['run']['params']}", body))
+    files.write_text_atomic(
+        d / "report.html", page(f"deltarod validation — {m['run']['trajectory']}, {m['run']['params']}", body)
+    )
 
 
 def summary_table(runs: list[dict]) -> str:
     """Terminal summary: one line per run (metrics dicts)."""
     w = max([17] + [len(m["run"]["params"]) for m in runs])  # a parameter file's path may be long
-    head = f"{'trajectory':<12} {'params':<{w}} {'checks':<7} {'paper max err':>14} {'rel':>7}  {'main cause':<14} {'all four':>9}"
+    head = (
+        f"{'trajectory':<12} {'params':<{w}} {'checks':<7} {'paper max err':>14} {'rel':>7}  {'main cause':<14} {'all four':>9}"
+    )
     lines = [head, "-" * len(head)]
     for m in runs:
         h = m["headline"]
-        lines.append(f"{m['run']['trajectory']:<12} {m['run']['params']:<{w}} {'PASS' if m['checks_passed'] else 'FAIL':<7} "
-                     f"{h['paper_max_error']:>10.4f} N·m {100 * h['paper_max_error_relative']:>6.1f}%  {h['main_cause']:<14} "
-                     f"{h['all_switches_max_error']:>9.1e}")
+        lines.append(
+            f"{m['run']['trajectory']:<12} {m['run']['params']:<{w}} {'PASS' if m['checks_passed'] else 'FAIL':<7} "
+            f"{h['paper_max_error']:>10.4f} N·m {100 * h['paper_max_error_relative']:>6.1f}%  {h['main_cause']:<14} "
+            f"{h['all_switches_max_error']:>9.1e}"
+        )
     return "\n".join(lines)
-

@@ -22,6 +22,7 @@ from ..core import files, params as params_mod
 from ..core.figures import plt, save
 from ..models import paper_model
 
+
 @dataclass(frozen=True)
 class StudyResult:
     """What :func:`run` did: the ``table`` (and its ``table_path``), ``computed`` / ``reused`` case counts,
@@ -40,8 +41,16 @@ class StudyResult:
     seconds: float
 
 
-def run(study: Study, out: str | Path, executor: cf.Executor | None = None, *, workers: int | None = None,
-        batch: int | None = None, progress: bool = True, figures: bool = True) -> StudyResult:
+def run(
+    study: Study,
+    out: str | Path,
+    executor: cf.Executor | None = None,
+    *,
+    workers: int | None = None,
+    batch: int | None = None,
+    progress: bool = True,
+    figures: bool = True,
+) -> StudyResult:
     """Run ``study`` into directory ``out``: compute the cases not stored yet (on ``executor``, or on a local
     process pool of ``workers`` processes, default every core), ``batch`` cases per task (default: enough tasks
     to keep every worker busy, at most 8 cases each), storing each as it finishes
@@ -60,8 +69,18 @@ def run(study: Study, out: str | Path, executor: cf.Executor | None = None, *, w
         summary = write_summary(col, tmp / "summary.md", figs, table_path)
     final = lambda p: out / p.relative_to(tmp)  # noqa: E731
     counts = {s: int(np.sum(col.status == s)) for s in STATUSES}
-    return StudyResult(out, table, final(table_path), todo, reused, counts, tuple(final(p) for p in figs),
-                       final(summary), headline, time.perf_counter() - t_start)
+    return StudyResult(
+        out,
+        table,
+        final(table_path),
+        todo,
+        reused,
+        counts,
+        tuple(final(p) for p in figs),
+        final(summary),
+        headline,
+        time.perf_counter() - t_start,
+    )
 
 
 # ============================================================================================ figures
@@ -84,20 +103,35 @@ def _map_pair(fig, axs, xs, ys, err, cause, bad, xlabel, ylabel, vmax, worst=Non
     (not ok) hatched."""
     extent, dx, dy = _extent(xs, ys)
     cmap = plt.get_cmap("viridis").with_extremes(bad="white")
-    im = axs[0].imshow(np.ma.masked_invalid(err), origin="lower", extent=extent, cmap=cmap, vmin=0, vmax=vmax,
-                       aspect="auto", interpolation="nearest")
+    im = axs[0].imshow(
+        np.ma.masked_invalid(err),
+        origin="lower",
+        extent=extent,
+        cmap=cmap,
+        vmin=0,
+        vmax=vmax,
+        aspect="auto",
+        interpolation="nearest",
+    )
     fig.colorbar(im, ax=axs[0], label="paper model: max |τ − τ_ref| (N·m)")
     ccmap = ListedColormap(_SWITCH_COLORS).with_extremes(bad="white")
-    axs[1].imshow(np.ma.masked_less(cause.astype(float), 0), origin="lower", extent=extent, cmap=ccmap, vmin=-0.5,
-                  vmax=len(_SWITCH_COLORS) - 0.5, aspect="auto", interpolation="nearest")
+    axs[1].imshow(
+        np.ma.masked_less(cause.astype(float), 0),
+        origin="lower",
+        extent=extent,
+        cmap=ccmap,
+        vmin=-0.5,
+        vmax=len(_SWITCH_COLORS) - 0.5,
+        aspect="auto",
+        interpolation="nearest",
+    )
     handles = [Patch(color=c, label=s) for c, s in zip(_SWITCH_COLORS, paper_model.SWITCHES)]
     if bad.any():
         handles.append(Patch(facecolor="white", edgecolor="0.3", hatch="xx", label="unreachable"))
     axs[1].legend(handles=handles, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     for ax in axs:
         for j, i in zip(*np.nonzero(bad)):
-            ax.add_patch(Rectangle((xs[i] - dx / 2, ys[j] - dy / 2), dx, dy, fill=False, hatch="xx",
-                                   edgecolor="0.35", lw=0))
+            ax.add_patch(Rectangle((xs[i] - dx / 2, ys[j] - dy / 2), dx, dy, fill=False, hatch="xx", edgecolor="0.35", lw=0))
         if worst is not None:
             ax.plot(*worst, marker="*", color="red", markersize=12, markeredgecolor="k")
         ax.set_xlabel(xlabel)
@@ -142,8 +176,10 @@ def write_figures(col: Collected, fig_dir: str | Path) -> list[Path]:
             unit = lambda n: " (m)" if n in ("x", "y", "z") else f" ({params_mod.UNITS[n]})"  # noqa: E731
             _map_pair(fig, axs, list(xs), list(ys), E, K, B, xn + unit(xn), yn + unit(yn), vmax, worst)
             if st.kind == "workspace":
-                fig.suptitle(f"Workspace, z = {lval:.3f} m: {st.setting['width']:g} m × {st.setting['height']:g} m gate "
-                             f"centred at each point, params {st.setting['params']}")
+                fig.suptitle(
+                    f"Workspace, z = {lval:.3f} m: {st.setting['width']:g} m × {st.setting['height']:g} m gate "
+                    f"centred at each point, params {st.setting['params']}"
+                )
                 name = f"workspace_z{lval:+.3f}.png"
             else:
                 fig.suptitle(f"Sweep of {xn} and {yn} on {st.setting['trajectory']}, params {st.setting['params']}")
@@ -197,8 +233,10 @@ def write_figures(col: Collected, fig_dir: str | Path) -> list[Path]:
         ax.set_ylabel("max |τ − τ_ref| over legs (N·m)")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, title=f"all four: ≤ {_fmt(_all_four_max(col))} N·m", title_fontsize=8)
-        ax.set_title(f"Sweep of {name} on {st.setting['trajectory']}, params {st.setting['params']}"
-                     + (" (dashed: not ok)" if (~ok).any() else ""))
+        ax.set_title(
+            f"Sweep of {name} on {st.setting['trajectory']}, params {st.setting['params']}"
+            + (" (dashed: not ok)" if (~ok).any() else "")
+        )
         save(fig, fig_dir / "sweep.png")
         paths.append(fig_dir / "sweep.png")
     return paths
@@ -232,9 +270,11 @@ def _headline(col: Collected) -> str:
     first, second = np.argsort(-red)[:2]
     rel = err[c] / col.reference_peak[c, -1, leg[c]] if col.reference_peak[c, -1, leg[c]] > 0 else np.nan
     where = "at " + _where(col, c) + (" m" if col.study.kind == "workspace" else "")
-    return (f"The paper model is worst {where}: {_fmt(err[c])} N·m on leg {leg[c] + 1} ({100 * rel:.1f} % of that leg's peak "
-            f"torque); the switch that explains it is `{paper_model.SWITCHES[first]}` (alone it removes {_fmt(red[first])} N·m; "
-            f"next `{paper_model.SWITCHES[second]}`, {_fmt(red[second])} N·m).")
+    return (
+        f"The paper model is worst {where}: {_fmt(err[c])} N·m on leg {leg[c] + 1} ({100 * rel:.1f} % of that leg's peak "
+        f"torque); the switch that explains it is `{paper_model.SWITCHES[first]}` (alone it removes {_fmt(red[first])} N·m; "
+        f"next `{paper_model.SWITCHES[second]}`, {_fmt(red[second])} N·m)."
+    )
 
 
 def write_summary(col: Collected, path: str | Path, figures: Sequence[Path] = (), table_path: Path | None = None) -> Path:
@@ -246,46 +286,84 @@ def write_summary(col: Collected, path: str | Path, figures: Sequence[Path] = ()
     ok = col.status == "ok"
     n = len(st.cases)
     settings = ", ".join(f"{k} = {v}" for k, v in st.setting.items() if not k.endswith("_values") and k != "values")
-    md = [f"# deltarod {st.kind} study", "", f"{n} cases ({settings}); {int(ok.sum())} ok, "
-          f"{int(np.sum(col.status == 'unreachable'))} unreachable, {int(np.sum(col.status == 'error'))} error.", "",
-          "**" + _headline(col) + "**", ""]
+    md = [
+        f"# deltarod {st.kind} study",
+        "",
+        f"{n} cases ({settings}); {int(ok.sum())} ok, "
+        f"{int(np.sum(col.status == 'unreachable'))} unreachable, {int(np.sum(col.status == 'error'))} error.",
+        "",
+        "**" + _headline(col) + "**",
+        "",
+    ]
     if ok.any():
         counts = {s: int(np.sum(cause[ok] == k)) for k, s in enumerate(paper_model.SWITCHES)}
-        md += ["Main cause of the paper model's error (the switch that alone removes most of it, on the worst leg), "
-               "by number of cases: " + ", ".join(f"`{s}` {k}" for s, k in counts.items() if k) + ".", ""]
+        md += [
+            "Main cause of the paper model's error (the switch that alone removes most of it, on the worst leg), "
+            "by number of cases: " + ", ".join(f"`{s}` {k}" for s, k in counts.items() if k) + ".",
+            "",
+        ]
         allfour = _all_four_max(col)
-        md += [f"With all four switches the model meets the reference to {allfour:.1e} N·m in every case "
-               "(the ladder is complete).", ""]
+        md += [
+            f"With all four switches the model meets the reference to {allfour:.1e} N·m in every case (the ladder is complete).",
+            "",
+        ]
     if st.kind == "workspace":
-        md += ["## Worst point per z level", "", "| z (m) | worst x, y (m) | paper max error (N·m) | leg | main cause | "
-               "unreachable points |", "|---|---|---|---|---|---|"]
+        md += [
+            "## Worst point per z level",
+            "",
+            "| z (m) | worst x, y (m) | paper max error (N·m) | leg | main cause | unreachable points |",
+            "|---|---|---|---|---|---|",
+        ]
         for z in st.setting["z_values"]:
             sel = col.coords["z"] == z
             bad = int(np.sum(sel & ~ok))
             good = np.flatnonzero(sel & ok)
             if good.size:
                 c = good[np.argmax(err[good])]
-                md.append(f"| {z:.3f} | {col.coords['x'][c]:.3f}, {col.coords['y'][c]:.3f} | {_fmt(err[c])} | {leg[c] + 1} | "
-                          f"`{paper_model.SWITCHES[cause[c]]}` | {bad} |")
+                md.append(
+                    f"| {z:.3f} | {col.coords['x'][c]:.3f}, {col.coords['y'][c]:.3f} | {_fmt(err[c])} | {leg[c] + 1} | "
+                    f"`{paper_model.SWITCHES[cause[c]]}` | {bad} |"
+                )
             else:
                 md.append(f"| {z:.3f} | – | – | – | – | {bad} |")
     else:
         names = st.coord_names
-        md += ["## Cases", "", "| " + " | ".join(names) + " | status | paper max error (N·m) | leg | main cause | "
-               + " | ".join(RUNG_LABELS[1:]) + " |", "|" + "---|" * (len(names) + 4 + len(RUNG_LABELS) - 1)]
+        md += [
+            "## Cases",
+            "",
+            "| "
+            + " | ".join(names)
+            + " | status | paper max error (N·m) | leg | main cause | "
+            + " | ".join(RUNG_LABELS[1:])
+            + " |",
+            "|" + "---|" * (len(names) + 4 + len(RUNG_LABELS) - 1),
+        ]
         for c in range(n):
             rungs = [_fmt(float(col.error_peak[c, r, -1].max())) for r in range(1, len(RUNGS))]
             who = f"{leg[c] + 1} | `{paper_model.SWITCHES[cause[c]]}`" if ok[c] else "– | –"
-            md.append("| " + " | ".join(f"{col.coords[k][c]:.4g}" for k in names) + f" | {col.status[c]} | {_fmt(err[c])} | "
-                      + who + " | " + " | ".join(rungs) + " |")
+            md.append(
+                "| "
+                + " | ".join(f"{col.coords[k][c]:.4g}" for k in names)
+                + f" | {col.status[c]} | {_fmt(err[c])} | "
+                + who
+                + " | "
+                + " | ".join(rungs)
+                + " |"
+            )
         if st.kind == "speed" and ok.sum() >= 2:
             s = col.coords["speed"][ok]
             E = col.error_peak[ok][:, 0].max(axis=2)  # (C_ok, 11)
             lo, hi = int(np.argmin(s)), int(np.argmax(s))
-            md += ["", "## How each term's error grows with speed (paper model, worst leg)", "",
-                   f"Slope of log(error) against log(speed) between speeds {s[lo]:.3g} and {s[hi]:.3g}: gravity parts stay "
-                   "(slope 0), inertial parts grow with the square of speed (slope 2).", "",
-                   "| term | error at slowest (N·m) | error at fastest (N·m) | slope |", "|---|---|---|---|"]
+            md += [
+                "",
+                "## How each term's error grows with speed (paper model, worst leg)",
+                "",
+                f"Slope of log(error) against log(speed) between speeds {s[lo]:.3g} and {s[hi]:.3g}: gravity parts stay "
+                "(slope 0), inertial parts grow with the square of speed (slope 2).",
+                "",
+                "| term | error at slowest (N·m) | error at fastest (N·m) | slope |",
+                "|---|---|---|---|",
+            ]
             scale = float(np.max(E[:, -1]))
             for t, name in enumerate(RESULT_TERMS):
                 a, b = E[lo, t], E[hi, t]
@@ -293,8 +371,13 @@ def write_summary(col: Collected, path: str | Path, figures: Sequence[Path] = ()
                 md.append(f"| {name} | {_fmt(a)} | {_fmt(b)} | {'–' if not np.isfinite(slope) else f'{slope:.3f}'} |")
     bad = np.flatnonzero(~ok)
     if bad.size:
-        md += ["", "## Cases not computed", "", "| " + " | ".join(st.coord_names) + " | status | message |",
-               "|" + "---|" * (len(st.coord_names) + 2)]
+        md += [
+            "",
+            "## Cases not computed",
+            "",
+            "| " + " | ".join(st.coord_names) + " | status | message |",
+            "|" + "---|" * (len(st.coord_names) + 2),
+        ]
         for c in bad[:50]:
             where = " | ".join(f"{col.coords[k][c]:.4g}" for k in st.coord_names)
             md.append(f"| {where} | {col.status[c]} | {col.message[c]} |")

@@ -18,23 +18,33 @@ def md_table(header, rows) -> str:
 def html_table(header, rows) -> str:
     """An HTML table of ``rows`` (lists of text) under ``header``; a cell PASS or FAIL gets its colour."""
     head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
-    body = "".join("<tr>" + "".join(f"<td class='{'fail' if c == 'FAIL' else ('pass' if c == 'PASS' else '')}'>{html.escape(c)}</td>"
-                                    for c in row) + "</tr>" for row in rows)
+    body = "".join(
+        "<tr>"
+        + "".join(f"<td class='{'fail' if c == 'FAIL' else ('pass' if c == 'PASS' else '')}'>{html.escape(c)}</td>" for c in row)
+        + "</tr>"
+        for row in rows
+    )
     return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
 def page(title: str, body: list[str]) -> str:
     """A self-contained HTML page of the ``body`` elements, with the reports' style and a self-check a headless
     browser can read back."""
-    css = ("body{font-family:system-ui,sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;color:#222}"
-           "table{border-collapse:collapse;margin:1em 0;font-size:0.85em}"
-           "td,th{border:1px solid #ccc;padding:3px 7px;text-align:right}"
-           "th{background:#f0f0f0}td:first-child{text-align:left}.pass{color:#161}.fail{color:#b00;font-weight:bold}"
-           "img{max-width:100%}figure{margin:1em 0}figcaption{font-style:italic;color:#555}.headline{font-size:1.1em;"
-           "background:#f6f6ff;padding:0.6em;border-left:4px solid #447}.errata{white-space:pre-wrap;font-size:0.8em}")
+    css = (
+        "body{font-family:system-ui,sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;color:#222}"
+        "table{border-collapse:collapse;margin:1em 0;font-size:0.85em}"
+        "td,th{border:1px solid #ccc;padding:3px 7px;text-align:right}"
+        "th{background:#f0f0f0}td:first-child{text-align:left}.pass{color:#161}.fail{color:#b00;font-weight:bold}"
+        "img{max-width:100%}figure{margin:1em 0}figcaption{font-style:italic;color:#555}.headline{font-size:1.1em;"
+        "background:#f6f6ff;padding:0.6em;border-left:4px solid #447}.errata{white-space:pre-wrap;font-size:0.8em}"
+    )
     # a self-check a headless browser can read back: how many images decoded, and any script error
-    probe = ("<script>addEventListener('error',e=>{document.documentElement.dataset.errors=(document.documentElement.dataset.errors||'')"
-             "+e.message+';'});addEventListener('load',()=>{const i=[...document.images];document.documentElement.dataset.images="
-             "i.filter(x=>x.complete&&x.naturalWidth>0).length+'/'+i.length;});</script>")
-    return (f"<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
-            f"<style>{css}</style>{probe}</head><body>\n" + "\n".join(body) + "\n</body></html>\n")
+    probe = (
+        "<script>addEventListener('error',e=>{document.documentElement.dataset.errors=(document.documentElement.dataset.errors||'')"
+        "+e.message+';'});addEventListener('load',()=>{const i=[...document.images];document.documentElement.dataset.images="
+        "i.filter(x=>x.complete&&x.naturalWidth>0).length+'/'+i.length;});</script>"
+    )
+    return (
+        f"<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
+        f"<style>{css}</style>{probe}</head><body>\n" + "\n".join(body) + "\n</body></html>\n"
+    )

@@ -77,13 +77,13 @@ def draw(vis, fr: Frames) -> None:
         vis[f"{PREFIX}/closures/{name}_a"].set_object(mg.Sphere(0.0135), _material((0.85, 0.1, 0.85, 1.0)))
         vis[f"{PREFIX}/closures/{name}_b"].set_object(mg.Sphere(0.018), _material((0.1, 0.85, 0.9, 0.4)))
     if fr.path.shape[0] > 1:
-        vis[f"{PREFIX}/path"].set_object(mg.Line(mg.PointsGeometry(fr.path.T.astype(np.float32)),
-                                                 mg.LineBasicMaterial(color=0xffdd00, linewidth=2)))
+        vis[f"{PREFIX}/path"].set_object(
+            mg.Line(mg.PointsGeometry(fr.path.T.astype(np.float32)), mg.LineBasicMaterial(color=0xFFDD00, linewidth=2))
+        )
     if fr.arrow is not None:
         red = (0.9, 0.1, 0.1, 1.0)
         vis[f"{PREFIX}/rod_force/shaft"].set_object(mg.Cylinder(1.0, 0.005), _material(red))
-        vis[f"{PREFIX}/rod_force/head"].set_object(mg.Cylinder(ARROW_HEAD, radiusTop=0.0, radiusBottom=0.014),
-                                                   _material(red))
+        vis[f"{PREFIX}/rod_force/head"].set_object(mg.Cylinder(ARROW_HEAD, radiusTop=0.0, radiusBottom=0.014), _material(red))
 
 
 def _arrow_parts(length: float) -> tuple[np.ndarray, np.ndarray]:
@@ -163,9 +163,21 @@ def show_frame(vis, fr: Frames, k: int = 0) -> None:
     _pose(_Sink(_vis(vis), animated=False), fr, k, None)
 
 
-def animate(viewer_or_vis, model, q: np.ndarray, t: np.ndarray, *, fps: float = DEFAULT_FPS, speed: float = 1.0,
-            torque: np.ndarray | None = None, tau_max: float | None = None, rod_force: np.ndarray | None = None,
-            force_scale: float = FORCE_SCALE, draw_scene: bool = True, max_samples: int = limits.MAX_FRAMES):
+def animate(
+    viewer_or_vis,
+    model,
+    q: np.ndarray,
+    t: np.ndarray,
+    *,
+    fps: float = DEFAULT_FPS,
+    speed: float = 1.0,
+    torque: np.ndarray | None = None,
+    tau_max: float | None = None,
+    rod_force: np.ndarray | None = None,
+    force_scale: float = FORCE_SCALE,
+    draw_scene: bool = True,
+    max_samples: int = limits.MAX_FRAMES,
+):
     """Draw the scene (unless ``draw_scene`` is False), put it at the first frame, and return a
     ``meshcat.animation.Animation`` with one frame per displayed sample (:func:`frame_indices`) at ``fps``.
 
@@ -173,8 +185,18 @@ def animate(viewer_or_vis, model, q: np.ndarray, t: np.ndarray, *, fps: float = 
     ``torque`` (N, 3) N·m colours the upper arms (range ±``tau_max``, default max |torque|); ``rod_force``
     (N, 3) N draws the arrow, ``force_scale`` m/N long. Give it to the viewer with
     ``vis.set_animation(anim, play=False)``."""
-    fr = frames(model, q, t, fps=fps, speed=speed, torque=torque, tau_max=tau_max, rod_force=rod_force,
-                force_scale=force_scale, max_samples=max_samples)
+    fr = frames(
+        model,
+        q,
+        t,
+        fps=fps,
+        speed=speed,
+        torque=torque,
+        tau_max=tau_max,
+        rod_force=rod_force,
+        force_scale=force_scale,
+        max_samples=max_samples,
+    )
     return animation(viewer_or_vis, fr, draw_scene=draw_scene)
 
 

@@ -45,8 +45,9 @@ class Scene:
         return f"{PREFIX}/robot/{link}"
 
 
-def scene_from_urdf(model: pin.Model, urdf: str, closures: Sequence[tuple[str, int, int]] = (),
-                    actuated: Sequence[str] = ()) -> Scene:
+def scene_from_urdf(
+    model: pin.Model, urdf: str, closures: Sequence[tuple[str, int, int]] = (), actuated: Sequence[str] = ()
+) -> Scene:
     """The scene of a URDF (string) whose tree is ``model``; ``closures`` as (name, frame a, frame b),
     ``actuated`` the joints whose child links are coloured by torque."""
     try:
@@ -66,8 +67,9 @@ def scene_from_urdf(model: pin.Model, urdf: str, closures: Sequence[tuple[str, i
         elif kind == "Box":
             shape, size = "box", tuple(float(x) for x in 2.0 * np.asarray(geom.halfSide))
         else:
-            raise DeltarodError(f"visual {g.name!r} of link {frame.name!r}: geometry {kind} is not supported "
-                                "(cylinders, spheres and boxes are)")
+            raise DeltarodError(
+                f"visual {g.name!r} of link {frame.name!r}: geometry {kind} is not supported (cylinders, spheres and boxes are)"
+            )
         local = (frame.placement.inverse() * g.placement).homogeneous
         rgba = tuple(float(x) for x in g.meshColor)
         visuals.append(Visual(g.name, frame.name, shape, size, local, rgba))  # type: ignore[arg-type]
@@ -77,8 +79,7 @@ def scene_from_urdf(model: pin.Model, urdf: str, closures: Sequence[tuple[str, i
     arms = []
     for jname in actuated:
         jid = model.getJointId(jname)
-        arms += [f.name for f in model.frames if f.parentJoint == jid and f.type == pin.FrameType.BODY
-                 and f.name in links][:1]
+        arms += [f.name for f in model.frames if f.parentJoint == jid and f.type == pin.FrameType.BODY and f.name in links][:1]
     return Scene(model, tuple(links), tuple(frames), tuple(visuals), tuple(closures), tuple(arms))
 
 

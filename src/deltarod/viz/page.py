@@ -18,18 +18,26 @@ def _legend(fr: Frames, title: str | None) -> str:
     lines = []
     if title:
         lines.append(f"<b>{_escape(title)}</b>")
-    lines.append(f"{len(fr)} frame{'s' if len(fr) != 1 else ''} at {fr.fps:g} fps, speed ×{fr.speed:g} (Open Controls ▸ Animations ▸ play)")
+    lines.append(
+        f"{len(fr)} frame{'s' if len(fr) != 1 else ''} at {fr.fps:g} fps, speed ×{fr.speed:g} (Open Controls ▸ Animations ▸ play)"
+    )
     if fr.tau_max is not None:
-        stops = ", ".join(f"rgb({int(255 * r)},{int(255 * g)},{int(255 * b)})"
-                          for r, g, b in (level_rgb(k) for k in range(0, COLOR_LEVELS, 4)))
-        lines.append(f"arm torque: −{fr.tau_max:.3g} N·m <span style=\"display:inline-block;width:120px;height:10px;"
-                     f"background:linear-gradient(to right,{stops})\"></span> +{fr.tau_max:.3g} N·m")
+        stops = ", ".join(
+            f"rgb({int(255 * r)},{int(255 * g)},{int(255 * b)})" for r, g, b in (level_rgb(k) for k in range(0, COLOR_LEVELS, 4))
+        )
+        lines.append(
+            f'arm torque: −{fr.tau_max:.3g} N·m <span style="display:inline-block;width:120px;height:10px;'
+            f'background:linear-gradient(to right,{stops})"></span> +{fr.tau_max:.3g} N·m'
+        )
     if fr.arrow is not None:
-        lines.append(f"red arrow: rod force on the platform, {100 * fr.force_scale:.3g} cm per N "
-                     f"(largest {_max_force(fr):.3g} N)")
+        lines.append(
+            f"red arrow: rod force on the platform, {100 * fr.force_scale:.3g} cm per N (largest {_max_force(fr):.3g} N)"
+        )
     body = "<br>".join(lines)
-    return ('<div id="deltarod-legend" style="position:absolute;left:8px;top:8px;padding:4px 8px;'
-            'font:12px sans-serif;color:#fff;background:rgba(0,0,0,0.45);border-radius:4px">' + body + "</div>")
+    return (
+        '<div id="deltarod-legend" style="position:absolute;left:8px;top:8px;padding:4px 8px;'
+        'font:12px sans-serif;color:#fff;background:rgba(0,0,0,0.45);border-radius:4px">' + body + "</div>"
+    )
 
 
 def _max_force(fr: Frames) -> float:
@@ -54,15 +62,37 @@ class HtmlResult:
     tau_max: float | None
 
 
-def static_html(path: str | Path, model, q: np.ndarray, t: np.ndarray, *, fps: float = DEFAULT_FPS,
-                speed: float = 1.0, torque: np.ndarray | None = None, tau_max: float | None = None,
-                rod_force: np.ndarray | None = None, force_scale: float = FORCE_SCALE,
-                title: str | None = None, legend: bool = True, max_samples: int = limits.MAX_FRAMES) -> HtmlResult:
+def static_html(
+    path: str | Path,
+    model,
+    q: np.ndarray,
+    t: np.ndarray,
+    *,
+    fps: float = DEFAULT_FPS,
+    speed: float = 1.0,
+    torque: np.ndarray | None = None,
+    tau_max: float | None = None,
+    rod_force: np.ndarray | None = None,
+    force_scale: float = FORCE_SCALE,
+    title: str | None = None,
+    legend: bool = True,
+    max_samples: int = limits.MAX_FRAMES,
+) -> HtmlResult:
     """Write a self-contained HTML page (three.js inside, works offline) with the animation, paused at the
     first frame (play it from Open Controls ▸ Animations). Written atomically; the temporary meshcat server
     is stopped before this returns. Arguments as :func:`animate`."""
-    fr = frames(model, q, t, fps=fps, speed=speed, torque=torque, tau_max=tau_max, rod_force=rod_force,
-                force_scale=force_scale, max_samples=max_samples)
+    fr = frames(
+        model,
+        q,
+        t,
+        fps=fps,
+        speed=speed,
+        torque=torque,
+        tau_max=tau_max,
+        rod_force=rod_force,
+        force_scale=force_scale,
+        max_samples=max_samples,
+    )
     with Server() as server, _talking_to(server):
         vis = server.visualizer()
         decorate(vis)

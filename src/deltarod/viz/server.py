@@ -52,9 +52,13 @@ class Server:
         self._log = tempfile.TemporaryFile()
         atexit.register(self.close)
         try:
-            self.proc = subprocess.Popen([sys.executable, "-u", str(BRIDGE), HOST, str(os.getpid())],
-                                         stdin=subprocess.DEVNULL, stdout=self._log, stderr=subprocess.STDOUT,
-                                         start_new_session=True)
+            self.proc = subprocess.Popen(
+                [sys.executable, "-u", str(BRIDGE), HOST, str(os.getpid())],
+                stdin=subprocess.DEVNULL,
+                stdout=self._log,
+                stderr=subprocess.STDOUT,
+                start_new_session=True,
+            )
             deadline = time.monotonic() + self.timeout
             while True:
                 text = self._output()
@@ -165,17 +169,39 @@ def _talking_to(server: Server):
         raise DeltarodError(f"the meshcat server is {state} ({exc})") from None
 
 
-def live(model, q: np.ndarray, t: np.ndarray, *, speed: float = 1.0, loop: bool = False, fps: float = DEFAULT_FPS,
-         torque: np.ndarray | None = None, tau_max: float | None = None, rod_force: np.ndarray | None = None,
-         force_scale: float = FORCE_SCALE, wait_for_browser: bool = True,
-         out: Callable[[str], Any] = lambda s: print(s, flush=True), max_samples: int = limits.MAX_FRAMES) -> bool:
+def live(
+    model,
+    q: np.ndarray,
+    t: np.ndarray,
+    *,
+    speed: float = 1.0,
+    loop: bool = False,
+    fps: float = DEFAULT_FPS,
+    torque: np.ndarray | None = None,
+    tau_max: float | None = None,
+    rod_force: np.ndarray | None = None,
+    force_scale: float = FORCE_SCALE,
+    wait_for_browser: bool = True,
+    out: Callable[[str], Any] = lambda s: print(s, flush=True),
+    max_samples: int = limits.MAX_FRAMES,
+) -> bool:
     """Serve the scene on 127.0.0.1, print the URL (through ``out``), wait for a browser (unless told not to),
     then play the frames in real time (``speed`` times real time; forever with ``loop``).
 
     Ctrl-C (SIGINT) or SIGTERM stops it; the server process is always stopped and reaped before returning.
     Returns True if interrupted, False if the playback ended."""
-    fr = frames(model, q, t, fps=fps, speed=speed, torque=torque, tau_max=tau_max, rod_force=rod_force,
-                force_scale=force_scale, max_samples=max_samples)
+    fr = frames(
+        model,
+        q,
+        t,
+        fps=fps,
+        speed=speed,
+        torque=torque,
+        tau_max=tau_max,
+        rod_force=rod_force,
+        force_scale=force_scale,
+        max_samples=max_samples,
+    )
 
     with raising():  # SIGINT, SIGTERM raise (a KeyboardInterrupt), so that clean-up runs
         try:

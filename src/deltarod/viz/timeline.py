@@ -23,8 +23,9 @@ COLORMAP = "coolwarm"
 FORCE_SCALE = 0.02
 
 
-def frame_indices(t: np.ndarray, fps: float = DEFAULT_FPS, speed: float = 1.0,
-                  max_samples: int = limits.MAX_FRAMES) -> np.ndarray:
+def frame_indices(
+    t: np.ndarray, fps: float = DEFAULT_FPS, speed: float = 1.0, max_samples: int = limits.MAX_FRAMES
+) -> np.ndarray:
     """The sample shown by each frame: frame k shows the sample nearest to ``t0 + min(k speed / fps, T)``,
     k = 0 .. ceil(T fps / speed). So the first and last frames show the first and last samples, and a
     trajectory of one sample gives one frame. More than ``max_samples`` frames are refused
@@ -42,8 +43,9 @@ def frame_indices(t: np.ndarray, fps: float = DEFAULT_FPS, speed: float = 1.0,
     dt = speed / fps
     with np.errstate(over="ignore"):
         needed = T / dt + 1 if dt > 0 else math.inf
-    limits.check_size(f"a {T:.6g} s animation at {fps:.6g} fps and speed x{speed:.6g}", needed, max_samples, "frames",
-                      FRAME_BYTES)
+    limits.check_size(
+        f"a {T:.6g} s animation at {fps:.6g} fps and speed x{speed:.6g}", needed, max_samples, "frames", FRAME_BYTES
+    )
     n = int(np.ceil(T / dt - 1e-9))
     times = np.minimum(t[0] + np.arange(n + 1) * dt, t[-1])
     i = np.clip(np.searchsorted(t, times), 1, t.size - 1)
@@ -104,9 +106,19 @@ def _rot_y_to(d: np.ndarray) -> np.ndarray:
     return np.column_stack([x, d, z])
 
 
-def frames(model, q: np.ndarray, t: np.ndarray, *, fps: float = DEFAULT_FPS, speed: float = 1.0,
-           torque: np.ndarray | None = None, tau_max: float | None = None, rod_force: np.ndarray | None = None,
-           force_scale: float = FORCE_SCALE, max_samples: int = limits.MAX_FRAMES) -> Frames:
+def frames(
+    model,
+    q: np.ndarray,
+    t: np.ndarray,
+    *,
+    fps: float = DEFAULT_FPS,
+    speed: float = 1.0,
+    torque: np.ndarray | None = None,
+    tau_max: float | None = None,
+    rod_force: np.ndarray | None = None,
+    force_scale: float = FORCE_SCALE,
+    max_samples: int = limits.MAX_FRAMES,
+) -> Frames:
     """The frames shown for the closed-loop configurations ``q`` (N, nq) at times ``t`` (N,) s, with optional
     arm torques (N, 3) N·m and rod force on the platform (N, 3) N; at most ``max_samples`` frames."""
     sc = _as_scene(model)
@@ -152,10 +164,8 @@ def frames(model, q: np.ndarray, t: np.ndarray, *, fps: float = DEFAULT_FPS, spe
             arrow[k, :3, 3] = links[k, pk, :3, 3]
             if mag[k] > 0:
                 arrow[k, :3, :3] = _rot_y_to(F[k] / mag[k])
-    return Frames(sc, idx, float(fps), float(speed), links, pa, pb, path, levels, tmax, arrow, length,
-                  float(force_scale))
+    return Frames(sc, idx, float(fps), float(speed), links, pa, pb, path, levels, tmax, arrow, length, float(force_scale))
 
 
 def range_text(tau_max: float) -> str:
-    return (f"arm colours: {COLORMAP}, blue = -{tau_max:.4g} N·m, grey = 0, red = +{tau_max:.4g} N·m "
-            f"({COLOR_LEVELS} levels)")
+    return f"arm colours: {COLORMAP}, blue = -{tau_max:.4g} N·m, grey = 0, red = +{tau_max:.4g} N·m ({COLOR_LEVELS} levels)"

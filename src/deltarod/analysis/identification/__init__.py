@@ -41,15 +41,66 @@ from __future__ import annotations
 
 from .steps import Identification, Step, Verification, base_table, estimate_table, identify, to_params, verify
 from .fitting import BaseParameter, Fit, conditioning, least_squares
-from .measurements import (MEASUREMENT_COLUMNS, Measurement, is_measurement_file, measure, platform_motion, quantize,
-                           read_measurement, virtual_robot, write_measurement)
-from .parameters import (DELTA, DESCRIPTIONS, MODELS, PARAMETERS, ROD, UNITS, model_fix, model_label, parameter_names,
-                         parameter_values)
+from .measurements import (
+    MEASUREMENT_COLUMNS,
+    Measurement,
+    is_measurement_file,
+    measure,
+    platform_motion,
+    quantize,
+    read_measurement,
+    virtual_robot,
+    write_measurement,
+)
+from .parameters import (
+    DELTA,
+    DESCRIPTIONS,
+    MODELS,
+    PARAMETERS,
+    ROD,
+    UNITS,
+    model_fix,
+    model_label,
+    parameter_names,
+    parameter_values,
+)
 from .regressors import Regressor, eq45_K, regressor, rod_regressor_xi, xi_map
 
-__all__ = ["BaseParameter", "DELTA", "DESCRIPTIONS", "Fit", "Identification", "MEASUREMENT_COLUMNS", "MODELS",
-           "Measurement", "PARAMETERS", "ROD", "Regressor", "Step", "UNITS", "Verification", "base_table",
-           "conditioning", "eq45_K", "estimate_table", "identify", "is_measurement_file", "least_squares",
-           "measure", "model_fix", "model_label", "parameter_names", "parameter_values", "platform_motion",
-           "quantize", "read_measurement", "regressor", "rod_regressor_xi", "to_params", "verify", "virtual_robot",
-           "write_measurement", "xi_map"]
+__all__ = [
+    "BaseParameter",
+    "DELTA",
+    "DESCRIPTIONS",
+    "Fit",
+    "Identification",
+    "MEASUREMENT_COLUMNS",
+    "MODELS",
+    "Measurement",
+    "PARAMETERS",
+    "ROD",
+    "Regressor",
+    "Step",
+    "UNITS",
+    "Verification",
+    "base_table",
+    "conditioning",
+    "eq45_K",
+    "estimate_table",
+    "identify",
+    "is_measurement_file",
+    "least_squares",
+    "measure",
+    "model_fix",
+    "model_label",
+    "parameter_names",
+    "parameter_values",
+    "platform_motion",
+    "quantize",
+    "read_measurement",
+    "regressor",
+    "rod_regressor_xi",
+    "to_params",
+    "verify",
+    "virtual_robot",
+    "write_measurement",
+    "xi_map",
+]

@@ -77,8 +77,9 @@ def conditioning(Y: np.ndarray) -> tuple[float, float]:
     return c, cn
 
 
-def least_squares(Y: np.ndarray, y: np.ndarray, names: Sequence[str], prior: Mapping[str, float] | None = None,
-                  rtol: float = 1e-9) -> Fit:
+def least_squares(
+    Y: np.ndarray, y: np.ndarray, names: Sequence[str], prior: Mapping[str, float] | None = None, rtol: float = 1e-9
+) -> Fit:
     """Fit ``y (n,) ≈ Y (n, p) pi``, finding the base parameters by QR with column pivoting of the
     column-normalised Y (a column is dependent when its pivot is below ``rtol`` times the first).
 
@@ -98,8 +99,7 @@ def least_squares(Y: np.ndarray, y: np.ndarray, names: Sequence[str], prior: Map
     _, R, piv = scipy.linalg.qr(Yn, mode="economic", pivoting=True)
     d = np.abs(np.diag(R))
     if d.size == 0 or d[0] == 0:
-        raise DeltarodError("identification: the regressor is zero — the trajectory excites none of "
-                            f"{', '.join(names)}")
+        raise DeltarodError(f"identification: the regressor is zero — the trajectory excites none of {', '.join(names)}")
     rank = int(np.sum(d > rtol * d[0]))
     if n <= rank:
         raise DeltarodError(f"identification: {n} torque samples cannot identify {rank} parameters (need more than {rank})")
@@ -128,13 +128,33 @@ def least_squares(Y: np.ndarray, y: np.ndarray, names: Sequence[str], prior: Map
     est[dep] = pri
     cov = np.zeros((p, p))
     cov[np.ix_(ind, ind)] = cov_b
-    bases = tuple(BaseParameter(names[i], {names[dep[k]]: float(beta[j, k]) for k in range(len(dep)) if beta[j, k] != 0},
-                                float(theta[j]), float(math.sqrt(max(cov_b[j, j], 0.0)))) for j, i in enumerate(ind))
+    bases = tuple(
+        BaseParameter(
+            names[i],
+            {names[dep[k]]: float(beta[j, k]) for k in range(len(dep)) if beta[j, k] != 0},
+            float(theta[j]),
+            float(math.sqrt(max(cov_b[j, j], 0.0))),
+        )
+        for j, i in enumerate(ind)
+    )
     c, cn = conditioning(Y)
     s = np.linalg.svd(Yn, compute_uv=False)
     sb = np.linalg.svd(Yi, compute_uv=False)
-    return Fit(names, est, cov, tuple(i in ind for i in range(p)), bases, rank, c, cn, _safe_cond(sb),
-               math.sqrt(sigma2), float(np.sqrt(np.mean(r * r))), n, s)
+    return Fit(
+        names,
+        est,
+        cov,
+        tuple(i in ind for i in range(p)),
+        bases,
+        rank,
+        c,
+        cn,
+        _safe_cond(sb),
+        math.sqrt(sigma2),
+        float(np.sqrt(np.mean(r * r))),
+        n,
+        s,
+    )
 
 
 def with_extra_cov(fit: Fit, cov_b_extra: np.ndarray) -> Fit:
@@ -142,8 +162,21 @@ def with_extra_cov(fit: Fit, cov_b_extra: np.ndarray) -> Fit:
     ind = [i for i, ok in enumerate(fit.identifiable) if ok]
     cov = fit.cov.copy()
     cov[np.ix_(ind, ind)] += cov_b_extra
-    bases = tuple(BaseParameter(b.name, b.coefficients, b.value, float(math.sqrt(max(cov[i, i], 0.0))))
-                  for b, i in zip(fit.base, ind))
-    return Fit(fit.names, fit.estimate, cov, fit.identifiable, bases, fit.rank, fit.cond, fit.cond_normalized,
-               fit.cond_base, fit.sigma, fit.residual_rms, fit.rows, fit.singular_values)
-
+    bases = tuple(
+        BaseParameter(b.name, b.coefficients, b.value, float(math.sqrt(max(cov[i, i], 0.0)))) for b, i in zip(fit.base, ind)
+    )
+    return Fit(
+        fit.names,
+        fit.estimate,
+        cov,
+        fit.identifiable,
+        bases,
+        fit.rank,
+        fit.cond,
+        fit.cond_normalized,
+        fit.cond_base,
+        fit.sigma,
+        fit.residual_rms,
+        fit.rows,
+        fit.singular_values,
+    )

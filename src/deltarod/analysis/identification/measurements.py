@@ -64,8 +64,9 @@ class Measurement:
         return platform_motion(params, self.t, self.theta, self.dtheta, self.ddtheta, name=self.name)
 
 
-def platform_motion(params: Params, t: np.ndarray, theta: np.ndarray, dtheta: np.ndarray, ddtheta: np.ndarray,
-                    name: str = "measured") -> Trajectory:
+def platform_motion(
+    params: Params, t: np.ndarray, theta: np.ndarray, dtheta: np.ndarray, ddtheta: np.ndarray, name: str = "measured"
+) -> Trajectory:
     """Platform position (forward kinematics, eq. 1), velocity ``v = J_r^-1 dθ`` and acceleration from
     ``d/dt [s_i · (v - dB_i dθ_i)] = 0``: ``s_i · a = (s_i · dB_i) ddθ_i - |v - dB_i dθ_i|² + (s_i · ddB_i) dθ_i²``.
 
@@ -76,9 +77,11 @@ def platform_motion(params: Params, t: np.ndarray, theta: np.ndarray, dtheta: np
     err = np.abs(back - theta).max(axis=1)
     if np.any(err > 1e-6):
         n = int(np.argmax(err > 1e-6))
-        raise DeltarodError(f"measurement {name!r}: the joint angles at sample {n} (t = {t[n]:.6g} s) are not an "
-                            "elbow-out pose of this robot (its inverse kinematics gives back angles "
-                            f"{err[n]:.3g} rad away): wrong geometry in the parameters, or wrong angle convention")
+        raise DeltarodError(
+            f"measurement {name!r}: the joint angles at sample {n} (t = {t[n]:.6g} s) are not an "
+            "elbow-out pose of this robot (its inverse kinematics gives back angles "
+            f"{err[n]:.3g} rad away): wrong geometry in the parameters, or wrong angle convention"
+        )
     return Trajectory(t, p, v, a, name=name)
 
 
@@ -87,8 +90,17 @@ def virtual_robot(params: Params, rod: bool = True) -> Params:
     return params if rod else params.replace(m_l1=0.0, m_l2=0.0, c_d=0.0)
 
 
-def measure(params: Params, traj: Trajectory, *, rod: bool = True, noise: float = 0.0, seed: int = 0,
-            quantization: int | None = None, cutoff_hz: float = 20.0, name: str | None = None) -> Measurement:
+def measure(
+    params: Params,
+    traj: Trajectory,
+    *,
+    rod: bool = True,
+    noise: float = 0.0,
+    seed: int = 0,
+    quantization: int | None = None,
+    cutoff_hz: float = 20.0,
+    name: str | None = None,
+) -> Measurement:
     """A virtual measurement: the reference's motor torques along ``traj`` for ``params`` (friction f_v, f_c
     and slide damping c_d as the set says), without the rod if ``rod`` is False.
 
@@ -112,9 +124,15 @@ def measure(params: Params, traj: Trajectory, *, rod: bool = True, noise: float 
         tau = tau + rng.normal(0.0, noise, tau.shape)
     if quantization is not None:
         theta, dtheta, ddtheta = quantize(traj.t, theta, quantization, cutoff_hz)
-    info = {"params": robot.to_dict(), "rod": rod, "noise": float(noise), "seed": int(seed),
-            "quantization": quantization, "cutoff_hz": cutoff_hz if quantization is not None else None,
-            "trajectory": traj.name}
+    info = {
+        "params": robot.to_dict(),
+        "rod": rod,
+        "noise": float(noise),
+        "seed": int(seed),
+        "quantization": quantization,
+        "cutoff_hz": cutoff_hz if quantization is not None else None,
+        "trajectory": traj.name,
+    }
     return Measurement(traj.t, theta, dtheta, ddtheta, tau, name=name or f"{traj.name}{'' if rod else '-no-rod'}", info=info)
 
 
@@ -136,8 +154,14 @@ def write_measurement(path: str | Path, m: Measurement) -> None:
     files.write_csv(path, MEASUREMENT_COLUMNS, np.column_stack([m.t, m.theta, m.dtheta, m.ddtheta, m.tau]))
 
 
-def read_measurement(path: str | Path, params: Params | None = None, window: float = 0.025, order: int = 5,
-                     deg: bool = False, torque_constants: tuple[float, float, float] | None = None) -> Measurement:
+def read_measurement(
+    path: str | Path,
+    params: Params | None = None,
+    window: float = 0.025,
+    order: int = 5,
+    deg: bool = False,
+    torque_constants: tuple[float, float, float] | None = None,
+) -> Measurement:
     """Read a measurement CSV: columns found by name (any order, extra columns ignored); errors name the file,
     line and column of a missing column, a value that is not a finite number, or time that does not increase.
 
@@ -167,14 +191,22 @@ def _from_log(path, params, window, order, deg, torque_constants) -> Measurement
     """A measurement from a joint log: filtered rates and accelerations (logs.recover), ends trimmed."""
     log = logs.read_log(path, deg=deg, torque_constants=torque_constants)
     if log.tau is None:
-        raise DeltarodError(f"{path}: identification needs the motor torques: columns tau1..3 (or current1..3 with torque constants)")
+        raise DeltarodError(
+            f"{path}: identification needs the motor torques: columns tau1..3 (or current1..3 with torque constants)"
+        )
     sg = filters.SavitzkyGolay(window, order)
     rec = logs.recover(params if params is not None else preset("paper"), log, sg)
     k = sg.samples(float(np.median(np.diff(rec.traj.t)))) // 2
     cut = slice(k, len(rec.traj.t) - k)
-    return Measurement(rec.traj.t[cut], rec.theta[cut], rec.dtheta[cut], rec.ddtheta[cut], rec.tau[cut], name=Path(path).stem,
-                       info={"from_log": True, "window_s": window, "order": order, "trimmed_samples_per_end": k,
-                             "resampled": rec.resampled})
+    return Measurement(
+        rec.traj.t[cut],
+        rec.theta[cut],
+        rec.dtheta[cut],
+        rec.ddtheta[cut],
+        rec.tau[cut],
+        name=Path(path).stem,
+        info={"from_log": True, "window_s": window, "order": order, "trimmed_samples_per_end": k, "resampled": rec.resampled},
+    )
 
 
 def is_measurement_file(path: str | Path) -> bool:
@@ -185,4 +217,3 @@ def is_measurement_file(path: str | Path) -> bool:
     except OSError:
         return False
     return all(k in header for k in ("tau1", "tau2", "tau3"))
-

@@ -16,8 +16,10 @@ DELTA = ("I_u", "m_a", "m_b", "m_p", "f_v", "f_c")
 #: Step 2 (the telescopic rod, eqs. 44-45).
 ROD = ("m_l1", "m_l2", "c_d")
 UNITS = {"I_u": "kg·m²", **{k: _PARAM_UNITS[k] for k in PARAMETERS if k != "I_u"}}
-DESCRIPTIONS = {"I_u": "upper-arm inertia about the motor axis, I_m + m_a a²/3 + m_b a² (eq. 36)",
-                **{k: _PARAM_DESCRIPTIONS[k] for k in PARAMETERS if k != "I_u"}}
+DESCRIPTIONS = {
+    "I_u": "upper-arm inertia about the motor axis, I_m + m_a a²/3 + m_b a² (eq. 36)",
+    **{k: _PARAM_DESCRIPTIONS[k] for k in PARAMETERS if k != "I_u"},
+}
 #: Parameters that a valid :class:`~deltarod.core.params.Params` needs strictly positive (the others non-negative).
 POSITIVE = ("m_a", "m_b")
 
@@ -62,4 +64,3 @@ def parameter_names(fix: Iterable[str] | str = frozenset(), delta: bool = True, 
 def parameter_values(params: Params) -> dict[str, float]:
     """The identification parameters of a parameter set (``I_u`` by eq. 36)."""
     return {"I_u": params.I_u, **{k: float(getattr(params, k)) for k in PARAMETERS if k != "I_u"}}
-

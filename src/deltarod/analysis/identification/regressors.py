@@ -48,8 +48,9 @@ def _unit_sets(base: Params) -> tuple[Params, Params]:
     return one, one.replace(m_l1=0.0, m_l2=1.0, c_d=0.0)
 
 
-def regressor(base: Params, traj: Trajectory, fix: Iterable[str] | str = frozenset(),
-              names: Sequence[str] | None = None) -> Regressor:
+def regressor(
+    base: Params, traj: Trajectory, fix: Iterable[str] | str = frozenset(), names: Sequence[str] | None = None
+) -> Regressor:
     """The identification regressor of the model with switches ``fix`` along ``traj`` (geometry and g from
     ``base``; its masses do not matter). ``names`` defaults to :func:`parameter_names`.
 
@@ -67,9 +68,16 @@ def regressor(base: Params, traj: Trajectory, fix: Iterable[str] | str = frozens
     # arms_inertia at I_m = 1, m_a = 1 is (1 + the arm's own inertia) ddθ: never 0, even for an arm with its mass
     # on the motor axis and no inertia of its own (a_c = I_ac = 0), which left I_u's column 0/0 at I_m = 0
     ddth = T1["arms_inertia"] / (one.I_m + one.arm_inertia)
-    cols = {"I_u": ddth, "m_a": T1["arms_gravity"], "m_b": T1["bars_gravity"] + T1["bars_inertia"] - a2 * ddth,
-            "m_p": T1["platform_gravity"] + T1["platform_inertia"], "f_v": T1["friction"], "f_c": np.sign(T1["friction"]),
-            "m_l1": T1["rod_gravity"] + T1["rod_inertia"], "c_d": T1["rod_damping"]}
+    cols = {
+        "I_u": ddth,
+        "m_a": T1["arms_gravity"],
+        "m_b": T1["bars_gravity"] + T1["bars_inertia"] - a2 * ddth,
+        "m_p": T1["platform_gravity"] + T1["platform_inertia"],
+        "f_v": T1["friction"],
+        "f_c": np.sign(T1["friction"]),
+        "m_l1": T1["rod_gravity"] + T1["rod_inertia"],
+        "c_d": T1["rod_damping"],
+    }
     if "m_l2" in names:
         T2 = paper_model.terms(two, traj, fix)
         cols["m_l2"] = T2["rod_gravity"] + T2["rod_inertia"]
@@ -115,15 +123,23 @@ def eq45_K(base: Params, traj: Trajectory, printed: bool = False) -> np.ndarray:
     K = np.empty((len(l), 3, 3))
     K[:, 0] = np.column_stack([zero, ddl - (dth**2 + dph**2) * (l - l2) - g * np.cos(np.arctan(rt)), dl])
     if printed:
-        K[:, 1] = np.column_stack([l1**2 / 3 * ddth + 0.5 * l1 * grav_t,
-                                   I2 * ddth + 2 * (l - l2) * ddth + (l - l2 / 2) * grav_t, zero])
-        K[:, 2] = np.column_stack([l1**2 / 3 * ddph + 0.5 * l1 * grav_t_as_row_2,
-                                   I2 * ddph + 2 * (l - l2) * dl * dph + (l - l2 / 2) * grav_t_as_row_2 / g, zero])
+        K[:, 1] = np.column_stack(
+            [l1**2 / 3 * ddth + 0.5 * l1 * grav_t, I2 * ddth + 2 * (l - l2) * ddth + (l - l2 / 2) * grav_t, zero]
+        )
+        K[:, 2] = np.column_stack(
+            [
+                l1**2 / 3 * ddph + 0.5 * l1 * grav_t_as_row_2,
+                I2 * ddph + 2 * (l - l2) * dl * dph + (l - l2 / 2) * grav_t_as_row_2 / g,
+                zero,
+            ]
+        )
     else:
-        K[:, 1] = np.column_stack([l1**2 / 3 * ddth + 0.5 * l1 * grav_t,
-                                   I2 * ddth + 2 * (l - l2) * dl * dth + (l - l2 / 2) * grav_t, zero])
-        K[:, 2] = np.column_stack([l1**2 / 3 * ddph + 0.5 * l1 * grav_p,
-                                   I2 * ddph + 2 * (l - l2) * dl * dph + (l - l2 / 2) * grav_p, zero])
+        K[:, 1] = np.column_stack(
+            [l1**2 / 3 * ddth + 0.5 * l1 * grav_t, I2 * ddth + 2 * (l - l2) * dl * dth + (l - l2 / 2) * grav_t, zero]
+        )
+        K[:, 2] = np.column_stack(
+            [l1**2 / 3 * ddph + 0.5 * l1 * grav_p, I2 * ddph + 2 * (l - l2) * dl * dph + (l - l2 / 2) * grav_p, zero]
+        )
     return K
 
 
@@ -132,4 +148,3 @@ def xi_map(params: Params, traj: Trajectory) -> np.ndarray:
     jm = kinematics.trajectory_joints(params, traj)
     Jt2 = rodkin.jacobian_t2(rodkin.inverse_2(traj.p))
     return np.einsum("nki,nkj->nij", Jt2, np.transpose(jm.J, (0, 2, 1)))
-

@@ -61,8 +61,15 @@ class Identification:
         return to_params(self, clamp=clamp)
 
 
-def identify(measured: Measurement, base: Params, fix: Iterable[str] | str = frozenset(), *,
-             without_rod: Measurement | None = None, rod: bool = True, rod_space: str = "torque") -> Identification:
+def identify(
+    measured: Measurement,
+    base: Params,
+    fix: Iterable[str] | str = frozenset(),
+    *,
+    without_rod: Measurement | None = None,
+    rod: bool = True,
+    rod_space: str = "torque",
+) -> Identification:
     """Identify the model's parameters from measurements.
 
     * ``without_rod`` given: the paper's two steps. Step 1 (eqs. 41-43): the Delta's parameters (I_u, m_a, m_b,
@@ -111,8 +118,9 @@ def identify(measured: Measurement, base: Params, fix: Iterable[str] | str = fro
         Y1 = regressor(base, tr1, fix, delta_names)
         fit1 = least_squares(Y1.matrix, without_rod.tau.reshape(-1), delta_names, prior)
         put(fit1)
-        steps.append(Step("step 1: the Delta without its rod (eqs. 41-43)", without_rod.name, delta_names, fit1,
-                          samples=len(without_rod)))
+        steps.append(
+            Step("step 1: the Delta without its rod (eqs. 41-43)", without_rod.name, delta_names, fit1, samples=len(without_rod))
+        )
         data.append((Y1, without_rod.tau))
         tr2 = measured.trajectory(base)
         Yall = regressor(base, tr2, fix, all_names)
@@ -132,8 +140,11 @@ def identify(measured: Measurement, base: Params, fix: Iterable[str] | str = fro
         M, *_ = np.linalg.lstsq(A[:, ind], Yd_proj, rcond=None)
         fit2 = with_extra_cov(fit2, M @ fit1.cov @ M.T)
         put(fit2)
-        steps.append(Step("step 2: the telescopic rod (eqs. 44-45)", measured.name, rod_names, fit2, space=rod_space,
-                          samples=len(measured)))
+        steps.append(
+            Step(
+                "step 2: the telescopic rod (eqs. 44-45)", measured.name, rod_names, fit2, space=rod_space, samples=len(measured)
+            )
+        )
         data.append((Yall, measured.tau))
     identified = tuple(k for s in steps for k, ok in zip(s.fit.names, s.fit.identifiable) if ok)
     return Identification(fix, base, all_names, values, std, tuple(steps), identified, tuple(data))
@@ -176,28 +187,38 @@ def to_params(ident: Identification, clamp_sigmas: float = 3.0, clamp: bool = Fa
         unit = _PARAM_UNITS[k]
         if k in POSITIVE:
             if not x > 0:
-                raise DeltarodError(f"the identified {k} = {x:.6g} {unit} is not positive: not a valid "
-                                    "parameter set (is the model right for these data, and the trajectory exciting?)")
+                raise DeltarodError(
+                    f"the identified {k} = {x:.6g} {unit} is not positive: not a valid "
+                    "parameter set (is the model right for these data, and the trajectory exciting?)"
+                )
         elif x < 0:
             sd = s.get(k, math.nan)
             tol = max(clamp_sigmas * sd if math.isfinite(sd) else 0.0, 1e-9 * max(1.0, abs(v.get("I_u", 1.0))))
-            what = (f"I_u = {v['I_u']:.6g} kg·m² is smaller than the identified masses' own m_a a²/3 + m_b a² = "
-                    f"{v['I_u'] - I_m:.6g} kg·m², so I_m = {x:.4g} ± {sd:.2g} kg·m²" if k == "I_m"
-                    else f"{k} = {x:.4g} ± {sd:.2g} {unit}")
+            what = (
+                f"I_u = {v['I_u']:.6g} kg·m² is smaller than the identified masses' own m_a a²/3 + m_b a² = "
+                f"{v['I_u'] - I_m:.6g} kg·m², so I_m = {x:.4g} ± {sd:.2g} kg·m²"
+                if k == "I_m"
+                else f"{k} = {x:.4g} ± {sd:.2g} {unit}"
+            )
             if -x <= tol:
                 notes.append(f"{what} is not significantly negative: set to 0")
             elif clamp:
-                notes.append(f"{what} is significantly negative: set to 0 (clamped; the file's torques differ from "
-                             "the identified model's)")
+                notes.append(
+                    f"{what} is significantly negative: set to 0 (clamped; the file's torques differ from the identified model's)"
+                )
             else:
-                raise DeltarodError(f"the identified {what} is significantly negative: not a valid parameter set "
-                                    "(the model's parameters are inconsistent with these data; clamping writes 0)")
+                raise DeltarodError(
+                    f"the identified {what} is significantly negative: not a valid parameter set "
+                    "(the model's parameters are inconsistent with these data; clamping writes 0)"
+                )
             x = 0.0
         changes[k] = x
     kept = [k for k in PARAMETERS if k != "I_u" and k not in changes and not (k == "I_m")]
     if "m_p" in kept:
-        notes.append(f"m_p is not in the {ident.model} model: kept at the base set's {base.m_p:g} kg (the identified "
-                     "bar masses stand in for the platform's)")
+        notes.append(
+            f"m_p is not in the {ident.model} model: kept at the base set's {base.m_p:g} kg (the identified "
+            "bar masses stand in for the platform's)"
+        )
     try:
         return base.replace(**changes, assumed=tuple(k for k in base.assumed if k not in changes)), notes
     except DeltarodError as exc:
@@ -259,23 +280,36 @@ def estimate_table(ident: Identification, truth: Params | None = None) -> list[d
     vals = dict(ident.values)
     stds = dict(ident.std)
     vals["I_m"] = _rotor_inertia(ident.base, vals["I_u"], vals["m_a"], vals["m_b"])
-    stds["I_m"] = _combined_std(ident, {"I_u": 1.0, "m_a": -_arm_per_mass(ident.base), "m_b": -a2}) if all(
-        k in ident.identified for k in ("I_u", "m_a", "m_b")) else math.nan
+    stds["I_m"] = (
+        _combined_std(ident, {"I_u": 1.0, "m_a": -_arm_per_mass(ident.base), "m_b": -a2})
+        if all(k in ident.identified for k in ("I_u", "m_a", "m_b"))
+        else math.nan
+    )
     if truth is not None:
         tv["I_m"] = truth.I_m
     for k in list(ident.names) + ["I_m"]:
-        row = {"name": k, "unit": UNITS.get(k, _PARAM_UNITS.get(k, "")), "estimate": vals[k], "std": stds[k],
-               "identified": k in ident.identified or (k == "I_m" and math.isfinite(stds["I_m"])),
-               "derived": k == "I_m"}
+        row = {
+            "name": k,
+            "unit": UNITS.get(k, _PARAM_UNITS.get(k, "")),
+            "estimate": vals[k],
+            "std": stds[k],
+            "identified": k in ident.identified or (k == "I_m" and math.isfinite(stds["I_m"])),
+            "derived": k == "I_m",
+        }
         if truth is not None:
             t = tv[k]
             bias = vals[k] - t
             sd = stds[k]
-            row.update(truth=t, bias=bias, bias_sigmas=(bias / sd) if sd > 0 else (math.inf if bias else 0.0),
-                       relative=(bias / t) if t != 0 else math.nan,
-                       # beyond 3 std, and beyond round-off (1e-9 of the value, or of I_u for a zero truth)
-                       significant=bool(math.isfinite(sd) and abs(bias) > 3 * sd
-                                        and abs(bias) > 1e-9 * max(abs(t), abs(tv.get("I_u", 0.0)), 1e-6)))
+            row.update(
+                truth=t,
+                bias=bias,
+                bias_sigmas=(bias / sd) if sd > 0 else (math.inf if bias else 0.0),
+                relative=(bias / t) if t != 0 else math.nan,
+                # beyond 3 std, and beyond round-off (1e-9 of the value, or of I_u for a zero truth)
+                significant=bool(
+                    math.isfinite(sd) and abs(bias) > 3 * sd and abs(bias) > 1e-9 * max(abs(t), abs(tv.get("I_u", 0.0)), 1e-6)
+                ),
+            )
         rows.append(row)
     return rows
 
@@ -285,7 +319,13 @@ def base_table(ident: Identification) -> list[dict]:
     out = []
     for step in ident.steps:
         for b in step.fit.base:
-            out.append({"step": step.label, "expression": b.expression, "value": b.value, "std": b.std,
-                        "combination": bool(b.coefficients)})
+            out.append(
+                {
+                    "step": step.label,
+                    "expression": b.expression,
+                    "value": b.value,
+                    "std": b.std,
+                    "combination": bool(b.coefficients),
+                }
+            )
     return out
-

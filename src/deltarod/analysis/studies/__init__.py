@@ -42,18 +42,70 @@ hash), :mod:`~deltarod.analysis.studies.executors` (process pool, Dask), :mod:`~
 :mod:`~deltarod.analysis.studies.running` (computing a study). Its public names are imported from here.
 """
 
-
-from .cases import (CASE_SCHEMA, NUMERIC_MODULES, RESULT_TERMS, RUNG_LABELS, RUNGS, STATUSES, Case, CaseResult,
-                    code_hash, run_case)
+from .cases import CASE_SCHEMA, NUMERIC_MODULES, RESULT_TERMS, RUNG_LABELS, RUNGS, STATUSES, Case, CaseResult, code_hash, run_case
 from .executors import open_executor, process_pool
-from .kinds import (CASE_BYTES, DEFAULT_FACTORS, DEFAULT_HEIGHT, DEFAULT_WIDTH, DEFAULT_X, DEFAULT_Y, DEFAULT_Z, KINDS,
-                    MOVE_MS, SCHEMA, SWEEPABLE, Axis, Study, parse_axis, parse_param_axis, speed, sweep, workspace)
+from .kinds import (
+    CASE_BYTES,
+    DEFAULT_FACTORS,
+    DEFAULT_HEIGHT,
+    DEFAULT_WIDTH,
+    DEFAULT_X,
+    DEFAULT_Y,
+    DEFAULT_Z,
+    KINDS,
+    MOVE_MS,
+    SCHEMA,
+    SWEEPABLE,
+    Axis,
+    Study,
+    parse_axis,
+    parse_param_axis,
+    speed,
+    sweep,
+    workspace,
+)
 from .running import Computed, compute
 from .store import Collected, collect, load_study, pending, stored_cases
 from .table import Table, read_table
 
-__all__ = ["CASE_BYTES", "CASE_SCHEMA", "DEFAULT_FACTORS", "DEFAULT_HEIGHT", "DEFAULT_WIDTH", "DEFAULT_X", "DEFAULT_Y",
-           "DEFAULT_Z", "KINDS", "MOVE_MS", "NUMERIC_MODULES", "RESULT_TERMS", "RUNGS", "RUNG_LABELS", "SCHEMA",
-           "STATUSES", "SWEEPABLE", "Axis", "Case", "CaseResult", "Collected", "Computed", "Study", "Table", "code_hash",
-           "collect", "compute", "load_study", "open_executor", "parse_axis", "parse_param_axis", "pending",
-           "process_pool", "read_table", "run_case", "speed", "stored_cases", "sweep", "workspace"]
+__all__ = [
+    "CASE_BYTES",
+    "CASE_SCHEMA",
+    "DEFAULT_FACTORS",
+    "DEFAULT_HEIGHT",
+    "DEFAULT_WIDTH",
+    "DEFAULT_X",
+    "DEFAULT_Y",
+    "DEFAULT_Z",
+    "KINDS",
+    "MOVE_MS",
+    "NUMERIC_MODULES",
+    "RESULT_TERMS",
+    "RUNGS",
+    "RUNG_LABELS",
+    "SCHEMA",
+    "STATUSES",
+    "SWEEPABLE",
+    "Axis",
+    "Case",
+    "CaseResult",
+    "Collected",
+    "Computed",
+    "Study",
+    "Table",
+    "code_hash",
+    "collect",
+    "compute",
+    "load_study",
+    "open_executor",
+    "parse_axis",
+    "parse_param_axis",
+    "pending",
+    "process_pool",
+    "read_table",
+    "run_case",
+    "speed",
+    "stored_cases",
+    "sweep",
+    "workspace",
+]

@@ -59,20 +59,33 @@ class Case:
 
     def to_dict(self) -> dict:
         """Plain JSON-ready data (the case file's ``case``); :meth:`from_dict` inverts it exactly."""
-        return {"schema": CASE_SCHEMA, "kind": self.kind, "coords": [[k, v] for k, v in self.coords],
-                "params": {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.params},
-                "trajectory": {"name": self.trajectory, "waypoints": [list(w) for w in self.waypoints],
-                               "durations_ms": list(self.durations_ms), "time_scale": self.time_scale}}
+        return {
+            "schema": CASE_SCHEMA,
+            "kind": self.kind,
+            "coords": [[k, v] for k, v in self.coords],
+            "params": {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.params},
+            "trajectory": {
+                "name": self.trajectory,
+                "waypoints": [list(w) for w in self.waypoints],
+                "durations_ms": list(self.durations_ms),
+                "time_scale": self.time_scale,
+            },
+        }
 
     @classmethod
     def from_dict(cls, d: Mapping) -> "Case":
         if d.get("schema") != CASE_SCHEMA:
             raise DeltarodError(f"not a study case of schema {CASE_SCHEMA}: {d.get('schema')!r}")
         tr = d["trajectory"]
-        return cls(str(d["kind"]), tuple((str(k), float(v)) for k, v in d["coords"]),
-                   tuple((k, tuple(v) if isinstance(v, list) else v) for k, v in d["params"].items()),
-                   str(tr["name"]), tuple(tuple(float(x) for x in w) for w in tr["waypoints"]),
-                   tuple(int(n) for n in tr["durations_ms"]), float(tr["time_scale"]))
+        return cls(
+            str(d["kind"]),
+            tuple((str(k), float(v)) for k, v in d["coords"]),
+            tuple((k, tuple(v) if isinstance(v, list) else v) for k, v in d["params"].items()),
+            str(tr["name"]),
+            tuple(tuple(float(x) for x in w) for w in tr["waypoints"]),
+            tuple(int(n) for n in tr["durations_ms"]),
+            float(tr["time_scale"]),
+        )
 
     def to_json(self) -> str:
         """Canonical JSON (sorted keys, no spaces): what :attr:`key` hashes."""
@@ -120,20 +133,39 @@ class CaseResult:
     def to_dict(self) -> dict:
         ok = self.status == "ok"
         arr = lambda a: a.tolist() if ok else None  # noqa: E731
-        return {"key": self.key, "status": self.status, "message": self.message, "seconds": self.seconds,
-                "rungs": list(RUNG_LABELS), "terms": list(RESULT_TERMS),
-                "reference_peak": arr(self.reference_peak), "model_peak": arr(self.model_peak),
-                "error_peak": arr(self.error_peak), "error_rms": arr(self.error_rms)}
+        return {
+            "key": self.key,
+            "status": self.status,
+            "message": self.message,
+            "seconds": self.seconds,
+            "rungs": list(RUNG_LABELS),
+            "terms": list(RESULT_TERMS),
+            "reference_peak": arr(self.reference_peak),
+            "model_peak": arr(self.model_peak),
+            "error_peak": arr(self.error_peak),
+            "error_rms": arr(self.error_rms),
+        }
 
     @classmethod
     def from_dict(cls, d: Mapping) -> "CaseResult":
         if list(d["rungs"]) != list(RUNG_LABELS) or list(d["terms"]) != list(RESULT_TERMS):
             raise DeltarodError(f"case {d.get('key')}: stored with other rungs or terms")
         R, T = len(RUNGS), len(RESULT_TERMS)
-        get = lambda k, shape: (np.asarray(d[k], dtype=float).reshape(shape) if d[k] is not None  # noqa: E731
-                                else np.full(shape, np.nan))
-        return cls(d["key"], d["status"], d["message"], get("reference_peak", (T, 3)), get("model_peak", (R, T, 3)),
-                   get("error_peak", (R, T, 3)), get("error_rms", (R, T, 3)), float(d.get("seconds", 0.0)))
+        get = lambda k, shape: (
+            np.asarray(d[k], dtype=float).reshape(shape)
+            if d[k] is not None  # noqa: E731
+            else np.full(shape, np.nan)
+        )
+        return cls(
+            d["key"],
+            d["status"],
+            d["message"],
+            get("reference_peak", (T, 3)),
+            get("model_peak", (R, T, 3)),
+            get("error_peak", (R, T, 3)),
+            get("error_rms", (R, T, 3)),
+            float(d.get("seconds", 0.0)),
+        )
 
 
 @functools.lru_cache(maxsize=16)
@@ -162,15 +194,34 @@ def run_case(case: Case) -> CaseResult:
         message = str(exc) if isinstance(exc, DeltarodError) else f"{type(exc).__name__}: {exc}"
         return CaseResult(case.key, status, message, np.full((T, 3), np.nan), nan, nan, nan, time.perf_counter() - t0)
     err = models - ref[None]
-    return CaseResult(case.key, "ok", "", np.abs(ref).max(axis=1), np.abs(models).max(axis=2), np.abs(err).max(axis=2),
-                      np.sqrt(np.mean(err * err, axis=2)), time.perf_counter() - t0)
+    return CaseResult(
+        case.key,
+        "ok",
+        "",
+        np.abs(ref).max(axis=1),
+        np.abs(models).max(axis=2),
+        np.abs(err).max(axis=2),
+        np.sqrt(np.mean(err * err, axis=2)),
+        time.perf_counter() - t0,
+    )
 
 
 #: The modules whose code makes a case's numbers (what :func:`code_hash` covers).
-NUMERIC_MODULES = ("deltarod.analysis.studies.cases", "deltarod.analysis.compare", "deltarod.models.reference",
-                   "deltarod.models.paper_model", "deltarod.models.closed_loop", "deltarod.robots.delta_rod.kinematics",
-                   "deltarod.robots.delta_rod.description", "deltarod.robots.delta_rod.rod", "deltarod.core.trajectories",
-                   "deltarod.core.params", "deltarod.core.terms", "deltarod.core.limits", "deltarod.core.errors")
+NUMERIC_MODULES = (
+    "deltarod.analysis.studies.cases",
+    "deltarod.analysis.compare",
+    "deltarod.models.reference",
+    "deltarod.models.paper_model",
+    "deltarod.models.closed_loop",
+    "deltarod.robots.delta_rod.kinematics",
+    "deltarod.robots.delta_rod.description",
+    "deltarod.robots.delta_rod.rod",
+    "deltarod.core.trajectories",
+    "deltarod.core.params",
+    "deltarod.core.terms",
+    "deltarod.core.limits",
+    "deltarod.core.errors",
+)
 
 
 def module_file(name: str) -> Path:

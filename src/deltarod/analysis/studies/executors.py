@@ -13,6 +13,7 @@ from multiprocessing import forkserver
 from ...core import optional
 from ...core.errors import DeltarodError, shown
 
+
 @contextlib.contextmanager
 def open_executor(kind: str = "process", workers: int | None = None, scheduler: str | None = None) -> Iterator[cf.Executor]:
     """An executor for :func:`~deltarod.analysis.studies.running.compute`: ``process`` (a local process pool, every core by default, or ``workers``), or
@@ -40,8 +41,9 @@ def open_executor(kind: str = "process", workers: int | None = None, scheduler: 
             except (OSError, TimeoutError) as exc:
                 raise DeltarodError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
         else:
-            cluster = stack.enter_context(LocalCluster(n_workers=workers or _cores(), threads_per_worker=1,
-                                                       processes=True, dashboard_address=None))
+            cluster = stack.enter_context(
+                LocalCluster(n_workers=workers or _cores(), threads_per_worker=1, processes=True, dashboard_address=None)
+            )
             client = stack.enter_context(Client(cluster))
         yield client.get_executor()
 

@@ -88,8 +88,9 @@ def parse_axis(name: str, spec: "str | Axis | float | Sequence") -> Axis:
                 return Axis(name, start, stop, int(count))
         except (ValueError, OverflowError):
             pass
-        raise DeltarodError(f"{name}: expected START:STOP:COUNT (e.g. -0.2:0.2:9) with a whole COUNT, or one finite number, "
-                            f"got {shown(spec)}")
+        raise DeltarodError(
+            f"{name}: expected START:STOP:COUNT (e.g. -0.2:0.2:9) with a whole COUNT, or one finite number, got {shown(spec)}"
+        )
     if isinstance(spec, Sequence) and len(spec) == 3:
         return Axis(name, spec[0], spec[1], spec[2])
     raise DeltarodError(f"{name}: expected START:STOP:COUNT or one number, got {shown(spec)}")
@@ -127,8 +128,13 @@ class Study:
         return dict(self.settings)
 
     def to_dict(self) -> dict:
-        return {"schema": SCHEMA, "kind": self.kind, "coordinates": list(self.coord_names), "settings": self.setting,
-                "cases": [c.key for c in self.cases]}
+        return {
+            "schema": SCHEMA,
+            "kind": self.kind,
+            "coordinates": list(self.coord_names),
+            "settings": self.setting,
+            "cases": [c.key for c in self.cases],
+        }
 
 
 def _params(spec) -> tuple[Params, str]:
@@ -140,8 +146,9 @@ def _pairs(prm: Params) -> tuple[tuple[str, Any], ...]:
     return tuple((k, tuple(v) if isinstance(v, list) else v) for k, v in prm.to_dict().items())
 
 
-def _standard_motion(name: str, prm: Params, centre_z: float | None = None,
-                     scale: float | None = None) -> tuple[tuple, tuple[int, ...]]:
+def _standard_motion(
+    name: str, prm: Params, centre_z: float | None = None, scale: float | None = None
+) -> tuple[tuple, tuple[int, ...]]:
     """Way-points and durations (ms) of the standard trajectory ``name`` placed in ``prm``'s workspace."""
     if name not in trajectories.STANDARD_NAMES:
         names = ", ".join(trajectories.STANDARD_NAMES)
@@ -151,16 +158,28 @@ def _standard_motion(name: str, prm: Params, centre_z: float | None = None,
     return waypoints, tuple(round(s.duration * 1000) for s in tr.segments)
 
 
-def workspace(params: "str | Path | Params" = "paper", x=DEFAULT_X, y=DEFAULT_Y, z=DEFAULT_Z,
-              width: float = DEFAULT_WIDTH, height: float = DEFAULT_HEIGHT, max_samples: int = limits.MAX_CASES) -> Study:
+def workspace(
+    params: "str | Path | Params" = "paper",
+    x=DEFAULT_X,
+    y=DEFAULT_Y,
+    z=DEFAULT_Z,
+    width: float = DEFAULT_WIDTH,
+    height: float = DEFAULT_HEIGHT,
+    max_samples: int = limits.MAX_CASES,
+) -> Study:
     """The workspace study: the short gate-shaped move (``width`` m across in x, ``height`` m up; 0.1 s up,
     0.4 s across, 0.1 s down) centred at each point of the grid ``x`` x ``y`` x ``z`` (m; axes as for
     :func:`parse_axis`). Cases are ordered z, then y, then x. A grid of more than ``max_samples`` cases is refused
     (:class:`~deltarod.core.errors.SizeError`) before any is made."""
     prm, pname = _params(params)
     ax, ay, az = parse_axis("x", x), parse_axis("y", y), parse_axis("z", z)
-    limits.check_size(f"the workspace study's grid of {ax.count:.6g} x {ay.count:.6g} x {az.count:.6g} points",
-                      ax.count * ay.count * az.count, max_samples, "cases", CASE_BYTES)
+    limits.check_size(
+        f"the workspace study's grid of {ax.count:.6g} x {ay.count:.6g} x {az.count:.6g} points",
+        ax.count * ay.count * az.count,
+        max_samples,
+        "cases",
+        CASE_BYTES,
+    )
     for what, v in (("width", width), ("height", height)):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
             raise DeltarodError(f"workspace move {what} must be a finite number >= 0 m, got {shown(v)}")
@@ -168,8 +187,10 @@ def workspace(params: "str | Path | Params" = "paper", x=DEFAULT_X, y=DEFAULT_Y,
         raise DeltarodError(f"workspace move width must be positive, got {shown(width)} m")
     top = max(az.values) + height
     if not top < 0:
-        raise DeltarodError(f"workspace: the platform hangs below the base (z < 0), but z up to {max(az.values):g} m "
-                            f"plus the move's height {height:g} m reaches {top:g} m")
+        raise DeltarodError(
+            f"workspace: the platform hangs below the base (z < 0), but z up to {max(az.values):g} m "
+            f"plus the move's height {height:g} m reaches {top:g} m"
+        )
     pairs = _pairs(prm)
     w2, h = width / 2, height
     cases = []
@@ -178,9 +199,18 @@ def workspace(params: "str | Path | Params" = "paper", x=DEFAULT_X, y=DEFAULT_Y,
             for xx in ax.values:
                 wp = ((xx - w2, yy, zz), (xx - w2, yy, zz + h), (xx + w2, yy, zz + h), (xx + w2, yy, zz))
                 cases.append(Case("workspace", (("x", xx), ("y", yy), ("z", zz)), pairs, "workspace-gate", wp, MOVE_MS))
-    settings = (("params", pname), ("x", ax.text), ("y", ay.text), ("z", az.text), ("x_values", list(ax.values)),
-                ("y_values", list(ay.values)), ("z_values", list(az.values)), ("width", float(width)),
-                ("height", float(height)), ("durations_ms", list(MOVE_MS)))
+    settings = (
+        ("params", pname),
+        ("x", ax.text),
+        ("y", ay.text),
+        ("z", az.text),
+        ("x_values", list(ax.values)),
+        ("y_values", list(ay.values)),
+        ("z_values", list(az.values)),
+        ("width", float(width)),
+        ("height", float(height)),
+        ("durations_ms", list(MOVE_MS)),
+    )
     return Study("workspace", ("x", "y", "z"), tuple(cases), settings)
 
 
@@ -189,7 +219,9 @@ def _factor_list(factors) -> tuple[float, ...]:
         try:
             factors = [float(f) for f in factors.split(",") if f.strip()]
         except ValueError:
-            raise DeltarodError(f"time-scale factors: expected comma-separated numbers (e.g. 0.5,1,2), got {shown(factors)}") from None
+            raise DeltarodError(
+                f"time-scale factors: expected comma-separated numbers (e.g. 0.5,1,2), got {shown(factors)}"
+            ) from None
     out = []
     for f in factors:
         if isinstance(f, bool) or not isinstance(f, (int, float)) or not math.isfinite(f) or not f > 0:
@@ -202,8 +234,14 @@ def _factor_list(factors) -> tuple[float, ...]:
     return tuple(out)
 
 
-def speed(params: "str | Path | Params" = "paper", trajectory: str = "gate", factors=DEFAULT_FACTORS,
-          centre_z: float | None = None, scale: float | None = None, max_samples: int = limits.MAX_CASES) -> Study:
+def speed(
+    params: "str | Path | Params" = "paper",
+    trajectory: str = "gate",
+    factors=DEFAULT_FACTORS,
+    centre_z: float | None = None,
+    scale: float | None = None,
+    max_samples: int = limits.MAX_CASES,
+) -> Study:
     """The speed study: ``trajectory`` (a standard name, placed in the robot's workspace: ``centre_z``, ``scale``
     as for :func:`deltarod.robots.delta_rod.workspace.place`) at each time-scale factor ``f`` (speed ``1/f``), evaluated at the
     path points of its 1 kHz samples. Every segment must last ``f x duration`` = whole ms."""
@@ -218,7 +256,8 @@ def speed(params: "str | Path | Params" = "paper", trajectory: str = "gate", fac
             if abs(f * n - round(f * n)) > 1e-9 * f * n or round(f * n) < 1:
                 raise DeltarodError(
                     f"time-scale factor {f:g} makes the {n} ms segment of {trajectory!r} {f * n:g} ms long: the time law must "
-                    f"stay on whole milliseconds (1 kHz), so f x {n} must be a whole number")
+                    f"stay on whole milliseconds (1 kHz), so f x {n} must be a whole number"
+                )
     pairs = _pairs(prm)
     cases = tuple(Case("speed", (("time_scale", f), ("speed", 1.0 / f)), pairs, trajectory, waypoints, ms, f) for f in fs)
     for f, case in zip(fs, cases):
@@ -230,9 +269,14 @@ def speed(params: "str | Path | Params" = "paper", trajectory: str = "gate", fac
     return Study("speed", ("time_scale", "speed"), cases, settings)
 
 
-def sweep(params: "str | Path | Params" = "paper", changes: "Sequence[str | Axis] | str" = ("m_p=0:0.4:5",),
-          trajectory: str = "gate", centre_z: float | None = None, scale: float | None = None,
-          max_samples: int = limits.MAX_CASES) -> Study:
+def sweep(
+    params: "str | Path | Params" = "paper",
+    changes: "Sequence[str | Axis] | str" = ("m_p=0:0.4:5",),
+    trajectory: str = "gate",
+    centre_z: float | None = None,
+    scale: float | None = None,
+    max_samples: int = limits.MAX_CASES,
+) -> Study:
     """The parameter sweep: one or two parameters (``"NAME=START:STOP:COUNT"`` or :class:`Axis` named by a
     Params key) over their grid (the first one outer), on ``trajectory`` placed in the workspace of ``params``
     (the same motion for every value). Every parameter set is validated here, and the motion checked against
@@ -248,8 +292,13 @@ def sweep(params: "str | Path | Params" = "paper", changes: "Sequence[str | Axis
     names = [a.name for a in axes]
     if len(set(names)) != len(names):
         raise DeltarodError(f"sweep: parameter {names[0]!r} given twice")
-    limits.check_size("the sweep's grid of " + " x ".join(f"{a.count:.6g} {a.name}" for a in axes) + " values",
-                      math.prod(a.count for a in axes), max_samples, "cases", CASE_BYTES)
+    limits.check_size(
+        "the sweep's grid of " + " x ".join(f"{a.count:.6g} {a.name}" for a in axes) + " values",
+        math.prod(a.count for a in axes),
+        max_samples,
+        "cases",
+        CASE_BYTES,
+    )
     waypoints, ms = _standard_motion(trajectory, prm, centre_z, scale)
     motion = trajectories.from_segments(trajectory, waypoints, [n / 1000 for n in ms])
     cases = []
@@ -265,8 +314,13 @@ def sweep(params: "str | Path | Params" = "paper", changes: "Sequence[str | Axis
         except DeltarodError as exc:
             raise DeltarodError(f"sweep {where}: this robot cannot follow {trajectory!r}: {exc}") from None
         cases.append(Case("sweep", tuple(change.items()), _pairs(p), trajectory, waypoints, ms))
-    settings = (("params", pname), ("trajectory", trajectory), ("parameters", [[a.name, a.text] for a in axes]),
-                ("values", {a.name: list(a.values) for a in axes}), ("durations_ms", list(ms)))
+    settings = (
+        ("params", pname),
+        ("trajectory", trajectory),
+        ("parameters", [[a.name, a.text] for a in axes]),
+        ("values", {a.name: list(a.values) for a in axes}),
+        ("durations_ms", list(ms)),
+    )
     return Study("sweep", tuple(names), tuple(cases), settings)
 
 

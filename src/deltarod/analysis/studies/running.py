@@ -30,8 +30,15 @@ class Computed:
     reused: int
 
 
-def compute(study: Study, out: str | Path, executor: cf.Executor | None = None, *, workers: int | None = None,
-            batch: int | None = None, progress: bool = True) -> Computed:
+def compute(
+    study: Study,
+    out: str | Path,
+    executor: cf.Executor | None = None,
+    *,
+    workers: int | None = None,
+    batch: int | None = None,
+    progress: bool = True,
+) -> Computed:
     """Compute the cases of ``study`` not stored yet in directory ``out`` (on ``executor``, or on a local
     process pool of ``workers`` processes, default every core), ``batch`` cases per task (default: enough tasks
     to keep every worker busy, at most 8 cases each), storing each as it finishes; then read them all back.
@@ -55,9 +62,17 @@ def compute(study: Study, out: str | Path, executor: cf.Executor | None = None, 
         if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
             raise DeltarodError(f"batch must be a whole number >= 1, got {shown(batch)}")
         by_key = {c.key: c for c in todo}
-        chunks = [todo[i:i + batch] for i in range(0, len(todo), batch)]
-        bar = tqdm(total=n_unique, initial=reused, desc=f"{study.kind} study", unit="case", disable=not progress,
-                   file=sys.stderr, smoothing=0.05, dynamic_ncols=True)
+        chunks = [todo[i : i + batch] for i in range(0, len(todo), batch)]
+        bar = tqdm(
+            total=n_unique,
+            initial=reused,
+            desc=f"{study.kind} study",
+            unit="case",
+            disable=not progress,
+            file=sys.stderr,
+            smoothing=0.05,
+            dynamic_ncols=True,
+        )
         futures: list[cf.Future] = []
         try:
             futures = [ex.submit(_run_batch, [c.to_dict() for c in chunk]) for chunk in chunks]
@@ -65,8 +80,10 @@ def compute(study: Study, out: str | Path, executor: cf.Executor | None = None, 
                 try:
                     results = fut.result()
                 except cf.process.BrokenProcessPool as exc:
-                    raise DeltarodError(f"a worker process died ({exc}); the finished cases are stored in {out / 'cases'}: "
-                                        "run the study again to resume") from None
+                    raise DeltarodError(
+                        f"a worker process died ({exc}); the finished cases are stored in {out / 'cases'}: "
+                        "run the study again to resume"
+                    ) from None
                 for res in results:
                     if res.get("code") != code:
                         foreign += 1
@@ -79,7 +96,10 @@ def compute(study: Study, out: str | Path, executor: cf.Executor | None = None, 
             if own:
                 ex.shutdown(wait=True, cancel_futures=True)
     if foreign:
-        warnings.warn(f"{foreign} case(s) were computed by workers running other deltarod code than this process; "
-                      "they will be computed again on the next run", stacklevel=2)
+        warnings.warn(
+            f"{foreign} case(s) were computed by workers running other deltarod code than this process; "
+            "they will be computed again on the next run",
+            stacklevel=2,
+        )
     col = collect(study, out)
     return Computed(col, len(todo), reused)

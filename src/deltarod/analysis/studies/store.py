@@ -18,6 +18,7 @@ from .cases import CASE_SCHEMA, RESULT_TERMS, RUNG_LABELS, RUNGS, STATUSES, Case
 from .kinds import Study
 from .table import Table
 
+
 @dataclass(frozen=True)
 class Collected:
     """A study's results in array form (what the table, figures and summary are made from). ``status``,
@@ -38,7 +39,8 @@ class Collected:
         per = R * T * L
         cols: dict[str, np.ndarray] = {
             "case": np.repeat(np.array([c.key for c in self.study.cases], dtype=object), per),
-            "kind": np.repeat(np.array([self.study.kind] * C, dtype=object), per)}
+            "kind": np.repeat(np.array([self.study.kind] * C, dtype=object), per),
+        }
         for name in self.study.coord_names:
             cols[name] = np.repeat(self.coords[name], per)
         cols["status"] = np.repeat(self.status, per)
@@ -66,7 +68,7 @@ class Collected:
         base, leg = self.paper_error()
         C = len(base)
         idx = np.arange(C)
-        single = self.error_peak[idx, 1:1 + len(paper_model.SWITCHES), -1, leg]  # (C, 4)
+        single = self.error_peak[idx, 1 : 1 + len(paper_model.SWITCHES), -1, leg]  # (C, 4)
         return base[:, None] - single
 
     def main_cause(self) -> np.ndarray:
@@ -119,8 +121,9 @@ def collect(study: Study, out: str | Path) -> Collected:
                 raise DeltarodError(f"case {case.key} of the study is not stored in {out / 'cases'} (run the study first)")
             r = _stored_result(d, case.key)
             if r is None:
-                raise DeltarodError(f"{path}: not a case file of this study's shape (stale or corrupt: run the study again "
-                                    "to compute it anew)")
+                raise DeltarodError(
+                    f"{path}: not a case file of this study's shape (stale or corrupt: run the study again to compute it anew)"
+                )
             cache[case.key] = r
         r = cache[case.key]
         status[i], message[i] = r.status, r.message
@@ -150,8 +153,14 @@ def _store(out: Path, case: Case, res: dict, run_id: str) -> None:
     old = _read_case_file(path) if path.exists() else None
     previous = old.get("compute_count", 0) if old else 0
     count = (previous if isinstance(previous, int) and not isinstance(previous, bool) and previous >= 0 else 0) + 1
-    doc = {"schema": CASE_SCHEMA, **res, "case": case.to_dict(), "compute_count": count, "run_id": run_id,
-           "computed_at": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="microseconds")}
+    doc = {
+        "schema": CASE_SCHEMA,
+        **res,
+        "case": case.to_dict(),
+        "compute_count": count,
+        "run_id": run_id,
+        "computed_at": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="microseconds"),
+    }
     files.write_cached(path, json.dumps(doc) + "\n")
 
 

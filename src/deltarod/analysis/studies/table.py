@@ -13,6 +13,7 @@ import numpy as np
 from ...core import files, optional
 from ...core.errors import DeltarodError
 
+
 @dataclass(frozen=True)
 class Table:
     """A tidy table: ``columns`` maps a column name to a (rows,) numpy array (float64, int64 for ``leg``,
@@ -72,8 +73,9 @@ class Table:
                     w.writerow([f(v) for f, v in zip(fmt, row)])
             return path
         path = base.with_suffix(".parquet")
-        arrays = {k: (pa.array(c.tolist(), type=pa.string()) if c.dtype.kind == "O" else pa.array(c))
-                  for k, c in self.columns.items()}
+        arrays = {
+            k: (pa.array(c.tolist(), type=pa.string()) if c.dtype.kind == "O" else pa.array(c)) for k, c in self.columns.items()
+        }
         with files.atomic_path(path) as tmp:
             pq.write_table(pa.table(arrays), tmp)
         return path
@@ -90,7 +92,7 @@ def read_table(path: str | Path) -> Table:
         cols = {}
         for name in t.column_names:
             c = t.column(name)
-            cols[name] = (np.array(c.to_pylist(), dtype=object) if str(c.type) == "string" else c.to_numpy())
+            cols[name] = np.array(c.to_pylist(), dtype=object) if str(c.type) == "string" else c.to_numpy()
         return Table(cols)
     with open(path, newline="") as fh:
         rows = list(csv.reader(fh))

@@ -31,9 +31,24 @@ Its public names are imported from here.
 
 from .checks import Policy, check_dir, check_file, policy
 from .commit import atomic_dir, atomic_path, claim_dir, output_set, write_cached
-from .manifest import (FORMAT, MANIFEST, OWN, TMP_MARK, OutputConflict, is_temporary, read_manifest,
-                       remove_stale_temporaries)
+from .manifest import FORMAT, MANIFEST, OWN, TMP_MARK, OutputConflict, is_temporary, read_manifest, remove_stale_temporaries
 
-__all__ = ["FORMAT", "MANIFEST", "OWN", "TMP_MARK", "OutputConflict", "Policy", "atomic_dir", "atomic_path",
-           "check_dir", "check_file", "claim_dir", "is_temporary", "output_set", "policy", "read_manifest",
-           "remove_stale_temporaries", "write_cached"]
+__all__ = [
+    "FORMAT",
+    "MANIFEST",
+    "OWN",
+    "TMP_MARK",
+    "OutputConflict",
+    "Policy",
+    "atomic_dir",
+    "atomic_path",
+    "check_dir",
+    "check_file",
+    "claim_dir",
+    "is_temporary",
+    "output_set",
+    "policy",
+    "read_manifest",
+    "remove_stale_temporaries",
+    "write_cached",
+]

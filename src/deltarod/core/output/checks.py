@@ -12,8 +12,18 @@ from pathlib import Path
 from typing import Iterator
 
 from ..errors import DeltarodError
-from .manifest import (MANIFEST, OWN, OutputConflict, _entry, _recorded, _same, is_temporary, read_manifest,
-                       remove_stale_temporaries)
+from .manifest import (
+    MANIFEST,
+    OWN,
+    OutputConflict,
+    _entry,
+    _recorded,
+    _same,
+    is_temporary,
+    read_manifest,
+    remove_stale_temporaries,
+)
+
 
 # ----------------------------------------------------------------------------------------------- policy
 @dataclass(frozen=True)
@@ -32,13 +42,13 @@ _policy: contextvars.ContextVar[Policy] = contextvars.ContextVar("deltarod_outpu
 def policy(into_existing: bool | None = None, command: str | None = None) -> Iterator[Policy]:
     """Set the output :class:`Policy` for the block (unset arguments keep the current value)."""
     old = _policy.get()
-    new = Policy(old.into_existing if into_existing is None else bool(into_existing),
-                 old.command if command is None else command)
+    new = Policy(old.into_existing if into_existing is None else bool(into_existing), old.command if command is None else command)
     token = _policy.set(new)
     try:
         yield new
     finally:
         _policy.reset(token)
+
 
 # ----------------------------------------------------------------------------------------------- checks
 def _path(path: str | Path, what: str) -> Path:
@@ -84,10 +94,15 @@ def _unmake(created: list[Path]) -> None:
 def _foreign_message(shown: Path, foreign: list[str], changed: set[str], listed: bool) -> str:
     first = foreign[0]
     more = f" and {len(foreign) - 1} more" if len(foreign) > 1 else ""
-    why = ("changed since deltarod wrote it" if first in changed else "not written by deltarod"
-           + ("" if listed else f", as the folder has no {MANIFEST}"))
-    return (f"refusing to write into {shown}: it holds files deltarod did not write ({shown / first}: {why}{more}); "
-            "choose another folder")
+    why = (
+        "changed since deltarod wrote it"
+        if first in changed
+        else "not written by deltarod" + ("" if listed else f", as the folder has no {MANIFEST}")
+    )
+    return (
+        f"refusing to write into {shown}: it holds files deltarod did not write ({shown / first}: {why}{more}); "
+        "choose another folder"
+    )
 
 
 @dataclass
@@ -95,10 +110,10 @@ class _DirScan:
     """What an existing directory holds, seen by an output that replaces its set ``"."``."""
 
     manifest: dict | None
-    own: dict[str, dict] = field(default_factory=dict)   # files of set "." as recorded, still unchanged
-    kept: list[str] = field(default_factory=list)        # deltarod's files of other outputs, caches
-    foreign: list[str] = field(default_factory=list)     # files (and empty folders, links) deltarod did not write
-    changed: set[str] = field(default_factory=set)       # foreign files that are listed but were changed
+    own: dict[str, dict] = field(default_factory=dict)  # files of set "." as recorded, still unchanged
+    kept: list[str] = field(default_factory=list)  # deltarod's files of other outputs, caches
+    foreign: list[str] = field(default_factory=list)  # files (and empty folders, links) deltarod did not write
+    changed: set[str] = field(default_factory=set)  # foreign files that are listed but were changed
 
 
 def _scan_dir(d: Path) -> _DirScan:
@@ -178,8 +193,9 @@ def _check_dir(d: Path) -> _DirScan | None:
     remove_stale_temporaries(Path(os.path.abspath(d)).parent)
     scan = _scan_dir(d)
     if scan.foreign and not _policy.get().into_existing:
-        raise OutputConflict(_foreign_message(d, scan.foreign, scan.changed, scan.manifest is not None),
-                             d / scan.foreign[0], beside=True)
+        raise OutputConflict(
+            _foreign_message(d, scan.foreign, scan.changed, scan.manifest is not None), d / scan.foreign[0], beside=True
+        )
     return scan
 
 

@@ -17,8 +17,18 @@ from typing import Callable, Iterator
 from ..errors import DeltarodError
 from ..signals import deferred
 from .checks import _check_dir, _check_file, _mkdirs, _path, _policy, _unmake
-from .manifest import (MANIFEST, OWN, OutputConflict, _empty_manifest, _entry, _locked, _save_manifest, _temp_dir,
-                       _temp_file, read_manifest)
+from .manifest import (
+    MANIFEST,
+    OWN,
+    OutputConflict,
+    _empty_manifest,
+    _entry,
+    _locked,
+    _save_manifest,
+    _temp_dir,
+    _temp_file,
+    read_manifest,
+)
 
 _building: contextvars.ContextVar[tuple[str, ...]] = contextvars.ContextVar("deltarod_output_building", default=())
 _current_set: contextvars.ContextVar["_Set | None"] = contextvars.ContextVar("deltarod_output_set", default=None)
@@ -159,14 +169,18 @@ class _DirTarget(_Target):
             for k in range(1, len(parts)):
                 p = self.final.joinpath(*parts[:k])
                 if (p.exists() or p.is_symlink()) and not (p.is_dir() and not p.is_symlink()):
-                    raise OutputConflict(f"refusing to write {self.final / rel}: {p} is in the way and deltarod did not "
-                                         "write it", p)
+                    raise OutputConflict(
+                        f"refusing to write {self.final / rel}: {p} is in the way and deltarod did not write it", p
+                    )
             target = self.final / rel
             if (target.exists() or target.is_symlink()) and rel not in own:
                 if rel in kept_other and _in_own_manifest(self.scan.manifest, rel):
                     continue  # a file deltarod wrote as an output of its own, in this folder: now part of this set
-                why = ("it is part of another deltarod output (listed in its own folder)" if rel in kept_other
-                       else "deltarod did not write it (or it was changed since)")
+                why = (
+                    "it is part of another deltarod output (listed in its own folder)"
+                    if rel in kept_other
+                    else "deltarod did not write it (or it was changed since)"
+                )
                 raise OutputConflict(f"refusing to overwrite {target}: {why}; move it away or choose another folder", target)
 
     def commit(self) -> None:
@@ -371,8 +385,11 @@ def claim_dir(path: str | Path, cache: str) -> Path:
         return d
     c = d / cache
     if c.exists() or c.is_symlink():
-        raise OutputConflict(f"refusing to use {c} as deltarod's cache: it exists and deltarod did not make it; "
-                             "move it away or choose another folder", c)
+        raise OutputConflict(
+            f"refusing to use {c} as deltarod's cache: it exists and deltarod did not make it; "
+            "move it away or choose another folder",
+            c,
+        )
     created: list[Path] = []
     _mkdirs(d, created)
     try:

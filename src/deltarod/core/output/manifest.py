@@ -37,6 +37,7 @@ class OutputConflict(DeltarodError):
         self.path = None if path is None else str(path)
         self.beside = beside
 
+
 # ------------------------------------------------------------------------------------------- temporaries
 def is_temporary(name: str) -> bool:
     """Whether a file name is one of deltarod's temporaries."""
@@ -138,8 +139,12 @@ def _same(path: Path, entries: list[dict]) -> bool:
 
 
 def _empty_manifest() -> dict:
-    return {"format": FORMAT, "about": "Files deltarod wrote in this folder, with their sizes and SHA-256: deltarod "
-            "replaces or deletes only these, and only while unchanged.", "sets": {}}
+    return {
+        "format": FORMAT,
+        "about": "Files deltarod wrote in this folder, with their sizes and SHA-256: deltarod "
+        "replaces or deletes only these, and only while unchanged.",
+        "sets": {},
+    }
 
 
 def read_manifest(directory: str | Path) -> dict | None:
@@ -150,13 +155,20 @@ def read_manifest(directory: str | Path) -> dict | None:
         return None
     try:
         doc = json.loads(path.read_text())
-        ok = (isinstance(doc, dict) and doc.get("format") == FORMAT and isinstance(doc.get("sets"), dict)
-              and all(isinstance(s, dict) and isinstance(s.get("files"), dict) for s in doc["sets"].values()))
+        ok = (
+            isinstance(doc, dict)
+            and doc.get("format") == FORMAT
+            and isinstance(doc.get("sets"), dict)
+            and all(isinstance(s, dict) and isinstance(s.get("files"), dict) for s in doc["sets"].values())
+        )
     except (OSError, ValueError):
         ok = False
     if not ok or path.is_symlink():
-        raise OutputConflict(f"{path} is not deltarod's list of the files it wrote: deltarod cannot tell its own files "
-                             "there from others, so it writes nothing there (move that file away)", path)
+        raise OutputConflict(
+            f"{path} is not deltarod's list of the files it wrote: deltarod cannot tell its own files "
+            "there from others, so it writes nothing there (move that file away)",
+            path,
+        )
     doc.setdefault("pending", {})
     doc.setdefault("caches", [])
     return doc

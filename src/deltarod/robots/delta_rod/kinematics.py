@@ -106,7 +106,9 @@ def forward_kinematics(params: Params, theta: np.ndarray) -> np.ndarray:
     bad = ~(z2 >= 0)
     if bad.any():
         n = int(np.argmax(bad))
-        raise UnreachableError(f"joint angles {tuple(np.round(theta[n], 6).tolist())} rad at sample {n}: the three legs do not meet", n)
+        raise UnreachableError(
+            f"joint angles {tuple(np.round(theta[n], 6).tolist())} rad at sample {n}: the three legs do not meet", n
+        )
     z = np.sqrt(z2)
     base = c1 + x[:, None] * ex + y[:, None] * ey
     pa, pb = base + z[:, None] * ez, base - z[:, None] * ez
@@ -141,8 +143,12 @@ def leg_geometry(params: Params, p: np.ndarray, theta: np.ndarray, t: np.ndarray
     small = np.abs(st) < 1e-9 * params.a * params.b
     if small.any():
         n, leg = (int(x) for x in np.argwhere(small)[0])
-        raise UnreachableError(f"leg {leg + 1} is singular (upper arm in line with its bars) at sample {n}{_where(t, n)}",
-                               n, None if t is None else float(t[n]), leg + 1)
+        raise UnreachableError(
+            f"leg {leg + 1} is singular (upper arm in line with its bars) at sample {n}{_where(t, n)}",
+            n,
+            None if t is None else float(t[n]),
+            leg + 1,
+        )
     return LegGeometry(s, dB, ddB, st)
 
 
@@ -176,13 +182,15 @@ def joint_motion(params: Params, p: np.ndarray, v: np.ndarray, a: np.ndarray, t:
     dtheta = np.einsum("nij,nj->ni", J, v)  # eq. (18)
     # d/dt of s·(v - dB dtheta) = 0:  |w|^2 + s·a - (s·ddB) dtheta^2 - (s·dB) ddtheta = 0, w = v - dB dtheta
     w = v[:, None, :] - g.dB * dtheta[..., None]
-    ddtheta = (np.einsum("nik,nik->ni", w, w) + np.einsum("nik,nk->ni", g.s, a)
-               - np.einsum("nik,nik->ni", g.s, g.ddB) * dtheta**2) / g.st
+    ddtheta = (
+        np.einsum("nik,nik->ni", w, w) + np.einsum("nik,nk->ni", g.s, a) - np.einsum("nik,nik->ni", g.s, g.ddB) * dtheta**2
+    ) / g.st
     return JointMotion(theta, dtheta, ddtheta, J, g)
 
 
-def platform_motion(params: Params, theta: np.ndarray, dtheta: np.ndarray, ddtheta: np.ndarray,
-                    t: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def platform_motion(
+    params: Params, theta: np.ndarray, dtheta: np.ndarray, ddtheta: np.ndarray, t: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The inverse of :func:`joint_motion`: platform position (N, 3) m by forward kinematics (eq. 1), velocity
     v = J_r^-1 dtheta (N, 3) m/s (eq. 18) and acceleration (N, 3) m/s² from the same rate equation,
     ``s_i · a = (s_i·dB_i) ddtheta_i - |v - dB_i dtheta_i|² + (s_i·ddB_i) dtheta_i²``."""
@@ -368,15 +376,25 @@ def _leg_error(params: Params, p: np.ndarray, n: int, leg: int, t: np.ndarray | 
     b = params.b
     if near - b >= b - far:
         dist = near - b
-        why = (f"out of reach of leg {leg + 1} by {dist:.3g} m: its platform joint is {near:.6g} m from the nearest "
-               f"elbow position, farther than the bars' length b = {b:.6g} m")
+        why = (
+            f"out of reach of leg {leg + 1} by {dist:.3g} m: its platform joint is {near:.6g} m from the nearest "
+            f"elbow position, farther than the bars' length b = {b:.6g} m"
+        )
     else:
         dist = b - far
-        why = (f"out of reach of leg {leg + 1} by {dist:.3g} m: its platform joint is only {far:.6g} m from the "
-               f"farthest elbow position, nearer than the bars' length b = {b:.6g} m")
+        why = (
+            f"out of reach of leg {leg + 1} by {dist:.3g} m: its platform joint is only {far:.6g} m from the "
+            f"farthest elbow position, nearer than the bars' length b = {b:.6g} m"
+        )
     return UnreachableError(
         f"platform position {tuple(np.round(p[n], 6).tolist())} m at sample {n}{_where(t, n)} is {why}",
-        n, None if t is None else float(t[n]), leg + 1, max(dist, 0.0), f"leg {leg + 1}", why)
+        n,
+        None if t is None else float(t[n]),
+        leg + 1,
+        max(dist, 0.0),
+        f"leg {leg + 1}",
+        why,
+    )
 
 
 def _rod_error(params: Params, p: np.ndarray, n: int, t: np.ndarray | None) -> UnreachableError:
@@ -384,17 +402,23 @@ def _rod_error(params: Params, p: np.ndarray, n: int, t: np.ndarray | None) -> U
     length = float(np.linalg.norm(p[n]))
     if length > hi:
         dist = length - hi
-        why = (f"|P| = {length:.6g} m is longer than the rod fully extended, l1 + l2 = {hi:.6g} m, by {dist:.3g} m "
-               "(the two tubes would come apart)")
+        why = (
+            f"|P| = {length:.6g} m is longer than the rod fully extended, l1 + l2 = {hi:.6g} m, by {dist:.3g} m "
+            "(the two tubes would come apart)"
+        )
         head = "the telescopic rod cannot reach the platform"
     else:
         dist = lo - length
-        tube = ("the outer tube (l1) would pass through the platform" if params.l1 >= params.l2
-                else "the inner tube (l2) would come out of the top of the outer one, above O")
+        tube = (
+            "the outer tube (l1) would pass through the platform"
+            if params.l1 >= params.l2
+            else "the inner tube (l2) would come out of the top of the outer one, above O"
+        )
         why = f"|P| = {length:.6g} m is shorter than the longer tube, max(l1, l2) = {lo:.6g} m, by {dist:.3g} m ({tube})"
         head = "the telescopic rod cannot follow the platform"
-    return UnreachableError(f"{head} at sample {n}{_where(t, n)}: {why}", n, None if t is None else float(t[n]),
-                            None, dist, "rod", f"{head}: {why}")
+    return UnreachableError(
+        f"{head} at sample {n}{_where(t, n)}: {why}", n, None if t is None else float(t[n]), None, dist, "rod", f"{head}: {why}"
+    )
 
 
 def check_reach(params: Params, p: np.ndarray, t: np.ndarray | None = None) -> None:

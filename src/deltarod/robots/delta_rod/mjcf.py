@@ -108,8 +108,11 @@ def inertials(params: Params) -> dict[str, Inertial]:
 def closure_sites(params: Params) -> list[tuple[str, str, str]]:
     """(closure name, site on the first body, site on the platform) of the seven point closures, with the
     closure names of :mod:`deltarod.robots.delta_rod.description`."""
-    out = [(f"bar_{i}_{side}_end", f"closure_bar_{i}_{side}_end_a", f"closure_bar_{i}_{side}_end_b")
-           for i in (1, 2, 3) for side, _ in SIDES]
+    out = [
+        (f"bar_{i}_{side}_end", f"closure_bar_{i}_{side}_end_a", f"closure_bar_{i}_{side}_end_b")
+        for i in (1, 2, 3)
+        for side, _ in SIDES
+    ]
     return out + [("rod_end", "closure_rod_end_a", "closure_rod_end_b")]
 
 

@@ -45,7 +45,9 @@ def _rows(x: np.ndarray, what: str = "points") -> np.ndarray:
 def _below(p: np.ndarray) -> None:
     if not np.all(p[:, 2] < 0):
         n = int(np.argmax(~(p[:, 2] < 0)))
-        raise DeltarodError(f"system 2 of the rod needs the platform below the base (z < 0); z = {shown(p[n, 2])} m at sample {n}")
+        raise DeltarodError(
+            f"system 2 of the rod needs the platform below the base (z < 0); z = {shown(p[n, 2])} m at sample {n}"
+        )
 
 
 # ---------------------------------------------------------------------------------------------------- system 1
@@ -127,7 +129,7 @@ def det_jacobian_t1(phi: np.ndarray) -> np.ndarray:
     """det J_t1 (N,) = -l^2 sin(theta) (eq. 22): zero on the z axis (theta = 0) and at l = 0.
     (For the printed eq. 3, whose theta is measured from +z: +l^2 sin(theta), zero at theta = 0 and pi.)"""
     phi = _rows(phi, "Phi")
-    return -phi[:, 0] ** 2 * np.sin(phi[:, 1])
+    return -(phi[:, 0] ** 2) * np.sin(phi[:, 1])
 
 
 def rates_1(p: np.ndarray, v: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -221,9 +223,14 @@ def jacobian_t2_inverse(p: np.ndarray) -> np.ndarray:
     l = np.sqrt(x * x + y * y + z * z)
     qx, qy = x * x + z * z, y * y + z * z
     zero = np.zeros_like(x)
-    return np.stack([np.column_stack([x / l, y / l, z / l]),
-                     np.column_stack([-z / qx, zero, x / qx]),
-                     np.column_stack([zero, -z / qy, y / qy])], axis=1)
+    return np.stack(
+        [
+            np.column_stack([x / l, y / l, z / l]),
+            np.column_stack([-z / qx, zero, x / qx]),
+            np.column_stack([zero, -z / qy, y / qy]),
+        ],
+        axis=1,
+    )
 
 
 def jacobian_t2_printed(phi: np.ndarray, dphi: np.ndarray, z: np.ndarray | None = None) -> np.ndarray:
@@ -242,10 +249,14 @@ def jacobian_t2_printed(phi: np.ndarray, dphi: np.ndarray, z: np.ndarray | None 
     sec2t, sec2p = 1.0 / np.cos(th) ** 2, 1.0 / np.cos(ph) ** 2
     T1 = 1.0 + np.tan(th) ** 2 + np.tan(ph) ** 2
     zero = np.zeros_like(l)
-    return np.stack([np.column_stack([zero, z * sec2t, zero]),
-                     np.column_stack([zero, zero, z * sec2p]),
-                     np.column_stack([2 * l * T1 / T1, -2 * l**2 * sec2t * dth / T1, -2 * l**2 * sec2p * dph / T1])],
-                    axis=1)
+    return np.stack(
+        [
+            np.column_stack([zero, z * sec2t, zero]),
+            np.column_stack([zero, zero, z * sec2p]),
+            np.column_stack([2 * l * T1 / T1, -2 * l**2 * sec2t * dth / T1, -2 * l**2 * sec2p * dph / T1]),
+        ],
+        axis=1,
+    )
 
 
 def det_jacobian_t2(phi: np.ndarray) -> np.ndarray:
@@ -255,7 +266,7 @@ def det_jacobian_t2(phi: np.ndarray) -> np.ndarray:
     phi = _rows(phi, "Phi")
     l, th, ph = phi.T
     c1, c2 = np.cos(th) ** 2, np.cos(ph) ** 2
-    return -l**2 * np.cos(th) * np.cos(ph) / (c1 + c2 - c1 * c2) ** 1.5
+    return -(l**2) * np.cos(th) * np.cos(ph) / (c1 + c2 - c1 * c2) ** 1.5
 
 
 def rates_2(p: np.ndarray, v: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -336,10 +347,12 @@ class SingularityReport:
 
     def summary(self) -> str:
         f = lambda s: "(" + ", ".join(f"{x:.4g}" for x in s) + ")"  # noqa: E731
-        return (f"{self.name}: largest step of (l, theta, phi): system 1 {f(self.steps_1)} (phi at sample {self.at_1}), "
-                f"eq. 15 as printed {f(self.steps_1_printed)} (theta at sample {self.at_1_printed}), "
-                f"system 2 {f(self.steps_2)}; min sin(theta_1) = {self.min_sin_theta_1:.3g} at sample {self.at_min_1}"
-                f"{' (system 1 singular)' if self.singular_1 else ''}; min |det J_t2| = {self.min_det_2:.4g} m^2")
+        return (
+            f"{self.name}: largest step of (l, theta, phi): system 1 {f(self.steps_1)} (phi at sample {self.at_1}), "
+            f"eq. 15 as printed {f(self.steps_1_printed)} (theta at sample {self.at_1_printed}), "
+            f"system 2 {f(self.steps_2)}; min sin(theta_1) = {self.min_sin_theta_1:.3g} at sample {self.at_min_1}"
+            f"{' (system 1 singular)' if self.singular_1 else ''}; min |det J_t2| = {self.min_det_2:.4g} m^2"
+        )
 
 
 def singularity_report(traj) -> SingularityReport:
@@ -348,6 +361,7 @@ def singularity_report(traj) -> SingularityReport:
     ph1 = inverse_1(p)
     ph1p = inverse_1_printed(p)
     ph2 = inverse_2(p)
+
     def steps(ph: np.ndarray) -> tuple[float, float, float]:
         return _max_step(ph[:, 0])[0], _max_step(ph[:, 1])[0], _max_step(ph[:, 2])[0]
 
@@ -356,6 +370,16 @@ def singularity_report(traj) -> SingularityReport:
     k1 = int(np.argmin(sin1))
     _, d1, dd1 = rates_1(p, traj.v, traj.a)
     singular = bool(np.any(ph1[:, 1] == 0.0) or not (np.all(np.isfinite(d1)) and np.all(np.isfinite(dd1))))
-    return SingularityReport(traj.name, s1, _max_step(ph1[:, 2])[1], s1p, _max_step(ph1p[:, 1])[1], s2,
-                             _max_step(ph2[:, 2])[1], float(sin1[k1]), k1, singular,
-                             float(np.min(np.abs(det_jacobian_t2(ph2)))))
+    return SingularityReport(
+        traj.name,
+        s1,
+        _max_step(ph1[:, 2])[1],
+        s1p,
+        _max_step(ph1p[:, 1])[1],
+        s2,
+        _max_step(ph2[:, 2])[1],
+        float(sin1[k1]),
+        k1,
+        singular,
+        float(np.min(np.abs(det_jacobian_t2(ph2)))),
+    )

@@ -89,9 +89,16 @@ def axial_reach(params: Params) -> AxialReach:
         raise DeltarodError(
             f"this robot reaches no point of its axis: its legs reach |z| from {legs_lo:.4g} to {legs_hi:.4g} m there, "
             f"its rod from max(l1, l2) = {rod_lo:.4g} to l1 + l2 = {rod_hi:.4g} m; a standard trajectory cannot be "
-            "placed by the rule (give its centre height and scale, or use a trajectory file)")
-    return AxialReach(-lo, -hi, "legs" if legs_lo > rod_lo else "rod", "legs" if legs_hi < rod_hi else "rod",
-                      (legs_lo, legs_hi), (rod_lo, rod_hi))
+            "placed by the rule (give its centre height and scale, or use a trajectory file)"
+        )
+    return AxialReach(
+        -lo,
+        -hi,
+        "legs" if legs_lo > rod_lo else "rod",
+        "legs" if legs_hi < rod_hi else "rod",
+        (legs_lo, legs_hi),
+        (rod_lo, rod_hi),
+    )
 
 
 _PAPER_AXIS = axial_reach(preset("paper"))
@@ -137,10 +144,18 @@ class Placement:
         return self.waypoints == STANDARD_WAYPOINTS[self.trajectory]
 
     def to_dict(self) -> dict:
-        return {"trajectory": self.trajectory, "centre_z": self.centre_z, "scale": self.scale,
-                "clearance": self.clearance, "required_clearance": self.required, "height_rule": self.height_rule,
-                "scale_rule": self.scale_rule, "paper_waypoints": self.is_paper, "reason": self.reason,
-                "waypoints": [list(w) for w in self.waypoints]}
+        return {
+            "trajectory": self.trajectory,
+            "centre_z": self.centre_z,
+            "scale": self.scale,
+            "clearance": self.clearance,
+            "required_clearance": self.required,
+            "height_rule": self.height_rule,
+            "scale_rule": self.scale_rule,
+            "paper_waypoints": self.is_paper,
+            "reason": self.reason,
+            "waypoints": [list(w) for w in self.waypoints],
+        }
 
 
 def _waypoints(name: str, dz: float, k: float) -> tuple[tuple[float, float, float], ...]:
@@ -180,10 +195,12 @@ def place(name: str, params: Params, centre_z: float | None = None, scale: float
         assert axis is not None  # computed just above whenever the height is the rule's
         dz = _rule_dz(axis)
         height_rule = "proportional"
-        why_z = (f"the paper's z = {PAPER_HEIGHT:g} m lies {100 * PAPER_FRACTION:.1f} % of the way down the paper robot's "
-                 f"reach along its axis (z from {P.top:.4g} to {P.bottom:.4g} m); the same fraction of this robot's "
-                 f"(z from {axis.top:.4g} m, set by its {axis.top_by}, to {axis.bottom:.4g} m, set by its {axis.bottom_by}) "
-                 f"is z = {PAPER_HEIGHT + dz:.4g} m")
+        why_z = (
+            f"the paper's z = {PAPER_HEIGHT:g} m lies {100 * PAPER_FRACTION:.1f} % of the way down the paper robot's "
+            f"reach along its axis (z from {P.top:.4g} to {P.bottom:.4g} m); the same fraction of this robot's "
+            f"(z from {axis.top:.4g} m, set by its {axis.top_by}, to {axis.bottom:.4g} m, set by its {axis.bottom_by}) "
+            f"is z = {PAPER_HEIGHT + dz:.4g} m"
+        )
     else:
         dz = centre_z - PAPER_HEIGHT
         height_rule = "given"
@@ -204,13 +221,16 @@ def place(name: str, params: Params, centre_z: float | None = None, scale: float
                 raise DeltarodError(
                     f"the standard trajectory {name!r} does not fit this robot's workspace at z = {PAPER_HEIGHT + dz:.4g} m "
                     f"with a clearance of {required:.3g} m even at scale {SCALE_STEP:g}; give its centre height and scale, "
-                    "or use a trajectory file")
+                    "or use a trajectory file"
+                )
         what = f"{100 * CLEARANCE_FRACTION:g} % of its axial reach"
-        why_k = (f"scale 1 (the paper's size): every sample keeps at least {required:.3g} m ({what}) from the "
-                 f"workspace's boundary" if scale_rule == "fits" else
-                 f"scale {k:g}: at the paper's size a sample comes within {max(c1, 0.0):.3g} m of the workspace's boundary "
-                 f"(or leaves it), less than the {required:.3g} m ({what}) the rule keeps; {k:g} is the largest scale in "
-                 f"steps of {SCALE_STEP:g} that keeps it")
+        why_k = (
+            f"scale 1 (the paper's size): every sample keeps at least {required:.3g} m ({what}) from the workspace's boundary"
+            if scale_rule == "fits"
+            else f"scale {k:g}: at the paper's size a sample comes within {max(c1, 0.0):.3g} m of the workspace's boundary "
+            f"(or leaves it), less than the {required:.3g} m ({what}) the rule keeps; {k:g} is the largest scale in "
+            f"steps of {SCALE_STEP:g} that keeps it"
+        )
     else:
         k, scale_rule = scale, "given"
         tr = _motion(name, dz, k)
@@ -219,8 +239,10 @@ def place(name: str, params: Params, centre_z: float | None = None, scale: float
     clear = float(kinematics.clearance(params, tr.p).min())
     wp = _waypoints(name, dz, k)
     same = " — the paper's own way-points" if wp == STANDARD_WAYPOINTS[name] else ""
-    reason = (f"{name} placed with its centre (the paper's (0, 0, {PAPER_HEIGHT:g}) m) at (0, 0, {PAPER_HEIGHT + dz:.6g}) m, "
-              f"scale {k:g}{same}: {why_z}; {why_k}. Smallest clearance along it: {clear:.3g} m.")
+    reason = (
+        f"{name} placed with its centre (the paper's (0, 0, {PAPER_HEIGHT:g}) m) at (0, 0, {PAPER_HEIGHT + dz:.6g}) m, "
+        f"scale {k:g}{same}: {why_z}; {why_k}. Smallest clearance along it: {clear:.3g} m."
+    )
     placement = Placement(name, PAPER_HEIGHT + dz, k, clear, required, height_rule, scale_rule, reason, wp)
     return Trajectory(tr.t, tr.p, tr.v, tr.a, name=name, segments=tr.segments, placement=placement)
 
@@ -239,20 +261,25 @@ def resolve(spec: str, params: Params | None = None, centre_z: float | None = No
     if placing:
         if spec in STANDARD_NAMES:
             raise DeltarodError(f"placing trajectory {spec!r} (centre height, scale) needs the robot's parameters")
-        raise DeltarodError(f"trajectory {spec!r}: only a standard trajectory ({', '.join(STANDARD_NAMES)}) is placed "
-                            "with a centre height or scale; a static pose or a file is used as it is")
+        raise DeltarodError(
+            f"trajectory {spec!r}: only a standard trajectory ({', '.join(STANDARD_NAMES)}) is placed "
+            "with a centre height or scale; a static pose or a file is used as it is"
+        )
     if spec in STANDARD_NAMES or spec.startswith("static:"):
         return _checked(standard(spec), params)
     path = Path(spec)
     if not files.exists(path):
-        raise DeltarodError(f"trajectory {shown(spec)}: not a standard trajectory ({', '.join(STANDARD_NAMES)}, static:X,Y,Z) "
-                            "nor an existing file")
+        raise DeltarodError(
+            f"trajectory {shown(spec)}: not a standard trajectory ({', '.join(STANDARD_NAMES)}, static:X,Y,Z) "
+            "nor an existing file"
+        )
     traj = files.read_trajectory(path)
     try:
         return _checked(traj, params)
     except UnreachableError as exc:  # name the file and its line (the header is line 1)
-        raise UnreachableError(f"{path} line {exc.index + 2}: {exc}", exc.index, exc.time, exc.leg, exc.distance,
-                               exc.part, exc.why) from None
+        raise UnreachableError(
+            f"{path} line {exc.index + 2}: {exc}", exc.index, exc.time, exc.leg, exc.distance, exc.part, exc.why
+        ) from None
 
 
 def _checked(traj: Trajectory, params: Params | None) -> Trajectory:
@@ -346,14 +373,22 @@ class Workspace:
     placements: dict
 
     def to_dict(self) -> dict:
-        return {"schema": "deltarod-workspace/1", "params": self.params_name,
-                "z_range": {"top": self.top, "bottom": self.bottom},
-                "axis": {"top": self.axis.top, "bottom": self.axis.bottom, "top_set_by": self.axis.top_by,
-                         "bottom_set_by": self.axis.bottom_by, "legs_abs_z": list(self.axis.legs),
-                         "rod_abs_z": list(self.axis.rod)},
-                "rod": {"min_length": self.rod[0], "max_length": self.rod[1]},
-                "discs": [{"z": float(z), "radius": float(r), "set_by": b} for z, r, b in zip(self.heights, self.radii, self.bounds)],
-                "placements": {k: (v.to_dict() if isinstance(v, Placement) else {"error": v}) for k, v in self.placements.items()}}
+        return {
+            "schema": "deltarod-workspace/1",
+            "params": self.params_name,
+            "z_range": {"top": self.top, "bottom": self.bottom},
+            "axis": {
+                "top": self.axis.top,
+                "bottom": self.axis.bottom,
+                "top_set_by": self.axis.top_by,
+                "bottom_set_by": self.axis.bottom_by,
+                "legs_abs_z": list(self.axis.legs),
+                "rod_abs_z": list(self.axis.rod),
+            },
+            "rod": {"min_length": self.rod[0], "max_length": self.rod[1]},
+            "discs": [{"z": float(z), "radius": float(r), "set_by": b} for z, r, b in zip(self.heights, self.radii, self.bounds)],
+            "placements": {k: (v.to_dict() if isinstance(v, Placement) else {"error": v}) for k, v in self.placements.items()},
+        }
 
 
 def analyse(params: Params, params_name: str = "", rows: int = 11) -> Workspace:
@@ -372,8 +407,17 @@ def analyse(params: Params, params_name: str = "", rows: int = 11) -> Workspace:
     zs |= {pl.centre_z for pl in placements.values() if isinstance(pl, Placement)}
     heights = np.array(sorted(zs, reverse=True))
     discs = [disc_radius(params, float(z)) for z in heights]
-    return Workspace(params_name, axis, top, bottom, kinematics.rod_limits(params), heights,
-                     np.array([d[0] for d in discs]), tuple(d[1] for d in discs), placements)
+    return Workspace(
+        params_name,
+        axis,
+        top,
+        bottom,
+        kinematics.rod_limits(params),
+        heights,
+        np.array([d[0] for d in discs]),
+        tuple(d[1] for d in discs),
+        placements,
+    )
 
 
 def _m(x: float) -> str:
@@ -384,28 +428,43 @@ def table(ws: Workspace) -> str:
     """The workspace as Markdown: the ranges, the disc at each height, the placements."""
     lo, hi = ws.rod
     a = ws.axis
-    lines = [f"# Workspace of `{ws.params_name}`" if ws.params_name else "# Workspace", "",
-             "| quantity | value |", "|---|---|",
-             f"| z range of the workspace (below the base) | {_m(ws.top)} to {_m(ws.bottom)} m |",
-             f"| reach along the axis (x = y = 0) | z from {_m(a.top)} m (set by the {a.top_by}) "
-             f"to {_m(a.bottom)} m (set by the {a.bottom_by}) |",
-             f"| legs alone, on the axis | \\|z\\| from {_m(a.legs[0])} to {_m(a.legs[1])} m |",
-             f"| the rod's limits | max(l1, l2) = {_m(lo)} m <= \\|P\\| <= l1 + l2 = {_m(hi)} m "
-             "(the outer tube may not pass the platform, the inner may not leave the outer) |",
-             "", "## The largest horizontal disc reachable at each height", "",
-             "Centred on the axis, every point of it reachable; over the reach along the axis (above and below it the "
-             "axis point itself is out of reach: no disc).", "",
-             "| z (m) | disc radius (m) | set by |", "|---|---|---|"]
+    lines = [
+        f"# Workspace of `{ws.params_name}`" if ws.params_name else "# Workspace",
+        "",
+        "| quantity | value |",
+        "|---|---|",
+        f"| z range of the workspace (below the base) | {_m(ws.top)} to {_m(ws.bottom)} m |",
+        f"| reach along the axis (x = y = 0) | z from {_m(a.top)} m (set by the {a.top_by}) "
+        f"to {_m(a.bottom)} m (set by the {a.bottom_by}) |",
+        f"| legs alone, on the axis | \\|z\\| from {_m(a.legs[0])} to {_m(a.legs[1])} m |",
+        f"| the rod's limits | max(l1, l2) = {_m(lo)} m <= \\|P\\| <= l1 + l2 = {_m(hi)} m "
+        "(the outer tube may not pass the platform, the inner may not leave the outer) |",
+        "",
+        "## The largest horizontal disc reachable at each height",
+        "",
+        "Centred on the axis, every point of it reachable; over the reach along the axis (above and below it the "
+        "axis point itself is out of reach: no disc).",
+        "",
+        "| z (m) | disc radius (m) | set by |",
+        "|---|---|---|",
+    ]
     placed = {round(pl.centre_z, 12) for pl in ws.placements.values() if isinstance(pl, Placement)}
     for z, r, b in zip(ws.heights, ws.radii, ws.bounds):
         mark = " (a placement height)" if round(float(z), 12) in placed else ""
         lines.append(f"| {_m(z)}{mark} | {_m(r)} | {b} |")
-    lines += ["", "## Where the standard trajectories are placed", "",
-              "| trajectory | centre z (m) | scale | clearance (m) | height | scale rule |", "|---|---|---|---|---|---|"]
+    lines += [
+        "",
+        "## Where the standard trajectories are placed",
+        "",
+        "| trajectory | centre z (m) | scale | clearance (m) | height | scale rule |",
+        "|---|---|---|---|---|---|",
+    ]
     why = []
     for name, pl in ws.placements.items():
         if isinstance(pl, Placement):
-            lines.append(f"| {name} | {pl.centre_z:.6g} | {pl.scale:g} | {pl.clearance:.3g} | {pl.height_rule} | {pl.scale_rule} |")
+            lines.append(
+                f"| {name} | {pl.centre_z:.6g} | {pl.scale:g} | {pl.clearance:.3g} | {pl.height_rule} | {pl.scale_rule} |"
+            )
             why.append(f"- {pl.reason}")
         else:
             lines.append(f"| {name} | — | — | — | not placed | |")
