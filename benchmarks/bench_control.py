@@ -12,7 +12,6 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).parent))
 
 from common import long_gate, machine  # noqa: E402
-
 from deltarod import preset  # noqa: E402
 from deltarod.analysis import control
 

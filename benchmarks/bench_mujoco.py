@@ -12,10 +12,10 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).parent))
 
 from common import best_of, machine  # noqa: E402
-
 from deltarod import preset  # noqa: E402
 from deltarod.core import trajectories
-from deltarod.models import mujoco_reference as MR, reference
+from deltarod.models import mujoco_reference as MR
+from deltarod.models import reference
 
 
 def main() -> None:

@@ -16,8 +16,8 @@ import numpy as np
 
 from deltarod import preset
 from deltarod.core import trajectories
-from deltarod.models import paper_model as pm
 from deltarod.core.trajectories import Trajectory
+from deltarod.models import paper_model as pm
 
 
 def long_trajectory(seconds: float) -> Trajectory:

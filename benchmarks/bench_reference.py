@@ -14,7 +14,6 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).parent))
 
 from common import best_of, long_gate, machine  # noqa: E402
-
 from deltarod import preset  # noqa: E402
 from deltarod.core import files, trajectories
 from deltarod.models import reference

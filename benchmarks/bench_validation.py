@@ -13,7 +13,6 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).parent))
 
 from common import machine  # noqa: E402
-
 from deltarod.reporting import campaign  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]

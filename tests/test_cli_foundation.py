@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from deltarod.cli import main
 from deltarod.core import files, params, trajectories
 from deltarod.robots.delta_rod import kinematics
-from deltarod.cli import main
 
 JOINT_HEADER = "t,theta1,theta2,theta3,dtheta1,dtheta2,dtheta3,ddtheta1,ddtheta2,ddtheta3"  # docs/specification.md
 TRAJ_HEADER = "t,x,y,z,vx,vy,vz,ax,ay,az"  # docs/specification.md

@@ -8,10 +8,10 @@ import numpy as np
 from click.testing import CliRunner
 
 from deltarod import preset
-from deltarod.core import files, trajectories
-from deltarod.models import paper_model, reference
 from deltarod.cli import main
+from deltarod.core import files, trajectories
 from deltarod.core.terms import read_terms
+from deltarod.models import paper_model, reference
 
 
 def test_torques_paper_model_with_fix(tmp_path):

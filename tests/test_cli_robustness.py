@@ -15,17 +15,17 @@ import subprocess
 import sys
 import textwrap
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import pytest
 from click.testing import CliRunner
 
 import safety
-from deltarod.core import files, params, trajectories
 from deltarod.cli import main
+from deltarod.core import files, params, trajectories
 
 TRAJ_HEADER = ",".join(files.TRAJECTORY_COLUMNS)
 

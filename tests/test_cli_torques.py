@@ -6,10 +6,10 @@ import numpy as np
 from click.testing import CliRunner
 
 from deltarod import preset
-from deltarod.core import files, trajectories
-from deltarod.models import reference
 from deltarod.cli import main
+from deltarod.core import files, trajectories
 from deltarod.core.terms import read_terms
+from deltarod.models import reference
 
 
 def test_torques_reference_files(tmp_path):

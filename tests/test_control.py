@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from deltarod import preset
-from deltarod.core import trajectories
 from deltarod.analysis import control
+from deltarod.core import trajectories
 from deltarod.core.errors import DeltarodError
 
 

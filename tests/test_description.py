@@ -12,9 +12,9 @@ import pytest
 import yourdfpy
 
 from deltarod import preset
-from deltarod.robots.delta_rod import description
-from deltarod.models import reference
 from deltarod.core.errors import DeltarodError
+from deltarod.models import reference
+from deltarod.robots.delta_rod import description
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -33,17 +33,17 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from deltarod.core import params, trajectories
-from deltarod.robots.delta_rod import kinematics
-from deltarod.models import checks, paper_model, reference
-from deltarod.analysis import control, logs, measured, studies
 from deltarod import viz
+from deltarod.analysis import control, logs, measured, studies
 from deltarod.analysis import identification as I
-from deltarod.core.errors import DeltarodError, UnreachableError
 from deltarod.analysis.excitation import leg_margins
+from deltarod.core import params, trajectories
+from deltarod.core.errors import DeltarodError, UnreachableError
 from deltarod.core.params import Params
 from deltarod.core.terms import TERM_NAMES, TorqueTerms
 from deltarod.core.trajectories import Trajectory
+from deltarod.models import checks, paper_model, reference
+from deltarod.robots.delta_rod import kinematics
 
 #: Examples per test scale with the profile's max_examples (100 in ``ci``, 2000 in ``long``).
 SCALE = settings().max_examples / 100

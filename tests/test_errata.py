@@ -10,10 +10,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from deltarod.core import params, trajectories
-from deltarod.robots.delta_rod import kinematics, rod
-from deltarod.models import paper_model
 from deltarod.analysis import excitation, identification
+from deltarod.core import params, trajectories
+from deltarod.models import paper_model
+from deltarod.robots.delta_rod import kinematics, rod
 
 SETTINGS = settings(derandomize=True, max_examples=60, deadline=None)
 

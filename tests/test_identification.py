@@ -12,15 +12,15 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+import deltarod
 from deltarod.analysis import excitation as X
 from deltarod.analysis import identification as I
-from deltarod.reporting import identification as identification_report
-import deltarod
 from deltarod.core import params, trajectories
-from deltarod.robots.delta_rod import kinematics
-from deltarod.models import paper_model
-from deltarod.core.params import preset
 from deltarod.core.errors import DeltarodError
+from deltarod.core.params import preset
+from deltarod.models import paper_model
+from deltarod.reporting import identification as identification_report
+from deltarod.robots.delta_rod import kinematics
 
 NOISE = 0.05  # N·m, std of the torque noise
 

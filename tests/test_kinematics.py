@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from deltarod.robots.delta_rod import kinematics as K
 from deltarod.core import trajectories
 from deltarod.core.errors import DeltarodError, UnreachableError
+from deltarod.robots.delta_rod import kinematics as K
 
 H = 1e-3  # trajectory sample step, s
 

@@ -12,16 +12,17 @@ import time
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from deltarod import viz
-from deltarod.core import limits, params, trajectories
-from deltarod.robots.delta_rod import kinematics
-from deltarod.models import paper_model, reference
 from deltarod.analysis import logs, studies
 from deltarod.cli import main
+from deltarod.core import limits, params, trajectories
 from deltarod.core.errors import DeltarodError, NonFiniteError, SizeError, UnreachableError, number, require_finite, shown
 from deltarod.core.trajectories import Trajectory
+from deltarod.models import paper_model, reference
+from deltarod.robots.delta_rod import kinematics
 
 PAPER = params.preset("paper")
 HAS_MUJOCO = importlib.util.find_spec("mujoco") is not None

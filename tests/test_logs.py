@@ -13,15 +13,15 @@ import pytest
 from click.testing import CliRunner
 
 import browser
-from deltarod.core import figures, files, params, trajectories
-from deltarod.robots.delta_rod import kinematics
-from deltarod.models import reference
 from deltarod.analysis import filters, logs, measured
-from deltarod.reporting import measured_report
 from deltarod.cli.measured import parse_kt, synthetic_log, validate_measured
-from deltarod.core.trajectories import at_times
+from deltarod.core import figures, files, params, trajectories
 from deltarod.core.errors import DeltarodError
 from deltarod.core.terms import TERM_NAMES, read_terms
+from deltarod.core.trajectories import at_times
+from deltarod.models import reference
+from deltarod.reporting import measured_report
+from deltarod.robots.delta_rod import kinematics
 
 CLI = click.Group(commands={"validate-measured": validate_measured, "synthetic-log": synthetic_log})
 PRESETS = ("paper", "paper-identified")

@@ -18,13 +18,13 @@ import pinocchio as pin  # noqa: E402
 from click.testing import CliRunner  # noqa: E402
 
 from deltarod import preset  # noqa: E402
-from deltarod.core import files, trajectories
-from deltarod.robots.delta_rod import description, mjcf
-from deltarod.models import reference
-from deltarod.models import mujoco_reference as MR  # noqa: E402
 from deltarod.cli import main  # noqa: E402
+from deltarod.core import files, trajectories
 from deltarod.core.errors import DeltarodError  # noqa: E402
 from deltarod.core.terms import TERM_NAMES, read_terms  # noqa: E402
+from deltarod.models import mujoco_reference as MR  # noqa: E402
+from deltarod.models import reference
+from deltarod.robots.delta_rod import description, mjcf
 
 SETS = ("paper", "paper-identified")
 NAMES = trajectories.STANDARD_NAMES

@@ -22,14 +22,13 @@ import pytest
 from click.testing import CliRunner
 
 import safety
-from deltarod.core import figures, files, output, params, signals, trajectories
-from deltarod.robots.delta_rod import description
 from deltarod.analysis import studies
-from deltarod.reporting import study_report
-from deltarod.reporting import campaign, report
 from deltarod.cli import main
+from deltarod.core import figures, files, output, params, signals, trajectories
 from deltarod.core.errors import DeltarodError
 from deltarod.core.output import MANIFEST, OutputConflict
+from deltarod.reporting import campaign, report, study_report
+from deltarod.robots.delta_rod import description
 
 SRC = str(Path(__file__).resolve().parents[1] / "src")
 

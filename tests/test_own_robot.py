@@ -9,22 +9,22 @@ import json
 import math
 import re
 import shlex
-import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from deltarod.core import files, params
-from deltarod.robots.delta_rod import description, kinematics as K, mjcf, workspace
-from deltarod.models import paper_model, reference
 from deltarod.analysis import identification as I
-from deltarod.core import trajectories
 from deltarod.cli import main
+from deltarod.core import files, params, trajectories
 from deltarod.core.errors import DeltarodError, UnreachableError
 from deltarod.core.terms import TERM_NAMES
+from deltarod.models import paper_model, reference
+from deltarod.robots.delta_rod import description, mjcf, workspace
+from deltarod.robots.delta_rod import kinematics as K
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ROOT / "validation" / "small-delta.yaml"

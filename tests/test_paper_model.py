@@ -10,11 +10,12 @@ import pytest
 
 from deltarod import preset
 from deltarod.core import trajectories
-from deltarod.robots.delta_rod import kinematics, rod
-from deltarod.models import paper_model as pm, reference
 from deltarod.core.errors import DeltarodError, UnreachableError
 from deltarod.core.terms import TERM_NAMES
 from deltarod.core.trajectories import Trajectory
+from deltarod.models import paper_model as pm
+from deltarod.models import reference
+from deltarod.robots.delta_rod import kinematics, rod
 
 PARAM_SETS = ("paper", "paper-identified")
 TRAJS = ("gate", "line", "line-axis")

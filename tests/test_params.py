@@ -8,8 +8,8 @@ import re
 import pytest
 
 from deltarod.core import params, trajectories
-from deltarod.robots.delta_rod import kinematics
 from deltarod.core.errors import DeltarodError, UnreachableError
+from deltarod.robots.delta_rod import kinematics
 
 # The specification's table, typed in from docs/specification.md (not read from the library).
 SPEC_PAPER = {

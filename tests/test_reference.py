@@ -9,11 +9,11 @@ import pytest
 
 from deltarod import preset
 from deltarod.core import trajectories
-from deltarod.robots.delta_rod import kinematics
-from deltarod.models import checks, reference
-from deltarod.models import closed_loop as CL
 from deltarod.core.errors import UnreachableError
 from deltarod.core.trajectories import Trajectory
+from deltarod.models import checks, reference
+from deltarod.models import closed_loop as CL
+from deltarod.robots.delta_rod import kinematics
 
 SETS = ("paper", "paper-identified")
 NAMES = trajectories.STANDARD_NAMES

@@ -12,14 +12,14 @@ import pytest
 from click.testing import CliRunner
 
 import browser
-from deltarod.core import files
-from deltarod.models import checks
 from deltarod.analysis import compare
+from deltarod.cli import main
+from deltarod.core import files
 from deltarod.core import params as params_mod
+from deltarod.core.terms import TERM_NAMES, read_terms
+from deltarod.models import checks
 from deltarod.reporting import campaign, report
 from deltarod.robots.delta_rod.workspace import resolve
-from deltarod.cli import main
-from deltarod.core.terms import TERM_NAMES, read_terms
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from deltarod.core import trajectories
-from deltarod.robots.delta_rod import rod
 from deltarod.core.errors import DeltarodError
+from deltarod.robots.delta_rod import rod
 
 RNG = np.random.default_rng(20220320)
 # points below the base, the z axis included

@@ -18,9 +18,9 @@ from click.testing import CliRunner
 
 from deltarod.analysis import studies
 from deltarod.cli.studies import study
-from deltarod.reporting import study_report
 from deltarod.core.errors import DeltarodError
 from deltarod.core.terms import TERM_NAMES
+from deltarod.reporting import study_report
 
 # x in {-0.5, 0, 0.5}, y = 0; z = -1.15: beyond the rod (l1 + l2 = 1.123 m); z = -0.75: reachable;
 # z = -0.35: out of reach of the legs, and on the axis nearer O than the rod's shortest length (max(l1, l2) =

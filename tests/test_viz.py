@@ -25,9 +25,9 @@ import umsgpack
 from click.testing import CliRunner
 
 from deltarod import DeltarodError, preset, viz
+from deltarod.cli import main
 from deltarod.core import trajectories
 from deltarod.models import reference
-from deltarod.cli import main
 
 CHROMIUM = Path("/usr/bin/chromium")
 # meshcat's server module, imported with meshcat, still imports pyzmq's old event loop

@@ -9,12 +9,14 @@ import math
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from deltarod.core import params, trajectories
-from deltarod.robots.delta_rod import kinematics as K, workspace as W
 from deltarod.cli import main
+from deltarod.core import params, trajectories
 from deltarod.core.errors import DeltarodError, UnreachableError
+from deltarod.robots.delta_rod import kinematics as K
+from deltarod.robots.delta_rod import workspace as W
 
 SETTINGS = settings(derandomize=True, database=None, max_examples=40, deadline=None)
 

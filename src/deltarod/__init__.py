@@ -6,8 +6,10 @@ The exact reference (URDF tree + loop closures, Pinocchio) against the model of 
 from importlib.metadata import PackageNotFoundError, version
 
 from .core.errors import DeltarodError, UnreachableError
-from .core.params import Params, load as load_params, preset
-from .core.trajectories import Trajectory, standard as standard_trajectory
+from .core.params import Params, preset
+from .core.params import load as load_params
+from .core.trajectories import Trajectory
+from .core.trajectories import standard as standard_trajectory
 
 try:
     __version__ = version("deltarod")

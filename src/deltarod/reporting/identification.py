@@ -6,13 +6,14 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
 from ..analysis.identification import Identification, Verification, base_table, estimate_table, to_params
-from ..core import figures, files, params as P
+from ..core import figures, files
+from ..core import params as P
 from ..core.errors import DeltarodError
 from ..core.figures import LEG_COLORS, plt
 from ..core.params import Params

@@ -20,7 +20,9 @@ from ..core.figures import LEG_COLORS, plt
 from ..core.params import DESCRIPTIONS
 from ..core.terms import TERM_NAMES
 from . import plots
-from .tables import fmt as _fmt, html_table, md_table as _md_table, page
+from .tables import fmt as _fmt
+from .tables import html_table, page
+from .tables import md_table as _md_table
 
 
 # ------------------------------------------------------------------------------------------- figures

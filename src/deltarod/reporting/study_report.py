@@ -8,9 +8,9 @@ import concurrent.futures as cf
 import json
 import math
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Mapping, Sequence
 
 import numpy as np
 from matplotlib.colors import ListedColormap
@@ -18,7 +18,8 @@ from matplotlib.patches import Patch, Rectangle
 
 from ..analysis import studies
 from ..analysis.studies import RESULT_TERMS, RUNG_LABELS, RUNGS, STATUSES, Collected, Study, Table
-from ..core import files, params as params_mod
+from ..core import files
+from ..core import params as params_mod
 from ..core.figures import plt, save
 from ..models import paper_model
 

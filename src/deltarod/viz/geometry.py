@@ -3,8 +3,8 @@ the world transform of every link and the points of every loop closure, by Pinoc
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import meshcat
 import numpy as np

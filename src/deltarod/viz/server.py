@@ -13,8 +13,9 @@ import sys
 import tempfile
 import time
 import typing
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 from urllib.parse import urlparse
 
 import meshcat
@@ -46,7 +47,7 @@ class Server:
         self._sockets: list = []
 
     # -- life cycle
-    def start(self) -> "Server":
+    def start(self) -> Server:
         if self.proc is not None:
             return self
         self._log = tempfile.TemporaryFile()
@@ -125,7 +126,7 @@ class Server:
             self._log = None
         atexit.unregister(self.close)
 
-    def __enter__(self) -> "Server":
+    def __enter__(self) -> Server:
         return self.start()
 
     def __exit__(self, *exc) -> None:

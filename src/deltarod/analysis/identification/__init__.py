@@ -39,7 +39,6 @@ and its figures are written by :mod:`deltarod.reporting.identification`.
 
 from __future__ import annotations
 
-from .steps import Identification, Step, Verification, base_table, estimate_table, identify, to_params, verify
 from .fitting import BaseParameter, Fit, conditioning, least_squares
 from .measurements import (
     MEASUREMENT_COLUMNS,
@@ -65,6 +64,7 @@ from .parameters import (
     parameter_values,
 )
 from .regressors import Regressor, eq45_K, regressor, rod_regressor_xi, xi_map
+from .steps import Identification, Step, Verification, base_table, estimate_table, identify, to_params, verify
 
 __all__ = [
     "BaseParameter",

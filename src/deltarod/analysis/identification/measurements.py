@@ -4,15 +4,15 @@ quantisation), the measurement CSV, and a robot's joint log read as a measuremen
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
 from ...core import files, limits
 from ...core.errors import DeltarodError, shown
-from ...core.params import preset, Params
+from ...core.params import Params, preset
 from ...core.trajectories import Trajectory
 from ...models import reference
 from ...robots.delta_rod import kinematics

@@ -3,10 +3,12 @@ model with its switches, or the exact model, ``reference``)."""
 
 from __future__ import annotations
 
-from typing import Iterable
+from collections.abc import Iterable
 
 from ...core.errors import DeltarodError
-from ...core.params import DESCRIPTIONS as _PARAM_DESCRIPTIONS, UNITS as _PARAM_UNITS, Params
+from ...core.params import DESCRIPTIONS as _PARAM_DESCRIPTIONS
+from ...core.params import UNITS as _PARAM_UNITS
+from ...core.params import Params
 from ...models import paper_model, registry
 
 #: Every parameter the models are linear in, in table order.

@@ -3,8 +3,8 @@ rod's regressor in the paper's xi-space (eqs. 44-45)."""
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -12,7 +12,8 @@ from ...core.errors import DeltarodError
 from ...core.params import Params
 from ...core.trajectories import Trajectory
 from ...models import paper_model
-from ...robots.delta_rod import kinematics, rod as rodkin
+from ...robots.delta_rod import kinematics
+from ...robots.delta_rod import rod as rodkin
 from .parameters import PARAMETERS, model_label, parameter_names
 
 
@@ -31,7 +32,7 @@ class Regressor:
         """(3N, p): rows sample by sample, legs 1-3 within a sample (as ``tau.reshape(-1)``)."""
         return self.columns.reshape(-1, len(self.names))
 
-    def select(self, names: Sequence[str]) -> "Regressor":
+    def select(self, names: Sequence[str]) -> Regressor:
         missing = [n for n in names if n not in self.names]
         if missing:
             raise DeltarodError(f"the {model_label(self.fix)} model has no parameter(s) {', '.join(missing)}")

@@ -4,18 +4,19 @@ on another measurement (the paper's Figure 13) and the tables of estimates and b
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
-from typing import Iterable, Mapping
 
 import numpy as np
 
 from ...core.errors import DeltarodError
-from ...core.params import UNITS as _PARAM_UNITS, Params, arm_inertia
+from ...core.params import UNITS as _PARAM_UNITS
+from ...core.params import Params, arm_inertia
 from ...core.trajectories import Trajectory
 from ...models import paper_model
 from .fitting import Fit, least_squares, with_extra_cov
 from .measurements import Measurement
-from .parameters import POSITIVE, PARAMETERS, UNITS, model_label, parameter_names, parameter_values
+from .parameters import PARAMETERS, POSITIVE, UNITS, model_label, parameter_names, parameter_values
 from .regressors import Regressor, regressor, rod_regressor_xi, xi_map
 
 

@@ -11,13 +11,15 @@ import json
 import os
 import socket
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
-from ...core import params as params_mod, trajectories
+from ...core import params as params_mod
+from ...core import trajectories
 from ...core.errors import DeltarodError, UnreachableError
 from ...core.params import Params
 from ...core.terms import TERM_NAMES
@@ -73,7 +75,7 @@ class Case:
         }
 
     @classmethod
-    def from_dict(cls, d: Mapping) -> "Case":
+    def from_dict(cls, d: Mapping) -> Case:
         if d.get("schema") != CASE_SCHEMA:
             raise DeltarodError(f"not a study case of schema {CASE_SCHEMA}: {d.get('schema')!r}")
         tr = d["trajectory"]
@@ -147,7 +149,7 @@ class CaseResult:
         }
 
     @classmethod
-    def from_dict(cls, d: Mapping) -> "CaseResult":
+    def from_dict(cls, d: Mapping) -> CaseResult:
         if list(d["rungs"]) != list(RUNG_LABELS) or list(d["terms"]) != list(RESULT_TERMS):
             raise DeltarodError(f"case {d.get('key')}: stored with other rungs or terms")
         R, T = len(RUNGS), len(RESULT_TERMS)

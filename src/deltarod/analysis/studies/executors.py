@@ -6,8 +6,7 @@ import concurrent.futures as cf
 import contextlib
 import multiprocessing as mp
 import os
-from typing import Iterator, Mapping
-
+from collections.abc import Iterator, Mapping
 from multiprocessing import forkserver
 
 from ...core import optional

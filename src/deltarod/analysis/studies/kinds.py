@@ -6,16 +6,19 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
-from ...core import limits, params as params_mod, trajectories
+from ...core import limits, trajectories
+from ...core import params as params_mod
 from ...core.errors import DeltarodError, shown
 from ...core.params import Params
-from ...robots.delta_rod import kinematics, workspace as workspace_mod
+from ...robots.delta_rod import kinematics
+from ...robots.delta_rod import workspace as workspace_mod
 from .cases import Case
 
 SCHEMA = "deltarod-study/1"
@@ -67,7 +70,7 @@ class Axis:
         return f"{self.start:g}" if self.count == 1 else f"{self.start:g}:{self.stop:g}:{self.count}"
 
 
-def parse_axis(name: str, spec: "str | Axis | float | Sequence") -> Axis:
+def parse_axis(name: str, spec: str | Axis | float | Sequence) -> Axis:
     """An :class:`Axis` from ``"START:STOP:COUNT"``, a single number ``"VALUE"``, a number, or a
     (start, stop, count) triple. Raises :class:`DeltarodError` naming the axis."""
     if isinstance(spec, Axis):
@@ -96,7 +99,7 @@ def parse_axis(name: str, spec: "str | Axis | float | Sequence") -> Axis:
     raise DeltarodError(f"{name}: expected START:STOP:COUNT or one number, got {shown(spec)}")
 
 
-def parse_param_axis(spec: "str | Axis") -> Axis:
+def parse_param_axis(spec: str | Axis) -> Axis:
     """A sweep axis from ``"NAME=START:STOP:COUNT"`` (or ``"NAME=VALUE"``); NAME any Params key but alpha_deg."""
     if isinstance(spec, Axis):
         name, axis = spec.name, spec
@@ -159,7 +162,7 @@ def _standard_motion(
 
 
 def workspace(
-    params: "str | Path | Params" = "paper",
+    params: str | Path | Params = "paper",
     x=DEFAULT_X,
     y=DEFAULT_Y,
     z=DEFAULT_Z,
@@ -235,7 +238,7 @@ def _factor_list(factors) -> tuple[float, ...]:
 
 
 def speed(
-    params: "str | Path | Params" = "paper",
+    params: str | Path | Params = "paper",
     trajectory: str = "gate",
     factors=DEFAULT_FACTORS,
     centre_z: float | None = None,
@@ -270,8 +273,8 @@ def speed(
 
 
 def sweep(
-    params: "str | Path | Params" = "paper",
-    changes: "Sequence[str | Axis] | str" = ("m_p=0:0.4:5",),
+    params: str | Path | Params = "paper",
+    changes: Sequence[str | Axis] | str = ("m_p=0:0.4:5",),
     trajectory: str = "gate",
     centre_z: float | None = None,
     scale: float | None = None,

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Mapping
 
 import numpy as np
 
@@ -92,7 +92,7 @@ def _read_case_file(path: Path) -> dict | None:
     return d if isinstance(d, dict) else None
 
 
-def _stored_result(d: dict | None, key: str) -> "CaseResult | None":
+def _stored_result(d: dict | None, key: str) -> CaseResult | None:
     """The result of a stored case file, or None if it is not a whole case of this code's shape (stale or
     corrupt: it is computed again)."""
     if d is None or d.get("key") != key or d.get("status") not in STATUSES:

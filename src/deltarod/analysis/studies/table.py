@@ -4,9 +4,9 @@ without pyarrow) and read back."""
 from __future__ import annotations
 
 import csv
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Mapping
 
 import numpy as np
 
@@ -33,14 +33,14 @@ class Table:
     def names(self) -> list[str]:
         return list(self.columns)
 
-    def where(self, **equal) -> "Table":
+    def where(self, **equal) -> Table:
         """Rows whose columns equal the given values, e.g. ``table.where(rung="paper", term="total")``."""
         mask = np.ones(len(self), dtype=bool)
         for k, v in equal.items():
             mask &= self.columns[k] == v
         return Table({k: c[mask] for k, c in self.columns.items()})
 
-    def equals(self, other: "Table") -> bool:
+    def equals(self, other: Table) -> bool:
         """Same columns, same values (NaN equal to NaN)."""
         if self.names != other.names or len(self) != len(other):
             return False

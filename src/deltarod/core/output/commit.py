@@ -11,8 +11,8 @@ import errno
 import os
 import shutil
 import sys
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Callable, Iterator
 
 from ..errors import DeltarodError
 from ..signals import deferred
@@ -31,7 +31,7 @@ from .manifest import (
 )
 
 _building: contextvars.ContextVar[tuple[str, ...]] = contextvars.ContextVar("deltarod_output_building", default=())
-_current_set: contextvars.ContextVar["_Set | None"] = contextvars.ContextVar("deltarod_output_set", default=None)
+_current_set: contextvars.ContextVar[_Set | None] = contextvars.ContextVar("deltarod_output_set", default=None)
 
 
 # ----------------------------------------------------------------------------------------------- commits
