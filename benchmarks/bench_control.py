@@ -25,7 +25,8 @@ def main() -> None:
         r = control.simulate(plant, traj, ff)
         dt = time.perf_counter() - t0
         print(
-            f"feedforward {ff:<6}: {traj.duration:.1f} s simulated in {dt:.2f} s wall -> {dt / traj.duration:.3f} s per simulated s "
+            f"feedforward {ff:<6}: {traj.duration:.1f} s simulated in {dt:.2f} s wall -> "
+            f"{dt / traj.duration:.3f} s per simulated s "
             f"(1 kHz control, plant step 1 ms RK4); closure residual {r.residual.max():.1e} m"
         )
 

@@ -78,8 +78,8 @@ def main() -> None:
                 call = lambda t, f=fix: pm.torques(params, t, f, rod=False)  # noqa: E731
             else:
                 call = lambda t, f=fix, g=fn: g(params, t, f)  # noqa: E731
-            long_s = best_of(lambda: call(tr), args.repeat)
-            one_s = median_call(lambda: call(one), args.calls)
+            long_s = best_of(lambda c=call: c(tr), args.repeat)
+            one_s = median_call(lambda c=call: c(one), args.calls)
             print(f"{name:<28}{label:<10}{long_s / n * 1e6:>17.3f} µs{one_s * 1e6:>21.2f} µs")
 
 

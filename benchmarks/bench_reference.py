@@ -25,9 +25,9 @@ def main() -> None:
     print(f"threads for batched rnea: {ref.threads}")
     for traj in (trajectories.standard("gate"), long_gate(60.0)):
         n = len(traj)
-        t_states = best_of(lambda: ref.states(traj))
-        t_tau = best_of(lambda: ref.torques(traj))
-        t_terms = best_of(lambda: ref.terms(traj), repeat=3)
+        t_states = best_of(lambda tr=traj: ref.states(tr))
+        t_tau = best_of(lambda tr=traj: ref.torques(tr))
+        t_terms = best_of(lambda tr=traj: ref.terms(tr), repeat=3)
         print(
             f"{traj.name:>10}: {n} samples | states {t_states / n * 1e6:.2f} µs/sample | "
             f"torques (states + rnea + projection) {t_tau / n * 1e6:.2f} µs/sample | all terms {t_terms / n * 1e6:.2f} µs/sample"

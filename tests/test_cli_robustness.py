@@ -772,8 +772,9 @@ def test_warnings_are_shown_after_a_success_one_line_each(tmp_path, monkeypatch)
     real = kinematics.trajectory_joints
 
     def noisy(prm, tr):
-        warnings.warn("something to know", RuntimeWarning)
-        warnings.warn("something to know", RuntimeWarning)
+        warnings.warn("something to know", RuntimeWarning, stacklevel=1)
+        # the same text from a second line: the filters record both, the CLI shows it once
+        warnings.warn("something to know", RuntimeWarning, stacklevel=1)
         return real(prm, tr)
 
     monkeypatch.setattr(kinematics, "trajectory_joints", noisy)

@@ -41,7 +41,8 @@ def test_eq6_gives_C_i_and_eq11_adds_r_again(x, y, z):
         t1 = -theta[i]
         sin3_sq = 1.0 - (pv / b) ** 2  # eq. (8)
 
-        def eq11(q: float) -> float:  # eq. (11) with sin²θ_3i, for a given u-coordinate q
+        def eq11(q: float, pw: float = pw, t1: float = t1, sin3_sq: float = sin3_sq) -> float:
+            # eq. (11) with sin²θ_3i, for a given u-coordinate q (this leg's pw, θ_1i and sin²θ_3i)
             return q * q + pw * pw + a * a - 2 * a * q * math.cos(t1) - 2 * a * pw * math.sin(t1) - b * b * sin3_sq
 
         assert abs(eq11(pu)) < 1e-12

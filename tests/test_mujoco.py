@@ -19,12 +19,12 @@ from click.testing import CliRunner  # noqa: E402
 
 from deltarod import preset  # noqa: E402
 from deltarod.cli import main  # noqa: E402
-from deltarod.core import files, trajectories
+from deltarod.core import files, trajectories  # noqa: E402
 from deltarod.core.errors import DeltarodError  # noqa: E402
 from deltarod.core.terms import TERM_NAMES, read_terms  # noqa: E402
 from deltarod.models import mujoco_reference as MR  # noqa: E402
-from deltarod.models import reference
-from deltarod.robots.delta_rod import description, mjcf
+from deltarod.models import reference  # noqa: E402
+from deltarod.robots.delta_rod import description, mjcf  # noqa: E402
 
 SETS = ("paper", "paper-identified")
 NAMES = trajectories.STANDARD_NAMES

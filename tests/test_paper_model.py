@@ -1,5 +1,5 @@
-"""The paper's model (the ``paper`` model of docs/specification.md) and its four switches, against the exact reference and against the
-paper's own equations coded independently here."""
+"""The paper's model (the ``paper`` model of docs/specification.md) and its four switches, against the exact
+reference and against the paper's own equations coded independently here."""
 
 from __future__ import annotations
 
@@ -216,7 +216,7 @@ def test_xi_is_the_euler_lagrange_expression(fix, tn):
         seg = tr.segments[seg_of[n]]
         t0 = tr.t[n]
 
-        def momentum(t, k):
+        def momentum(t, k, seg=seg):
             q, dq = q_dq(t, seg)
             e = np.zeros(3)
             e[k] = 1e-2  # L is quadratic in dq: the central difference is exact
@@ -227,8 +227,8 @@ def test_xi_is_the_euler_lagrange_expression(fix, tn):
         for k in range(3):
             e = np.zeros(3)
             e[k] = 1.0
-            dLdq = _d5(lambda s: lagrangian_by_hand(params, q0 + s * e, dq0, fix), 0.0, 1e-4)
-            el[k] = _d5(lambda t: momentum(t, k), t0, 2e-4) - dLdq
+            dLdq = _d5(lambda s, q0=q0, e=e, dq0=dq0: lagrangian_by_hand(params, q0 + s * e, dq0, fix), 0.0, 1e-4)
+            el[k] = _d5(lambda t, k=k: momentum(t, k), t0, 2e-4) - dLdq
         el[0] += params.c_d * dq0[0]
         assert np.allclose(state.xi[n], el, atol=1e-7, rtol=1e-7), (n, state.xi[n], el)
         # the model's own Lagrangian is the same function

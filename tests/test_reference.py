@@ -171,12 +171,18 @@ def test_no_closure_reduces_to_rnea():
 
 FOURBAR = """<robot name="fourbar">
  <link name="ground"/>
- <link name="crank"><inertial><origin xyz="{h} 0 0"/><mass value="{m1}"/><inertia ixx="0" ixy="0" ixz="0" iyy="{i1}" iyz="0" izz="{i1}"/></inertial></link>
- <link name="coupler"><inertial><origin xyz="{hd} 0 0"/><mass value="{mc}"/><inertia ixx="0" ixy="0" ixz="0" iyy="{ic}" iyz="0" izz="{ic}"/></inertial></link>
- <link name="rocker"><inertial><origin xyz="{h} 0 0"/><mass value="{m3}"/><inertia ixx="0" ixy="0" ixz="0" iyy="{i3}" iyz="0" izz="{i3}"/></inertial></link>
- <joint name="crank_joint" type="revolute"><parent link="ground"/><child link="crank"/><axis xyz="0 1 0"/><limit lower="-4" upper="4" effort="1" velocity="1"/></joint>
- <joint name="coupler_joint" type="revolute"><parent link="crank"/><child link="coupler"/><origin xyz="{L} 0 0"/><axis xyz="0 1 0"/><limit lower="-4" upper="4" effort="1" velocity="1"/></joint>
- <joint name="rocker_joint" type="revolute"><parent link="ground"/><child link="rocker"/><origin xyz="{d} 0 0"/><axis xyz="0 1 0"/><limit lower="-4" upper="4" effort="1" velocity="1"/></joint>
+ <link name="crank"><inertial><origin xyz="{h} 0 0"/><mass value="{m1}"/>
+  <inertia ixx="0" ixy="0" ixz="0" iyy="{i1}" iyz="0" izz="{i1}"/></inertial></link>
+ <link name="coupler"><inertial><origin xyz="{hd} 0 0"/><mass value="{mc}"/>
+  <inertia ixx="0" ixy="0" ixz="0" iyy="{ic}" iyz="0" izz="{ic}"/></inertial></link>
+ <link name="rocker"><inertial><origin xyz="{h} 0 0"/><mass value="{m3}"/>
+  <inertia ixx="0" ixy="0" ixz="0" iyy="{i3}" iyz="0" izz="{i3}"/></inertial></link>
+ <joint name="crank_joint" type="revolute"><parent link="ground"/><child link="crank"/><axis xyz="0 1 0"/>
+  <limit lower="-4" upper="4" effort="1" velocity="1"/></joint>
+ <joint name="coupler_joint" type="revolute"><parent link="crank"/><child link="coupler"/><origin xyz="{L} 0 0"/>
+  <axis xyz="0 1 0"/><limit lower="-4" upper="4" effort="1" velocity="1"/></joint>
+ <joint name="rocker_joint" type="revolute"><parent link="ground"/><child link="rocker"/><origin xyz="{d} 0 0"/>
+  <axis xyz="0 1 0"/><limit lower="-4" upper="4" effort="1" velocity="1"/></joint>
 </robot>"""
 
 

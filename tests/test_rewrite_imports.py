@@ -36,7 +36,7 @@ def test_the_map_names_every_module_of_the_package_once(tool):
         path = package.joinpath(*new.split(".")[1:])
         assert path.with_suffix(".py").is_file() or (path / "__init__.py").is_file(), f"{old} -> {new}: no such module"
     assert len(set(mp.modules.values())) == len(mp.modules) == 34  # the 36 flat files but __init__ and __main__
-    for (old, name), (new, new_name) in mp.names.items():
+    for (old, name), (new, _new_name) in mp.names.items():
         assert old in mp.modules and new in mp.new_modules, (old, name)
 
 

@@ -158,7 +158,7 @@ def test_bar_ends_coincide_with_platform_points_as_sent(ref, gate, q, page):
     closures = {c.name: c for c in ref.description.closures}
     platform = transforms_of(cl[node("platform")])
     worst = 0.0
-    for name, c in closures.items():
+    for c in closures.values():
         bar = transforms_of(cl[node(c.link1)])
         end = bar[:, :3, :3] @ np.asarray(c.xyz1) + bar[:, :3, 3]
         point = platform[:, :3, :3] @ np.asarray(c.xyz2) + platform[:, :3, 3]
@@ -170,7 +170,7 @@ def test_bar_ends_coincide_with_platform_points_as_sent(ref, gate, q, page):
     static = {c["path"]: np.array(c["matrix"]).reshape(4, 4).T for c in cmds if c["type"] == "set_transform"}
     for k in (0, len(gate) - 1):
         T = viz.link_transforms(ref, q[k])
-        for name, c in closures.items():
+        for c in closures.values():
             end = T[c.link1] @ np.r_[c.xyz1, 1.0]
             point = T[c.link2] @ np.r_[c.xyz2, 1.0]
             worst = max(worst, float(np.abs(end - point).max()))

@@ -209,7 +209,7 @@ def test_disc_radius_is_the_largest_reachable_disc(paper):
         r, bound = W.disc_radius(small, z)
         assert r > 0 and (bound == "rod" or bound.startswith("leg "))
         ang = np.linspace(0, 2 * np.pi, 2000, endpoint=False)
-        ring = lambda rr: np.column_stack([rr * np.cos(ang), rr * np.sin(ang), np.full_like(ang, z)])  # noqa: E731
+        ring = lambda rr, ang=ang, z=z: np.column_stack([rr * np.cos(ang), rr * np.sin(ang), np.full_like(ang, z)])
         for f in (0.0, 0.5, 0.999):
             assert K.clearance(small, ring(f * r)).min() >= 0
         assert K.clearance(small, ring(1.002 * r)).min() < 0  # just outside, some point is not reachable

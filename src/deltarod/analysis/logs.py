@@ -28,14 +28,14 @@ norm of the error vector over the peak norm of the true quantity; docs/measured.
   instant of rest the recovered rate is a small number of either sign, and ``f_c sign(dtheta)`` jumps by up to
   2 f_c there.
 * white angle noise of standard deviation s (plus quantisation, q / sqrt(12) for a count of q rad): the joint
-  accelerations carry noise of RMS ``G2 s``, G2 = :func:`deltarod.analysis.filters.noise_gains` ``[2]`` = 30544 s^-2 for the default at
-  1 kHz (the rate's gain is 123 s^-1), everywhere but within half a window of the log's ends, where the fit is
-  one-sided and the gain grows up to 14 times (the validation report leaves those samples out). With s = 1e-5
-  rad, 2^20 counts/rev and 0.02 N·m of torque noise, over 8 seeds: joint-acceleration RMS error <= 1.5 G2 s
-  (1.30 G2 s measured on gate, 1.07 on line); platform acceleration RMS error <= 3 % of its peak on gate (1.8 %),
-  <= 7 % on line (5.2 %); the reference's torques from the recovered motion within 0.12 N·m RMS per leg of the
-  true ones for ``paper`` (0.083) and 0.17 N·m for ``paper-identified`` (0.122; its heavier arms and bars turn
-  the same acceleration noise into more torque), Coulomb sign changes left out.
+  accelerations carry noise of RMS ``G2 s``, G2 = :func:`deltarod.analysis.filters.noise_gains` ``[2]`` =
+  30544 s^-2 for the default at 1 kHz (the rate's gain is 123 s^-1), everywhere but within half a window of the log's
+  ends, where the fit is one-sided and the gain grows up to 14 times (the validation report leaves those samples
+  out). With s = 1e-5 rad, 2^20 counts/rev and 0.02 N·m of torque noise, over 8 seeds: joint-acceleration RMS
+  error <= 1.5 G2 s (1.30 G2 s measured on gate, 1.07 on line); platform acceleration RMS error <= 3 % of its peak
+  on gate (1.8 %), <= 7 % on line (5.2 %); the reference's torques from the recovered motion within 0.12 N·m RMS
+  per leg of the true ones for ``paper`` (0.083) and 0.17 N·m for ``paper-identified`` (0.122; its heavier arms
+  and bars turn the same acceleration noise into more torque), Coulomb sign changes left out.
 """
 
 from __future__ import annotations

@@ -377,9 +377,10 @@ def _sections(r: MeasuredRun) -> list[tuple[str, list[str], list[str], str]]:
             ["spectra"],
             ["residual_spectra"],
             (
-                f"Welch's estimate (Hann window, {r.metrics['spectra']['nperseg']} samples per segment, half overlap, no detrending, "
-                f"resolution {r.metrics['spectra']['resolution_hz']:.3g} Hz) of the PSD of measured − predicted. A model's error "
-                f"follows the motion and lies below about {LOW_BAND_HZ:g} Hz; sensor noise is spread over the whole spectrum."
+                f"Welch's estimate (Hann window, {r.metrics['spectra']['nperseg']} samples per segment, half overlap, "
+                f"no detrending, resolution {r.metrics['spectra']['resolution_hz']:.3g} Hz) of the PSD of measured − predicted. "
+                f"A model's error follows the motion and lies below about {LOW_BAND_HZ:g} Hz; sensor noise is spread over "
+                "the whole spectrum."
             ),
         ),
         (
@@ -387,7 +388,8 @@ def _sections(r: MeasuredRun) -> list[tuple[str, list[str], list[str], str]]:
             ["rod_effect"] + (["without_rod"] if wr else []),
             ["fig12_with_without_rod"],
             (
-                "Both measured: this log with the rod, the second log without it (each against time from its first evaluated sample)."
+                "Both measured: this log with the rod, the second log without it (each against time from its first "
+                "evaluated sample)."
                 " The second table compares the models of the robot without its rod with the second log."
                 if wr
                 else "PREDICTED, not measured: no log without the rod was given (--measured-without-rod), so the reference's "

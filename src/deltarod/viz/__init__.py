@@ -27,12 +27,12 @@ page replays its commands.
 Rod force. An arrow from the platform centre along F, of length ``|F| * force_scale`` (m, default
 :data:`FORCE_SCALE` m/N); the head is 4 cm long (shorter, and thinner, for small forces).
 
-Servers. meshcat's own server binds its HTTP port on every interface (tornado's ``listen(port)`` with no
-address), whatever URL it prints. :class:`Server` therefore starts meshcat's ``ZMQWebSocketBridge`` in a
-child process (:mod:`deltarod.viz.meshcat_bridge`) with both its ZeroMQ and its HTTP sockets bound to 127.0.0.1 only (and checks the URLs, and
-with psutil the listening sockets, before use); the child is stopped (and reaped) when the server is
-closed, and it dies with its parent (Linux ``PR_SET_PDEATHSIG``). The same child also fixes meshcat's
-"wait for a browser" reply, which otherwise leaves the server deaf to the next request.
+Servers. meshcat's own server binds its HTTP port on every interface (tornado's ``listen(port)`` with no address),
+whatever URL it prints. :class:`Server` therefore starts meshcat's ``ZMQWebSocketBridge`` in a child process
+(:mod:`deltarod.viz.meshcat_bridge`) with both its ZeroMQ and its HTTP sockets bound to 127.0.0.1 only (and checks
+the URLs, and with psutil the listening sockets, before use); the child is stopped (and reaped) when the server is
+closed, and it dies with its parent (Linux ``PR_SET_PDEATHSIG``). The same child also fixes meshcat's "wait for a
+browser" reply, which otherwise leaves the server deaf to the next request.
 Nothing here keeps global state.
 
 The package, by what each module does: :mod:`~deltarod.viz.geometry` (the scene and its poses),

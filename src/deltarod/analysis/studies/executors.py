@@ -15,9 +15,10 @@ from ...core.errors import DeltarodError, shown
 
 @contextlib.contextmanager
 def open_executor(kind: str = "process", workers: int | None = None, scheduler: str | None = None) -> Iterator[cf.Executor]:
-    """An executor for :func:`~deltarod.analysis.studies.running.compute`: ``process`` (a local process pool, every core by default, or ``workers``), or
-    ``dask`` (Dask's distributed scheduler at ``scheduler``, e.g. ``tcp://host:8786``; without an address a
-    local Dask cluster of ``workers`` processes). Dask is optional: ``pip install 'deltarod[distributed]'``."""
+    """An executor for :func:`~deltarod.analysis.studies.running.compute`: ``process`` (a local process pool,
+    every core by default, or ``workers``), or ``dask`` (Dask's distributed scheduler at ``scheduler``, e.g.
+    ``tcp://host:8786``; without an address a local Dask cluster of ``workers`` processes). Dask is optional:
+    ``pip install 'deltarod[distributed]'``."""
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise DeltarodError(f"workers must be a whole number >= 1, got {shown(workers)}")
     if kind == "process":

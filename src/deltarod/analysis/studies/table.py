@@ -68,7 +68,7 @@ class Table:
                 w = csv.writer(fh)
                 w.writerow(self.names)
                 cols = [c.tolist() for c in self.columns.values()]
-                fmt = [(lambda v: "%.17g" % v) if c.dtype.kind == "f" else str for c in self.columns.values()]
+                fmt = [(lambda v: f"{v:.17g}") if c.dtype.kind == "f" else str for c in self.columns.values()]
                 for row in zip(*cols):
                     w.writerow([f(v) for f, v in zip(fmt, row)])
             return path

@@ -18,10 +18,10 @@ it is listed *and* its bytes are still those deltarod wrote: a file a user edite
 - :func:`output_set` makes several outputs (e.g. two files in different directories) one set: each is written
   to a temporary first, then all are put in place, or none.
 
-Temporaries are named ``.<name>.deltarod-tmp-<pid>-<random>``; a failure or an interrupt (see :func:`deltarod.core.signals.raising`)
-removes them, and a later write into the same directory removes those of dead processes (a killed run's).
-Commits run with SIGINT, SIGTERM and SIGHUP held back (:func:`deltarod.core.signals.deferred`): they are a few renames, and an
-interrupt is honoured right after.
+Temporaries are named ``.<name>.deltarod-tmp-<pid>-<random>``; a failure or an interrupt (see
+:func:`deltarod.core.signals.raising`) removes them, and a later write into the same directory removes those of
+dead processes (a killed run's). Commits run with SIGINT, SIGTERM and SIGHUP held back
+(:func:`deltarod.core.signals.deferred`): they are a few renames, and an interrupt is honoured right after.
 
 The package, by what each module does: :mod:`~deltarod.core.output.manifest` (the list of the files deltarod
 wrote in a folder, and its temporaries), :mod:`~deltarod.core.output.checks` (the output :func:`policy`, and
