@@ -21,6 +21,7 @@ import hashlib
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.signal import welch
@@ -330,7 +331,7 @@ def run(
 def metrics(r: MeasuredRun, command: str) -> dict:
     """Every number of the report, machine-readable (keys in docs/measured.md)."""
     m, prm = r.measured, r.params
-    models = {}
+    models: dict[str, dict[str, Any]] = {}
     for lab, p in r.predictions.items():
         models[lab] = {"kind": p.kind, "fix": list(p.fix), "csv": f"torques_{p.slug}.csv", **error_stats(m.tau, p.tau)}
     f0 = next(iter(r.spectra.values()))[0]
@@ -344,7 +345,7 @@ def metrics(r: MeasuredRun, command: str) -> dict:
         "models": {lab: spectrum_summary(f, P) for lab, (f, P) in r.spectra.items()},
     }
     mean_rms = {lab: float(np.mean(v["rms_error"])) for lab, v in models.items()}
-    best = min(mean_rms, key=mean_rms.get)  # type: ignore[arg-type]
+    best = min(mean_rms, key=mean_rms.__getitem__)
     rod_fx = {registry.EXACT: compare.rod_effect(r.ref_terms)}
     if r.without_rod is not None:
         w = r.without_rod

@@ -8,6 +8,7 @@ import json
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -117,7 +118,7 @@ def report_data(
 ) -> dict:
     """Every number of the identification report, machine-readable (``identification.json``)."""
     rows = estimate_table(ident, truth)
-    out = {
+    out: dict[str, Any] = {
         "schema": "deltarod-identification/1",
         "command": command,
         "model": ident.model,

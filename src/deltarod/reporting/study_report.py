@@ -11,6 +11,7 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.colors import ListedColormap
@@ -153,7 +154,7 @@ def write_figures(col: Collected, fig_dir: str | Path) -> list[Path]:
     if st.kind == "workspace" or (st.kind == "sweep" and len(st.coord_names) == 2):
         if st.kind == "workspace":
             xn, yn, xs, ys = "x", "y", st.setting["x_values"], st.setting["y_values"]
-            levels = [("z", z) for z in st.setting["z_values"]]
+            levels: list[tuple[str | None, Any]] = [("z", z) for z in st.setting["z_values"]]
         else:
             (xn, yn), vals = st.coord_names, st.setting["values"]
             xs, ys = vals[st.coord_names[0]], vals[st.coord_names[1]]
@@ -171,8 +172,8 @@ def write_figures(col: Collected, fig_dir: str | Path) -> list[Path]:
                 E[j, i], K[j, i], B[j, i] = err[c], cause[c], not ok[c]
             worst = None
             if np.isfinite(E).any():
-                j, i = np.unravel_index(np.nanargmax(E), E.shape)
-                worst = (xs[i], ys[j])
+                jw, iw = np.unravel_index(np.nanargmax(E), E.shape)
+                worst = (xs[iw], ys[jw])
             fig, axs = plt.subplots(1, 2, figsize=(12, 4.8), constrained_layout=True)
             unit = lambda n: " (m)" if n in ("x", "y", "z") else f" ({params_mod.UNITS[n]})"  # noqa: E731
             _map_pair(fig, axs, list(xs), list(ys), E, K, B, xn + unit(xn), yn + unit(yn), vmax, worst)
@@ -370,8 +371,8 @@ def write_summary(col: Collected, path: str | Path, figures: Sequence[Path] = ()
                 a, b = E[lo, t], E[hi, t]
                 slope = (math.log(b / a) / math.log(s[hi] / s[lo])) if a > 1e-9 * scale and b > 1e-9 * scale else float("nan")
                 md.append(f"| {name} | {_fmt(a)} | {_fmt(b)} | {'–' if not np.isfinite(slope) else f'{slope:.3f}'} |")
-    bad = np.flatnonzero(~ok)
-    if bad.size:
+    failed = np.flatnonzero(~ok)
+    if failed.size:
         md += [
             "",
             "## Cases not computed",
@@ -379,11 +380,11 @@ def write_summary(col: Collected, path: str | Path, figures: Sequence[Path] = ()
             "| " + " | ".join(st.coord_names) + " | status | message |",
             "|" + "---|" * (len(st.coord_names) + 2),
         ]
-        for c in bad[:50]:
+        for c in failed[:50]:
             where = " | ".join(f"{col.coords[k][c]:.4g}" for k in st.coord_names)
             md.append(f"| {where} | {col.status[c]} | {col.message[c]} |")
-        if bad.size > 50:
-            md.append(f"| … {bad.size - 50} more in the table | | |")
+        if failed.size > 50:
+            md.append(f"| … {failed.size - 50} more in the table | | |")
     if figures:
         md += ["", "## Figures", ""] + [f"![{p.stem}](figures/{p.name})" for p in figures]
     if table_path is not None:

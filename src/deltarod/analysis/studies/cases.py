@@ -84,7 +84,7 @@ class Case:
             tuple((str(k), float(v)) for k, v in d["coords"]),
             tuple((k, tuple(v) if isinstance(v, list) else v) for k, v in d["params"].items()),
             str(tr["name"]),
-            tuple(tuple(float(x) for x in w) for w in tr["waypoints"]),
+            tuple((float(x), float(y), float(z)) for x, y, z in tr["waypoints"]),
             tuple(int(n) for n in tr["durations_ms"]),
             float(tr["time_scale"]),
         )

@@ -95,7 +95,8 @@ def parse_axis(name: str, spec: str | Axis | float | Sequence) -> Axis:
             f"{name}: expected START:STOP:COUNT (e.g. -0.2:0.2:9) with a whole COUNT, or one finite number, got {shown(spec)}"
         )
     if isinstance(spec, Sequence) and len(spec) == 3:
-        return Axis(name, spec[0], spec[1], spec[2])
+        triple: Sequence[Any] = spec  # not a str (parsed above); Axis checks each item's type
+        return Axis(name, triple[0], triple[1], triple[2])
     raise DeltarodError(f"{name}: expected START:STOP:COUNT or one number, got {shown(spec)}")
 
 

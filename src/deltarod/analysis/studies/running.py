@@ -55,7 +55,7 @@ def compute(
     foreign = 0
     if todo:
         own = executor is None
-        ex = process_pool(workers) if own else executor
+        ex = process_pool(workers) if executor is None else executor
         size = _executor_size(ex)
         if batch is None:
             batch = max(1, min(8, len(todo) // (4 * size)))
