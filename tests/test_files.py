@@ -9,7 +9,8 @@ import re
 import numpy as np
 import pytest
 
-from deltarod.core import files, params as P, trajectories
+from deltarod.core import files, trajectories
+from deltarod.core import params as P
 from deltarod.core.errors import DeltarodError, InputFileError, ParameterError
 
 # The specification's headers, typed in from docs/specification.md.

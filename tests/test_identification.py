@@ -323,8 +323,11 @@ def test_cli_commands(robot, tmp_path):
     assert r.exit_code == 0, r.output
     assert "optimised" in r.output and len(trajectories_from(ex)) == 2001
     for out, extra in ((m, []), (m0, ["--no-rod"])):
-        r = run.invoke(cli, ["measure", "--trajectory", ex, "--params", "paper-identified", "--torque-noise", "0.01",
-                             "--seed", "3", "--out", out] + extra)
+        r = run.invoke(
+            cli,
+            ["measure", "--trajectory", ex, "--params", "paper-identified", "--torque-noise", "0.01", "--seed", "3", "--out", out]
+            + extra,
+        )
         assert r.exit_code == 0, r.output
     out = tmp_path / "id"
     r = run.invoke(

@@ -302,12 +302,16 @@ def test_leg_motion_is_joint_motion_on_arrays_and_on_floats(paper, poses):
     jm = K.joint_motion(paper, p, v, a)
     k = K.leg_constants(paper)
     cols = [*p.T, *v.T, *a.T]
-    sums = (np.einsum("ni,ni->n", p, p), np.einsum("ni,ni->n", p, v), np.einsum("ni,ni->n", p, a),
-            np.einsum("ni,ni->n", v, v))
+    sums = (np.einsum("ni,ni->n", p, p), np.einsum("ni,ni->n", p, v), np.einsum("ni,ni->n", p, a), np.einsum("ni,ni->n", v, v))
     for i in range(3):
         lm = K.leg_motion(k, K.ARRAY, i, *cols, *sums)
-        for got, want in ((lm.theta, jm.theta[:, i]), (lm.dtheta, jm.dtheta[:, i]), (lm.ddtheta, jm.ddtheta[:, i]),
-                          (lm.st, jm.legs.st[:, i]), (np.column_stack(lm.s), jm.legs.s[:, i])):
+        for got, want in (
+            (lm.theta, jm.theta[:, i]),
+            (lm.dtheta, jm.dtheta[:, i]),
+            (lm.ddtheta, jm.ddtheta[:, i]),
+            (lm.st, jm.legs.st[:, i]),
+            (np.column_stack(lm.s), jm.legs.s[:, i]),
+        ):
             np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * np.abs(want).max())
         one = K.leg_motion(k, K.SCALAR, i, *(float(c[7]) for c in cols), *(float(s[7]) for s in sums))
         assert isinstance(one.theta, float) and isinstance(one.ddtheta, float)

@@ -297,9 +297,12 @@ class HalfClaim:
 
     def text(self) -> str:
         """One line: the ratios and the verdict."""
-        return ("RMS ratio paper/traditional per joint: " + ", ".join(f"{x:.3f}" for x in self.ratio)
-                + f" — the paper's 'about half' claim {self.verdict()} ('about half' read as a ratio in "
-                f"[{self.window[0]}, {self.window[1]}])")
+        return (
+            "RMS ratio paper/traditional per joint: "
+            + ", ".join(f"{x:.3f}" for x in self.ratio)
+            + f" — the paper's 'about half' claim {self.verdict()} ('about half' read as a ratio in "
+            f"[{self.window[0]}, {self.window[1]}])"
+        )
 
 
 def about_half(traditional: dict, paper: dict, window: tuple[float, float] = ABOUT_HALF) -> HalfClaim:

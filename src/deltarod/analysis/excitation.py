@@ -319,8 +319,9 @@ def design(
         )
     T = _period(period, base_frequency)
     limits_mod.check_size(f"a {T:.6g} s excitation at {RATE_HZ} Hz", T * RATE_HZ + 1, max_samples, "trajectory samples", 3000.0)
-    limits_mod.check_size(f"the optimisation grid of {harmonics} harmonics", max(300, 60 * harmonics), max_samples,
-                          "trajectory samples", 3000.0)
+    limits_mod.check_size(
+        f"the optimisation grid of {harmonics} harmonics", max(300, 60 * harmonics), max_samples, "trajectory samples", 3000.0
+    )
     fix = paper_model.as_fix(fix)
     if start is None:
         start = (0.0, 0.0, centre_height(params))

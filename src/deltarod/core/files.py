@@ -54,8 +54,11 @@ def read_text(path: str | Path, what: str = "file", max_bytes: int | None = None
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         line = data.count(b"\n", 0, exc.start) + 1
-        raise InputFileError(f"{path} line {line}: not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start}); "
-                             f"expected a text {what}", str(path), line) from None
+        raise InputFileError(
+            f"{path} line {line}: not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start}); expected a text {what}",
+            str(path),
+            line,
+        ) from None
 
 
 def format_csv(header: Sequence[str], data: np.ndarray) -> str:
@@ -87,8 +90,9 @@ def read_csv(path: str | Path, required: Sequence[str], *, time_column: str | No
     header = [h.strip() for h in lines[0].split(",")]
     missing = [c for c in required if c not in header]
     if missing:
-        raise InputFileError(f"{path} line 1: missing column(s) {', '.join(missing)}; expected a header with {','.join(required)}",
-                             str(path), 1)
+        raise InputFileError(
+            f"{path} line 1: missing column(s) {', '.join(missing)}; expected a header with {','.join(required)}", str(path), 1
+        )
     dup = sorted({h for h in header if header.count(h) > 1})
     if dup:
         raise InputFileError(f"{path} line 1: duplicate column(s) {cut(', '.join(dup))}", str(path), 1)
@@ -111,7 +115,11 @@ def read_csv(path: str | Path, required: Sequence[str], *, time_column: str | No
             raise InputFileError(
                 f"{path} line {body[j][0]}, column {time_column}: "
                 f"time {float(t[j])!r} s is not after the previous {float(t[j - 1])!r} s "
-                "(time must strictly increase)", str(path), body[j][0], time_column)
+                "(time must strictly increase)",
+                str(path),
+                body[j][0],
+                time_column,
+            )
     return cols
 
 
@@ -119,19 +127,27 @@ def _raise_first_bad(path: Path, header: list[str], body: list[tuple[int, str]])
     for lineno, line in body:
         cells = line.split(",")
         if len(cells) != len(header):
-            raise InputFileError(f"{path} line {lineno}: {len(cells)} values, expected {len(header)} (header: {cut(','.join(header))})",
-                                 str(path), lineno)
+            raise InputFileError(
+                f"{path} line {lineno}: {len(cells)} values, expected {len(header)} (header: {cut(','.join(header))})",
+                str(path),
+                lineno,
+            )
         for name, cell in zip(header, cells):
             try:
                 if "_" in cell:  # Python's float() reads 1_000, numpy's reader does not
                     raise ValueError
                 value = float(cell)
             except ValueError:
-                raise InputFileError(f"{path} line {lineno}, column {cut(name)}: {shown(cell.strip())} is not a number",
-                                     str(path), lineno, name) from None
+                raise InputFileError(
+                    f"{path} line {lineno}, column {cut(name)}: {shown(cell.strip())} is not a number", str(path), lineno, name
+                ) from None
             if not np.isfinite(value):
-                raise InputFileError(f"{path} line {lineno}, column {cut(name)}: {shown(cell.strip())} is not a finite number",
-                                     str(path), lineno, name)
+                raise InputFileError(
+                    f"{path} line {lineno}, column {cut(name)}: {shown(cell.strip())} is not a finite number",
+                    str(path),
+                    lineno,
+                    name,
+                )
     raise InputFileError(f"{path}: could not be read as CSV numbers", str(path))
 
 

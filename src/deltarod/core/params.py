@@ -117,23 +117,35 @@ class Params:
                 object.__setattr__(self, key, _number(key, getattr(self, key)))
         for key in LENGTHS + MASSES_POSITIVE:
             if not getattr(self, key) > 0:
-                raise ParameterError(f"{key} must be positive ({DESCRIPTIONS[key]}, {UNITS[key]}), got {number(getattr(self, key))}",
-                                     key, getattr(self, key))
+                raise ParameterError(
+                    f"{key} must be positive ({DESCRIPTIONS[key]}, {UNITS[key]}), got {number(getattr(self, key))}",
+                    key,
+                    getattr(self, key),
+                )
         for key in MASSES_NONNEGATIVE + NONNEGATIVE:
             if getattr(self, key) < 0:
                 what = "inertia" if key == "I_m" else "value"
-                raise ParameterError(f"{key} must not be negative ({DESCRIPTIONS[key]}, {UNITS[key]}): {what} {number(getattr(self, key))}",
-                                     key, getattr(self, key))
+                raise ParameterError(
+                    f"{key} must not be negative ({DESCRIPTIONS[key]}, {UNITS[key]}): {what} {number(getattr(self, key))}",
+                    key,
+                    getattr(self, key),
+                )
         if self.I_ac is not None and self.I_ac < 0:
-            raise ParameterError(f"I_ac must not be negative ({DESCRIPTIONS['I_ac']}, {UNITS['I_ac']}): inertia {number(self.I_ac)}",
-                                 "I_ac", self.I_ac)
+            raise ParameterError(
+                f"I_ac must not be negative ({DESCRIPTIONS['I_ac']}, {UNITS['I_ac']}): inertia {number(self.I_ac)}",
+                "I_ac",
+                self.I_ac,
+            )
         for key in UNITS:
             if key != "alpha_deg" and getattr(self, key) is not None:
                 why = _out_of_range(key, getattr(self, key))
                 if why:
-                    raise ParameterError(f"{key} {why} ({DESCRIPTIONS[key]}), got {number(getattr(self, key))}: "
-                                         "outside the physical range deltarod computes with (docs/robustness.md)",
-                                         key, getattr(self, key))
+                    raise ParameterError(
+                        f"{key} {why} ({DESCRIPTIONS[key]}), got {number(getattr(self, key))}: "
+                        "outside the physical range deltarod computes with (docs/robustness.md)",
+                        key,
+                        getattr(self, key),
+                    )
         why = limits.check_alpha(self.alpha_deg)
         if why:
             raise ParameterError(f"alpha_deg {shown(list(self.alpha_deg))}: {why}", "alpha_deg", self.alpha_deg)
@@ -186,8 +198,9 @@ class Params:
 
 def _number(key: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ParameterError(f"{key} must be a number ({UNITS.get(key, 'kg·m²' if key == 'I_u' else '')}), got {shown(value)}",
-                             key, value)
+        raise ParameterError(
+            f"{key} must be a number ({UNITS.get(key, 'kg·m²' if key == 'I_u' else '')}), got {shown(value)}", key, value
+        )
     try:
         value = float(value)
     except OverflowError:
@@ -275,8 +288,9 @@ def from_mapping(data: Mapping[str, Any], source: str = "parameters") -> Params:
     ``I_u`` may stand instead of ``I_m``: then ``I_m = I_u - m_a a²/3 - m_b a²`` (eq. 36).
     """
     if not isinstance(data, Mapping):
-        raise ParameterError(f"{source}: expected a mapping of parameter names to values, got {type(data).__name__}",
-                             source=source)
+        raise ParameterError(
+            f"{source}: expected a mapping of parameter names to values, got {type(data).__name__}", source=source
+        )
     data = dict(data)
     base_name = data.pop("base", None)
     allowed = set(UNITS) | {"I_u"}
@@ -284,8 +298,11 @@ def from_mapping(data: Mapping[str, Any], source: str = "parameters") -> Params:
     if unknown:
         names = ", ".join(k if isinstance(k, str) else shown(k) for k in unknown[:10]) + (", ..." if len(unknown) > 10 else "")
         names = names if len(names) <= 200 else names[:199] + "…"
-        raise ParameterError(f"{source}: unknown key(s) {names}; expected keys: {', '.join(UNITS)} (or I_u instead of I_m), "
-                             "and optionally base", unknown[0] if isinstance(unknown[0], str) else None, source=source)
+        raise ParameterError(
+            f"{source}: unknown key(s) {names}; expected keys: {', '.join(UNITS)} (or I_u instead of I_m), and optionally base",
+            unknown[0] if isinstance(unknown[0], str) else None,
+            source=source,
+        )
     if "I_u" in data and "I_m" in data:
         raise ParameterError(f"{source}: give I_m or I_u, not both", "I_u", data["I_u"], source)
     values: dict[str, Any] = {}
@@ -295,16 +312,21 @@ def from_mapping(data: Mapping[str, Any], source: str = "parameters") -> Params:
         values = base.to_dict()
         assumed = tuple(k for k in base.assumed if k not in data)
     if "I_u" in data and data["I_u"] is None:
-        raise ParameterError(f"{source}: I_u must be a number (kg·m²), got None (leave the key out to take I_m instead)",
-                             "I_u", None, source)
+        raise ParameterError(
+            f"{source}: I_u must be a number (kg·m²), got None (leave the key out to take I_m instead)", "I_u", None, source
+        )
     I_u = data.pop("I_u", None)
     values.update(data)
     if I_u is not None:
         values.pop("I_m", None)
     needed = [k for k in UNITS if k not in values and k not in OPTIONAL and not (k == "I_m" and I_u is not None)]
     if needed:
-        raise ParameterError(f"{source}: missing key(s) {', '.join(needed)} (add them, or add 'base: paper' to take missing values "
-                             "from a preset)", needed[0], None, source)
+        raise ParameterError(
+            f"{source}: missing key(s) {', '.join(needed)} (add them, or add 'base: paper' to take missing values from a preset)",
+            needed[0],
+            None,
+            source,
+        )
     try:
         if I_u is not None:
             I_u = _number("I_u", I_u)
@@ -316,7 +338,10 @@ def from_mapping(data: Mapping[str, Any], source: str = "parameters") -> Params:
                 own = "m_a a²/3" if values.get("a_c") is None and values.get("I_ac") is None else "I_ac + m_a a_c²"
                 raise ParameterError(
                     f"I_u = {I_u:.6g} kg·m² is smaller than the arm and bars' own {own} + m_b a² = "
-                    f"{I_u - I_m:.6g} kg·m²: it leaves a negative rotor inertia I_m = {I_m:.6g} kg·m²", "I_u", I_u)
+                    f"{I_u - I_m:.6g} kg·m²: it leaves a negative rotor inertia I_m = {I_m:.6g} kg·m²",
+                    "I_u",
+                    I_u,
+                )
             values["I_m"] = I_m
         return Params(**values, assumed=assumed)
     except ParameterError as exc:

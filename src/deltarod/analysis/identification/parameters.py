@@ -40,8 +40,7 @@ def model_fix(model: str = "paper", fix: Iterable[str] | str | None = None) -> f
     switches = MODELS[model]
     if switches:
         if extra and extra != switches:
-            raise DeltarodError(f"the {model} model has all four switches on already: "
-                                "switches apply to the paper model only")
+            raise DeltarodError(f"the {model} model has all four switches on already: switches apply to the paper model only")
         return switches
     return frozenset(paper_model.as_fix(extra))
 

@@ -57,10 +57,10 @@ def regressor(
 
     Built from the model's torque terms at unit parameters: ``arms_gravity`` at m_a = 1 is m_a's column (with
     I_u identified, m_a's inertia belongs to I_u); ``arms_inertia`` at I_m = 1, m_a = 1 is ``(1 + a²/3) ddθ``
-    (the arm's own inertia in place of a²/3 with the optional arm keys), I_u's column is ``ddθ``; the bars' terms at m_b = 1 less ``a² ddθ`` are m_b's column; the platform's at m_p = 1;
-    the friction term at f_v = 1, f_c = 0 is ``dθ`` and f_c's column ``sign(dθ)``; the rod's terms at
-    (m_l1, m_l2, c_d) = (1, 0, 1) and (0, 1, 0). Raises :class:`~deltarod.core.errors.UnreachableError` naming the
-    first sample out of reach."""
+    (the arm's own inertia in place of a²/3 with the optional arm keys), I_u's column is ``ddθ``; the bars'
+    terms at m_b = 1 less ``a² ddθ`` are m_b's column; the platform's at m_p = 1; the friction term at f_v = 1,
+    f_c = 0 is ``dθ`` and f_c's column ``sign(dθ)``; the rod's terms at (m_l1, m_l2, c_d) = (1, 0, 1) and
+    (0, 1, 0). Raises :class:`~deltarod.core.errors.UnreachableError` naming the first sample out of reach."""
     fix = paper_model.as_fix(fix)
     names = tuple(parameter_names(fix) if names is None else names)
     one, two = _unit_sets(base)

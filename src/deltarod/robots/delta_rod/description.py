@@ -96,13 +96,17 @@ def fmt_vec(v) -> str:
 
 
 def _inertial(mass: float, com, ixx: float, iyy: float, izz: float) -> str:
-    return (f'    <inertial>\n      <origin xyz="{fmt_vec(com)}" rpy="0 0 0"/>\n      <mass value="{fmt(mass)}"/>\n'
-            f'      <inertia ixx="{fmt(ixx)}" ixy="0" ixz="0" iyy="{fmt(iyy)}" iyz="0" izz="{fmt(izz)}"/>\n    </inertial>\n')
+    return (
+        f'    <inertial>\n      <origin xyz="{fmt_vec(com)}" rpy="0 0 0"/>\n      <mass value="{fmt(mass)}"/>\n'
+        f'      <inertia ixx="{fmt(ixx)}" ixy="0" ixz="0" iyy="{fmt(iyy)}" iyz="0" izz="{fmt(izz)}"/>\n    </inertial>\n'
+    )
 
 
 def _visual(shape: str, xyz=(0, 0, 0), rpy=(0, 0, 0), color="grey") -> str:
-    return (f'    <visual>\n      <origin xyz="{fmt_vec(xyz)}" rpy="{fmt_vec(rpy)}"/>\n      <geometry>{shape}</geometry>\n'
-            f'      <material name="{color}"/>\n    </visual>\n')
+    return (
+        f'    <visual>\n      <origin xyz="{fmt_vec(xyz)}" rpy="{fmt_vec(rpy)}"/>\n      <geometry>{shape}</geometry>\n'
+        f'      <material name="{color}"/>\n    </visual>\n'
+    )
 
 
 def _link(name: str, body: str = "") -> str:
