@@ -73,10 +73,7 @@ COMMANDS: dict[str, Lazy] = {
     ),
     "mjcf": Lazy(
         "robot:mjcf",
-        (
-            "Write the robot's MJCF for MuJoCo (the URDF's tree, closures as equality constraints) for a "
-            "parameter set."
-        ),
+        ("Write the robot's MJCF for MuJoCo (the URDF's tree, closures as equality constraints) for a parameter set."),
     ),
     "params": Lazy(
         "robot:params",
@@ -84,10 +81,7 @@ COMMANDS: dict[str, Lazy] = {
     ),
     "rod": Lazy(
         "motion:rod",
-        (
-            "The rod's axis variables in coordinate systems 1 and 2, their rates and accelerations, xi and F "
-            "(eqs. 3-33)."
-        ),
+        ("The rod's axis variables in coordinate systems 1 and 2, their rates and accelerations, xi and F (eqs. 3-33)."),
     ),
     "study": Lazy(
         "studies:study",
@@ -99,10 +93,7 @@ COMMANDS: dict[str, Lazy] = {
     ),
     "synthetic-log": Lazy(
         "measured:synthetic_log",
-        (
-            "A synthetic joint log whose truth is known: the reference's motion and torques, with noise and "
-            "quantisation."
-        ),
+        ("A synthetic joint log whose truth is known: the reference's motion and torques, with noise and quantisation."),
         wrap=True,
     ),
     "torques": Lazy(
@@ -126,10 +117,7 @@ COMMANDS: dict[str, Lazy] = {
     ),
     "validate-measured": Lazy(
         "measured:validate_measured",
-        (
-            "Validation against a measured joint log: every model's torques along the recovered motion against "
-            "the measured ones."
-        ),
+        ("Validation against a measured joint log: every model's torques along the recovered motion against the measured ones."),
         wrap=True,
     ),
     "viz": Lazy(
@@ -153,9 +141,7 @@ def load_command(name: str) -> click.Command:
     module, attribute = lazy.target.split(":")
     cmd = getattr(importlib.import_module(f"{__name__}.{module}"), attribute)
     if lazy.wrap:
-        cmd = friendly_copy(
-            cmd
-        )  # a copy in the wrapper: the module's own command is left as it is
+        cmd = friendly_copy(cmd)  # a copy in the wrapper: the module's own command is left as it is
     add_into_existing(cmd)
     return cmd
 

@@ -9,7 +9,8 @@ from pathlib import Path
 import click
 
 from ..analysis import control as C
-from ..core import figures, files, params as P
+from ..core import figures, files
+from ..core import params as P
 from ..core.errors import DeltarodError, shown
 from ..core.limits import MAX_SAMPLES
 from ..models import paper_model, registry
@@ -23,30 +24,73 @@ def _floats3(text: str | None, name: str, default: tuple[float, float, float]) -
 @click.command()
 @click.option("--trajectory", "traj", default="gate", show_default=True, help="gate, line, line-axis, or a trajectory CSV")
 @click.option("--plant", "plant_spec", default="paper-identified", show_default=True, help="the simulated robot: " + PARAMS_HELP)
-@click.option("--feedforward", "ff", type=ModelChoice(before=(C.NONE,)), default="paper", show_default=True,
-              help="the model whose torques are fed forward: none, or " + registry.help_text() + ".")
+@click.option(
+    "--feedforward",
+    "ff",
+    type=ModelChoice(before=(C.NONE,)),
+    default="paper",
+    show_default=True,
+    help="the model whose torques are fed forward: none, or " + registry.help_text() + ".",
+)
 @click.option("--fix", default=None, help="ladder switches for --feedforward paper (comma-separated or 'all').")
-@click.option("--ff-params", "ff_spec", default=None, help="parameters of the feedforward model (default: the plant's). " + PARAMS_HELP)
+@click.option(
+    "--ff-params", "ff_spec", default=None, help="parameters of the feedforward model (default: the plant's). " + PARAMS_HELP
+)
 @click.option("--kp", default=None, help="proportional gains N·m/rad (one or three, default 600).")
 @click.option("--kd", default=None, help="derivative gains N·m·s/rad (one or three, default 30).")
-@click.option("--cycles", default=1, show_default=True, type=click.IntRange(1, 1000), help="run the trajectory back and forth N times.")
+@click.option(
+    "--cycles", default=1, show_default=True, type=click.IntRange(1, 1000), help="run the trajectory back and forth N times."
+)
 @click.option("--servo-rate", default=1000.0, show_default=True, type=Finite(min=10), help="control rate, Hz.")
 @click.option("--plant-step", default=1e-3, show_default=True, type=Finite(min=1e-6), help="largest RK4 step of the plant, s.")
-@click.option("--hold", type=click.Choice(["midpoint", "discrete"]), default="midpoint", show_default=True,
-              help="feedforward across the zero-order hold: the model's torque at mid-period, or (exact model only) the "
-              "sampled-data inverse that lands on the planned angles at every servo instant.")
-@click.option("--ff-substeps", default=1, show_default=True, type=click.IntRange(1, 64),
-              help="with --hold discrete: RK4 steps per servo period of the feedforward's own model.")
+@click.option(
+    "--hold",
+    type=click.Choice(["midpoint", "discrete"]),
+    default="midpoint",
+    show_default=True,
+    help="feedforward across the zero-order hold: the model's torque at mid-period, or (exact model only) the "
+    "sampled-data inverse that lands on the planned angles at every servo instant.",
+)
+@click.option(
+    "--ff-substeps",
+    default=1,
+    show_default=True,
+    type=click.IntRange(1, 64),
+    help="with --hold discrete: RK4 steps per servo period of the feedforward's own model.",
+)
 @click.option("--saturation", default=None, type=Finite(min=0), help="torque limit, N·m.")
 @click.option("--noise", default=None, help="measurement noise std: angle rad[,rate rad/s].")
 @click.option("--seed", default=0, show_default=True, type=SEED)
-@click.option("--compare", "compare_mode", is_flag=True, help="run the paper's comparison: traditional against paper, same gains and plant.")
+@click.option(
+    "--compare", "compare_mode", is_flag=True, help="run the paper's comparison: traditional against paper, same gains and plant."
+)
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="output directory")
 @click.option("--quiet", is_flag=True)
 @max_samples_option(MAX_SAMPLES, "servo samples")
 @placement_options
-def control(traj, plant_spec, ff, fix, ff_spec, kp, kd, cycles, servo_rate, plant_step, hold, ff_substeps, saturation,
-            noise, seed, compare_mode, out, quiet, centre_z, scale, max_samples):
+def control(
+    traj,
+    plant_spec,
+    ff,
+    fix,
+    ff_spec,
+    kp,
+    kd,
+    cycles,
+    servo_rate,
+    plant_step,
+    hold,
+    ff_substeps,
+    saturation,
+    noise,
+    seed,
+    compare_mode,
+    out,
+    quiet,
+    centre_z,
+    scale,
+    max_samples,
+):
     """Closed-loop simulation: PD + torque feedforward on the reference robot (the paper's Section 5.3)."""
     plant_prm = P.resolve(plant_spec)
     ff_prm = P.resolve(ff_spec) if ff_spec else plant_prm
@@ -55,8 +99,10 @@ def control(traj, plant_spec, ff, fix, ff_spec, kp, kd, cycles, servo_rate, plan
         tr = C.cycles(tr, cycles)
     gains = C.Gains(_floats3(kp, "kp", C.Gains().kp), _floats3(kd, "kd", C.Gains().kd))
     if hold == "discrete" and (ff != registry.EXACT or compare_mode):
-        raise DeltarodError(f"--hold discrete needs --feedforward {registry.EXACT} (the sampled-data inverse uses the exact model's "
-                            "forward dynamics); the other feedforwards take the mid-period torque (--hold midpoint)")
+        raise DeltarodError(
+            f"--hold discrete needs --feedforward {registry.EXACT} (the sampled-data inverse uses the exact model's "
+            "forward dynamics); the other feedforwards take the mid-period torque (--hold midpoint)"
+        )
     nz = (0.0, 0.0)
     if noise is not None:
         try:
@@ -64,8 +110,10 @@ def control(traj, plant_spec, ff, fix, ff_spec, kp, kd, cycles, servo_rate, plan
         except ValueError:
             vals = []
         if not 1 <= len(vals) <= 2 or not all(math.isfinite(v) and v >= 0 for v in vals):
-            raise DeltarodError(f"--noise expects one or two non-negative standard deviations 'ANGLE_STD[,RATE_STD]' "
-                                f"(rad, rad/s), got {shown(noise)}")
+            raise DeltarodError(
+                f"--noise expects one or two non-negative standard deviations 'ANGLE_STD[,RATE_STD]' "
+                f"(rad, rad/s), got {shown(noise)}"
+            )
         nz = (vals[0], vals[1] if len(vals) > 1 else 0.0)
     fixset = paper_model.parse_fix(fix or "")
     if fixset and ff != "paper" and not compare_mode:
@@ -74,15 +122,40 @@ def control(traj, plant_spec, ff, fix, ff_spec, kp, kd, cycles, servo_rate, plan
     kinds = ("traditional", "paper") if compare_mode else (ff,)
     results, metrics = {}, {}
     for kind in kinds:
-        r = C.simulate(plant, tr, kind, ff_prm, fixset if kind == "paper" else frozenset(), gains, servo_rate, plant_step,
-                       saturation, nz, seed, progress=not quiet, hold=hold if kind == registry.EXACT else "midpoint",
-                       ff_substeps=ff_substeps, max_samples=max_samples)
+        r = C.simulate(
+            plant,
+            tr,
+            kind,
+            ff_prm,
+            fixset if kind == "paper" else frozenset(),
+            gains,
+            servo_rate,
+            plant_step,
+            saturation,
+            nz,
+            seed,
+            progress=not quiet,
+            hold=hold if kind == registry.EXACT else "midpoint",
+            ff_substeps=ff_substeps,
+            max_samples=max_samples,
+        )
         label = kind + (f" (fix {','.join(sorted(fixset))})" if kind == "paper" and fixset else "")
         results[label] = r
         metrics[label] = C.metrics(r)
     out_dir = Path(out)
-    doc = {"trajectory": tr.name, "placement": tr.placement.to_dict() if tr.placement is not None else None, "plant": plant_spec, "feedforward_params": ff_spec or plant_spec, "gains": {"kp": gains.kp, "kd": gains.kd},
-           "servo_rate_hz": servo_rate, "plant_step_s": plant_step, "hold": hold, "saturation": saturation, "noise": nz, "results": metrics}
+    doc = {
+        "trajectory": tr.name,
+        "placement": tr.placement.to_dict() if tr.placement is not None else None,
+        "plant": plant_spec,
+        "feedforward_params": ff_spec or plant_spec,
+        "gains": {"kp": gains.kp, "kd": gains.kd},
+        "servo_rate_hz": servo_rate,
+        "plant_step_s": plant_step,
+        "hold": hold,
+        "saturation": saturation,
+        "noise": nz,
+        "results": metrics,
+    }
     claim = None
     if compare_mode:
         lab_t, lab_p = list(metrics)
@@ -97,8 +170,13 @@ def control(traj, plant_spec, ff, fix, ff_spec, kp, kd, cycles, servo_rate, plan
         files.write_text_atomic(d / "metrics.json", json.dumps(doc, indent=1) + "\n")
         figures.save(C.figure(results, f"Tracking on {tr.name}, plant {plant_spec}"), d / "tracking.png")
     for label, m in metrics.items():
-        click.echo(f"{label:<24} RMS error (mrad) " + ", ".join(f"{1e3 * x:.4f}" for x in m["rms_error"])
-                   + " | peak " + ", ".join(f"{1e3 * x:.4f}" for x in m["peak_error"]) + f" | closure residual {m['closure_residual_max']:.1e} m")
+        click.echo(
+            f"{label:<24} RMS error (mrad) "
+            + ", ".join(f"{1e3 * x:.4f}" for x in m["rms_error"])
+            + " | peak "
+            + ", ".join(f"{1e3 * x:.4f}" for x in m["peak_error"])
+            + f" | closure residual {m['closure_residual_max']:.1e} m"
+        )
     if claim is not None:
         click.echo(claim.text())
     click.echo(f"wrote {out_dir}/metrics.json, tracking.png and the tracking logs")

@@ -12,14 +12,25 @@ import sys
 
 import click
 
-from ..analysis import excitation as X, identification as I
-from ..core import files, params as P
-from ..reporting import identification as identification_report
+from ..analysis import excitation as X
+from ..analysis import identification as I
+from ..core import files
+from ..core import params as P
 from ..core.errors import DeltarodError
 from ..core.limits import MAX_SAMPLES
 from ..models import registry
+from ..reporting import identification as identification_report
 from .measured import parse_kt
-from .options import PARAMS_HELP, SEED, Finite, ModelChoice, load_trajectory, max_samples_option, placement_options, renamed_option
+from .options import (
+    PARAMS_HELP,
+    SEED,
+    Finite,
+    ModelChoice,
+    load_trajectory,
+    max_samples_option,
+    placement_options,
+    renamed_option,
+)
 
 
 def _trajectory(spec: str, prm=None, centre_z=None, scale=None):
@@ -33,7 +44,7 @@ def _point(text: str, what: str) -> tuple[float, float, float]:
         values = ()
     if len(values) != 3 or not all(math.isfinite(v) for v in values):
         raise DeltarodError(f"{what} must be X,Y,Z: three finite numbers in m, got {text!r}")
-    return values  # type: ignore[return-value]
+    return values
 
 
 def _command_line() -> str:
@@ -51,57 +62,138 @@ def _identifiable(model: registry.Model) -> bool:
 
 @click.command("excite")
 @click.option("--harmonics", default=5, show_default=True, type=int, help="Number of harmonics H (>= 2).")
-@click.option("--period", default=None, type=Finite(min=0, min_open=True), help="Period T in s, a whole number of ms (default 10; the base frequency is 1/T).")
-@click.option("--base-frequency", default=None, type=Finite(min=0, min_open=True), help="Base frequency in Hz, instead of --period.")
-@click.option("--optimize/--no-optimize", default=True, show_default=True,
-              help="Minimise the regressor's condition number (--no-optimize: the seeded starting guess).")
+@click.option(
+    "--period",
+    default=None,
+    type=Finite(min=0, min_open=True),
+    help="Period T in s, a whole number of ms (default 10; the base frequency is 1/T).",
+)
+@click.option(
+    "--base-frequency", default=None, type=Finite(min=0, min_open=True), help="Base frequency in Hz, instead of --period."
+)
+@click.option(
+    "--optimize/--no-optimize",
+    default=True,
+    show_default=True,
+    help="Minimise the regressor's condition number (--no-optimize: the seeded starting guess).",
+)
 @click.option("--seed", default=0, show_default=True, type=SEED, help="Seed of the starting guesses.")
 @click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP + " (geometry).")
-@click.option("--model", type=ModelChoice(only=_identifiable), default=registry.EXACT, show_default=True,
-              help="Model whose regressor is conditioned.")
+@click.option(
+    "--model",
+    type=ModelChoice(only=_identifiable),
+    default=registry.EXACT,
+    show_default=True,
+    help="Model whose regressor is conditioned.",
+)
 @click.option("--fix", default=None, help="With --model paper: switches (comma-separated) or 'all'.")
 @click.option("--max-speed", default=3.0, show_default=True, type=Finite(min=0, min_open=True), help="Joint speed limit, rad/s.")
-@click.option("--max-acceleration", default=30.0, show_default=True, type=Finite(min=0, min_open=True), help="Joint acceleration limit, rad/s².")
-@click.option("--margin", default=0.3, show_default=True, type=Finite(min=0, max=1, max_open=True),
-              help="Smallest leg margin |s_i·t_i|/b (1: bar along the elbow's motion, 0: leg stretched or folded).")
+@click.option(
+    "--max-acceleration",
+    default=30.0,
+    show_default=True,
+    type=Finite(min=0, min_open=True),
+    help="Joint acceleration limit, rad/s².",
+)
+@click.option(
+    "--margin",
+    default=0.3,
+    show_default=True,
+    type=Finite(min=0, max=1, max_open=True),
+    help="Smallest leg margin |s_i·t_i|/b (1: bar along the elbow's motion, 0: leg stretched or folded).",
+)
 @click.option("--rod-margin", default=0.05, show_default=True, type=Finite(min=0), help="Rod length kept below l1 + l2, m.")
-@click.option("--start", default=None, help="Start and end pose X,Y,Z (m), at rest (default 0,0,Z: the placement "
-              "centre of the standard trajectories in this robot's workspace, docs/workspace.md; 0,0,-0.8 for paper).")
-@click.option("--bound", default=0.3, show_default=True, type=Finite(min=0, min_open=True), help="Largest |coefficient| of the series, m.")
+@click.option(
+    "--start",
+    default=None,
+    help="Start and end pose X,Y,Z (m), at rest (default 0,0,Z: the placement "
+    "centre of the standard trajectories in this robot's workspace, docs/workspace.md; 0,0,-0.8 for paper).",
+)
+@click.option(
+    "--bound", default=0.3, show_default=True, type=Finite(min=0, min_open=True), help="Largest |coefficient| of the series, m."
+)
 @click.option("--restarts", default=3, show_default=True, type=click.IntRange(1, 1000), help="Optimisation runs (seeded starts).")
-@click.option("--evaluations", default=1500, show_default=True, type=click.IntRange(0, 10**7), help="Objective evaluations per run.")
+@click.option(
+    "--evaluations", default=1500, show_default=True, type=click.IntRange(0, 10**7), help="Objective evaluations per run."
+)
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Output trajectory CSV.")
 @max_samples_option(MAX_SAMPLES, "trajectory samples")
-def excite(harmonics, period, base_frequency, optimize, seed, params_spec, model, fix, max_speed, max_acceleration,
-           margin, rod_margin, start, bound, restarts, evaluations, out, max_samples) -> None:
+def excite(
+    harmonics,
+    period,
+    base_frequency,
+    optimize,
+    seed,
+    params_spec,
+    model,
+    fix,
+    max_speed,
+    max_acceleration,
+    margin,
+    rod_margin,
+    start,
+    bound,
+    restarts,
+    evaluations,
+    out,
+    max_samples,
+) -> None:
     """An excitation trajectory for identification: a Fourier series per axis, at rest at both ends, within
     the limits, optimised for the condition number of the identification regressor (the paper's ref. [26])."""
     if period is None and base_frequency is None:
         period = 10.0
     prm = P.resolve(params_spec)
     limits = X.Limits(max_speed, max_acceleration, margin, rod_margin)
-    d = X.design(prm, harmonics, period, base_frequency=base_frequency, optimize=optimize, seed=seed, limits=limits,
-                 fix=_fix(model, fix), start=_point(start, "--start") if start is not None else None, bound=bound,
-                 restarts=restarts, max_evaluations=evaluations, max_samples=max_samples)
+    d = X.design(
+        prm,
+        harmonics,
+        period,
+        base_frequency=base_frequency,
+        optimize=optimize,
+        seed=seed,
+        limits=limits,
+        fix=_fix(model, fix),
+        start=_point(start, "--start") if start is not None else None,
+        bound=bound,
+        restarts=restarts,
+        max_evaluations=evaluations,
+        max_samples=max_samples,
+    )
     files.write_trajectory(out, d.trajectory)
     f = d.feasibility
     click.echo(f"wrote {out} ({len(d.trajectory)} samples, T = {d.series.period:g} s, {d.series.harmonics} harmonics)")
-    click.echo(f"condition number (unit-norm columns, model {model}): starting guess {d.cond_initial:.4g}"
-               + (f", optimised {d.cond:.4g} ({d.evaluations} evaluations, {d.restarts} runs)" if d.optimized else ""))
-    click.echo(f"leg margin >= {f.margin:.3g}, rod length <= {f.rod_length:.4g} m, |dθ| <= {f.speed:.3g} rad/s, "
-               f"|ddθ| <= {f.acceleration:.3g} rad/s², at rest at both ends")
+    click.echo(
+        f"condition number (unit-norm columns, model {model}): starting guess {d.cond_initial:.4g}"
+        + (f", optimised {d.cond:.4g} ({d.evaluations} evaluations, {d.restarts} runs)" if d.optimized else "")
+    )
+    click.echo(
+        f"leg margin >= {f.margin:.3g}, rod length <= {f.rod_length:.4g} m, |dθ| <= {f.speed:.3g} rad/s, "
+        f"|ddθ| <= {f.acceleration:.3g} rad/s², at rest at both ends"
+    )
 
 
 @click.command("measure")
 @click.option("--trajectory", "traj", required=True, help="gate, line, line-axis, static:X,Y,Z, or a trajectory CSV file")
 @click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP + " (the virtual robot).")
 @click.option("--no-rod", is_flag=True, help="Measure the robot without its telescopic rod (m_l1 = m_l2 = c_d = 0).")
-@click.option("--torque-noise", "noise", default=0.0, show_default=True, type=Finite(min=0), help="Std of Gaussian torque noise, N·m.")
+@click.option(
+    "--torque-noise", "noise", default=0.0, show_default=True, type=Finite(min=0), help="Std of Gaussian torque noise, N·m."
+)
 @click.option("--seed", default=0, show_default=True, type=SEED, help="Seed of the noise.")
-@click.option("--counts", "quantization", default=None, type=click.IntRange(min=1), help="Encoder counts per revolution (angles rounded; "
-              "rates and accelerations estimated from them).")
-@click.option("--cutoff", default=20.0, show_default=True, type=Finite(min=0, min_open=True),
-              help="With --counts: low-pass cutoff (Hz) of the rate estimator.")
+@click.option(
+    "--counts",
+    "quantization",
+    default=None,
+    type=click.IntRange(min=1),
+    help="Encoder counts per revolution (angles rounded; rates and accelerations estimated from them).",
+)
+@click.option(
+    "--cutoff",
+    default=20.0,
+    show_default=True,
+    type=Finite(min=0, min_open=True),
+    help="With --counts: low-pass cutoff (Hz) of the rate estimator.",
+)
 @renamed_option("--noise", "--torque-noise")
 @renamed_option("--quantization", "--counts")
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Output measurement CSV.")
@@ -109,45 +201,115 @@ def excite(harmonics, period, base_frequency, optimize, seed, params_spec, model
 def measure(traj, params_spec, no_rod, noise, seed, quantization, cutoff, out, centre_z, scale) -> None:
     """A virtual measurement: the reference's motor torques along a trajectory, with the angles, rates and
     accelerations an encoder would give (CSV: t, theta1..3, dtheta1..3, ddtheta1..3, tau1..3)."""
-    if quantization is None and click.get_current_context().get_parameter_source("cutoff") is click.core.ParameterSource.COMMANDLINE:
+    if (
+        quantization is None
+        and click.get_current_context().get_parameter_source("cutoff") is click.core.ParameterSource.COMMANDLINE
+    ):
         raise DeltarodError("--cutoff applies with --counts only (the rate estimator of quantised angles)")
     prm = P.resolve(params_spec)
-    m = I.measure(prm, _trajectory(traj, prm, centre_z, scale), rod=not no_rod, noise=noise, seed=seed, quantization=quantization,
-                  cutoff_hz=cutoff)
+    m = I.measure(
+        prm,
+        _trajectory(traj, prm, centre_z, scale),
+        rod=not no_rod,
+        noise=noise,
+        seed=seed,
+        quantization=quantization,
+        cutoff_hz=cutoff,
+    )
     I.write_measurement(out, m)
-    click.echo(f"wrote {out} ({len(m)} samples, {'without' if no_rod else 'with'} the rod, noise {noise:g} N·m"
-               + (f", {quantization} counts/rev" if quantization else "") + ")")
+    click.echo(
+        f"wrote {out} ({len(m)} samples, {'without' if no_rod else 'with'} the rod, noise {noise:g} N·m"
+        + (f", {quantization} counts/rev" if quantization else "")
+        + ")"
+    )
 
 
 @click.command("identify")
 @click.option("--measured", required=True, help="Measurement CSV with the rod (without it, with --no-rod).")
-@click.option("--measured-without-rod", "without", default=None,
-              help="Measurement CSV without the rod: then the paper's two steps (Delta, then rod).")
+@click.option(
+    "--measured-without-rod",
+    "without",
+    default=None,
+    help="Measurement CSV without the rod: then the paper's two steps (Delta, then rod).",
+)
 @click.option("--no-rod", is_flag=True, help="--measured is without the rod: identify the Delta only.")
-@click.option("--model", type=ModelChoice(only=_identifiable), default="paper", show_default=True,
-              help=f"paper: the paper's model (with --fix switches); {registry.EXACT}: the exact model (the paper's "
-              "with all four switches).")
-@click.option("--fix", default=None, help="With --model paper: switches to exact physics, comma-separated "
-              "(rod-inertia, rod-metric, platform-mass, exact-bars) or 'all'.")
-@click.option("--params", "params_spec", default="paper", show_default=True,
-              help=PARAMS_HELP + ": geometry, g, and the values not identified.")
-@click.option("--truth", "truth_spec", default=None, help=PARAMS_HELP + ": the virtual robot, for the truth column "
-              "and for --verify with a trajectory.")
-@click.option("--verify", "verify_spec", default=None, help="Verification: a measurement CSV, or a trajectory "
-              "(name or CSV) measured on --truth without noise.")
-@click.option("--rod-space", type=click.Choice(["torque", "xi"]), default="torque", show_default=True,
-              help="Step 2 in torque space, or in the paper's xi-space (eq. 44).")
-@click.option("--clamp", is_flag=True, help="Write significantly negative I_m, m_p, rod masses, damping or friction "
-              "as 0 (as the specification's paper-identified does with Table 2's I_m) instead of failing.")
-@click.option("--window", default=0.025, show_default=True, type=float,
-              help="For joint logs (no acceleration columns): Savitzky-Golay window, s (docs/measured.md).")
+@click.option(
+    "--model",
+    type=ModelChoice(only=_identifiable),
+    default="paper",
+    show_default=True,
+    help=f"paper: the paper's model (with --fix switches); {registry.EXACT}: the exact model (the paper's "
+    "with all four switches).",
+)
+@click.option(
+    "--fix",
+    default=None,
+    help="With --model paper: switches to exact physics, comma-separated "
+    "(rod-inertia, rod-metric, platform-mass, exact-bars) or 'all'.",
+)
+@click.option(
+    "--params",
+    "params_spec",
+    default="paper",
+    show_default=True,
+    help=PARAMS_HELP + ": geometry, g, and the values not identified.",
+)
+@click.option(
+    "--truth",
+    "truth_spec",
+    default=None,
+    help=PARAMS_HELP + ": the virtual robot, for the truth column and for --verify with a trajectory.",
+)
+@click.option(
+    "--verify",
+    "verify_spec",
+    default=None,
+    help="Verification: a measurement CSV, or a trajectory (name or CSV) measured on --truth without noise.",
+)
+@click.option(
+    "--rod-space",
+    type=click.Choice(["torque", "xi"]),
+    default="torque",
+    show_default=True,
+    help="Step 2 in torque space, or in the paper's xi-space (eq. 44).",
+)
+@click.option(
+    "--clamp",
+    is_flag=True,
+    help="Write significantly negative I_m, m_p, rod masses, damping or friction "
+    "as 0 (as the specification's paper-identified does with Table 2's I_m) instead of failing.",
+)
+@click.option(
+    "--window",
+    default=0.025,
+    show_default=True,
+    type=float,
+    help="For joint logs (no acceleration columns): Savitzky-Golay window, s (docs/measured.md).",
+)
 @click.option("--order", default=5, show_default=True, type=int, help="For joint logs: Savitzky-Golay order.")
 @click.option("--deg", is_flag=True, help="For joint logs: unbracketed angles and rates are in degrees.")
 @click.option("--kt", default=None, help="For joint logs with currents: torque constants K1,K2,K3 (N·m/A).")
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="Output directory.")
 @placement_options
-def identify(measured, without, no_rod, model, fix, params_spec, truth_spec, verify_spec, rod_space, clamp, window, order,
-             deg, kt, out, centre_z, scale) -> None:
+def identify(
+    measured,
+    without,
+    no_rod,
+    model,
+    fix,
+    params_spec,
+    truth_spec,
+    verify_spec,
+    rod_space,
+    clamp,
+    window,
+    order,
+    deg,
+    kt,
+    out,
+    centre_z,
+    scale,
+) -> None:
     """Identify the model's parameters (the paper's Section 5.2) from measurements; write the parameter YAML,
     a report (Markdown + figures) and its numbers (JSON)."""
     if no_rod and without:
@@ -167,12 +329,22 @@ def identify(measured, without, no_rod, model, fix, params_spec, truth_spec, ver
             vm = read(verify_spec)
         else:
             if truth is None:
-                raise DeltarodError(f"--verify {verify_spec}: measuring a trajectory needs the virtual robot: give --truth PARAMS")
+                raise DeltarodError(
+                    f"--verify {verify_spec}: measuring a trajectory needs the virtual robot: give --truth PARAMS"
+                )
             vm = I.measure(truth, _trajectory(verify_spec, truth, centre_z, scale), rod=not no_rod)
     ident = I.identify(m, base, fixset, without_rod=m0, rod=not no_rod, rod_space=rod_space)
     ver = I.verify(ident, vm) if vm is not None else None
-    prm, error = identification_report.write_report(ident, out, truth=truth, truth_name=truth_spec or "", base_name=params_spec,
-                                verification=ver, command=_command_line(), clamp=clamp)
+    prm, error = identification_report.write_report(
+        ident,
+        out,
+        truth=truth,
+        truth_name=truth_spec or "",
+        base_name=params_spec,
+        verification=ver,
+        command=_command_line(),
+        clamp=clamp,
+    )
     click.echo(summary(ident, truth, ver))
     click.echo(f"report: {out}/report.md" + (f", parameters: {out}/identified.yaml" if prm is not None else ""))
     if error is not None:
@@ -183,8 +355,13 @@ def summary(ident, truth=None, ver=None) -> str:
     """A plain-text table of the estimates (and truth), for the terminal."""
     rows = I.estimate_table(ident, truth)
     head = f"{'parameter':<10} {'estimate':>12} {'std':>10}" + (f" {'truth':>10} {'bias/std':>9}" if truth else "")
-    lines = [f"model {ident.model}: " + "; ".join(f"{s.label.split(':')[0]} rank {s.fit.rank}/{len(s.names)}, "
-                                                  f"cond {s.fit.cond_normalized:.3g}" for s in ident.steps), head]
+    lines = [
+        f"model {ident.model}: "
+        + "; ".join(
+            f"{s.label.split(':')[0]} rank {s.fit.rank}/{len(s.names)}, cond {s.fit.cond_normalized:.3g}" for s in ident.steps
+        ),
+        head,
+    ]
     for r in rows:
         line = f"{r['name']:<10} {r['estimate']:>12.6g} {r['std']:>10.3g}"
         if truth:

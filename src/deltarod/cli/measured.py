@@ -8,14 +8,18 @@ import sys
 
 import click
 
-from ..analysis import logs, measured as M
+from ..analysis import logs
+from ..analysis import measured as M
 from ..core import params as P
 from ..core.errors import DeltarodError, shown
 from ..core.limits import MAX_SAMPLES, MAX_TORQUE
 from ..reporting import measured_report
 from .options import PARAMS_HELP, SEED, load_trajectory, max_samples_option, per_motor, placement_options, renamed_option
-LOG_HELP = ("joint log CSV: t, theta1..3, optionally dtheta1..3, and tau1..3 (N·m) or current1..3 (A, with --kt); "
-            "units may follow names in brackets, e.g. theta1[deg], t[ms]")
+
+LOG_HELP = (
+    "joint log CSV: t, theta1..3, optionally dtheta1..3, and tau1..3 (N·m) or current1..3 (A, with --kt); "
+    "units may follow names in brackets, e.g. theta1[deg], t[ms]"
+)
 
 
 def parse_kt(text: str | None) -> tuple[float, float, float] | None:
@@ -27,9 +31,18 @@ def _command_line(default: str) -> str:
     return "deltarod " + " ".join(sys.argv[1:]) if sys.argv and "deltarod" in sys.argv[0] else default
 
 
-def run_validate_measured(measured: str, measured_without_rod: str | None = None, params_spec: str = "paper",
-                          deg: bool = False, kt: str | None = None, window: float = 0.025, order: int = 5,
-                          out: str = "measured-report", command: str | None = None, echo=click.echo) -> dict:
+def run_validate_measured(
+    measured: str,
+    measured_without_rod: str | None = None,
+    params_spec: str = "paper",
+    deg: bool = False,
+    kt: str | None = None,
+    window: float = 0.025,
+    order: int = 5,
+    out: str = "measured-report",
+    command: str | None = None,
+    echo=click.echo,
+) -> dict:
     """What ``validate-measured`` (and ``validate --measured``) do; returns the metrics."""
     if not (window > 0 and math.isfinite(window)):
         raise DeltarodError(f"--window must be a positive time in s, got {shown(window)}")
@@ -49,8 +62,13 @@ def run_validate_measured(measured: str, measured_without_rod: str | None = None
 
 @click.command("validate-measured")
 @click.option("--measured", "measured", required=True, type=click.Path(dir_okay=False), help=LOG_HELP)
-@click.option("--measured-without-rod", "measured_without_rod", default=None, type=click.Path(dir_okay=False),
-              help="a second log of the same motion, the robot without its rod (the paper's Figure 12).")
+@click.option(
+    "--measured-without-rod",
+    "measured_without_rod",
+    default=None,
+    type=click.Path(dir_okay=False),
+    help="a second log of the same motion, the robot without its rod (the paper's Figure 12).",
+)
 @click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP)
 @click.option("--deg", is_flag=True, help="angles and rates without a bracketed unit are in degrees.")
 @click.option("--kt", default=None, help="torque constants K1,K2,K3 (N·m/A) when the log has currents.")
@@ -79,12 +97,16 @@ def validate_measured(measured, measured_without_rod, params_spec, deg, kt, wind
 @placement_options
 @renamed_option("--noise", "--torque-noise")
 @renamed_option("--quantization", "--counts")
-def synthetic_log(traj, params_spec, rate, torque_noise, angle_noise, counts, time_offset, seed, no_rod, out, centre_z, scale,
-                  max_samples):
+def synthetic_log(
+    traj, params_spec, rate, torque_noise, angle_noise, counts, time_offset, seed, no_rod, out, centre_z, scale, max_samples
+):
     """A synthetic joint log whose truth is known: the reference's motion and torques, with noise and quantisation."""
     if not (rate > 0 and math.isfinite(rate)):
         raise DeltarodError(f"--rate must be a positive number of Hz, got {shown(rate)}")
-    for name, val, most, unit in (("torque-noise", torque_noise, MAX_TORQUE, "N·m"), ("angle-noise", angle_noise, math.pi, "rad")):
+    for name, val, most, unit in (
+        ("torque-noise", torque_noise, MAX_TORQUE, "N·m"),
+        ("angle-noise", angle_noise, math.pi, "rad"),
+    ):
         if not (val >= 0 and math.isfinite(val)):
             raise DeltarodError(f"--{name} must be a non-negative standard deviation, got {shown(val)}")
         if val > most:

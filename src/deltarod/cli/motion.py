@@ -5,7 +5,8 @@ from __future__ import annotations
 import click
 import numpy as np
 
-from ..core import files, params as P, trajectories
+from ..core import files, trajectories
+from ..core import params as P
 from ..core.errors import DeltarodError, cut, shown
 from ..models import paper_model, registry
 from ..robots.delta_rod import kinematics
@@ -23,13 +24,18 @@ def _group(ctx: click.Context) -> click.Group:
 @click.command(context_settings={"ignore_unknown_options": True, "allow_extra_args": True})
 @click.argument("name")
 @click.option("--out", "out", default=None, type=click.Path(dir_okay=False), help="Output CSV.")
-@click.option("--params", "params_spec", default=None,
-              help=PARAMS_HELP + ": place the standard trajectory in this robot's workspace (default paper: the paper's way-points).")
+@click.option(
+    "--params",
+    "params_spec",
+    default=None,
+    help=PARAMS_HELP + ": place the standard trajectory in this robot's workspace (default paper: the paper's way-points).",
+)
 @placement_options
 @click.pass_context
 @friendly
-def trajectory(ctx: click.Context, name: str, out: str | None, params_spec: str | None, centre_z: float | None,
-               scale: float | None) -> None:
+def trajectory(
+    ctx: click.Context, name: str, out: str | None, params_spec: str | None, centre_z: float | None, scale: float | None
+) -> None:
     """Write a standard trajectory NAME (gate, line, line-axis, static:X,Y,Z) as CSV.
 
     `trajectory fourier [OPTIONS]` is an alias of `deltarod excite [OPTIONS]` (a Fourier excitation
@@ -41,8 +47,7 @@ def trajectory(ctx: click.Context, name: str, out: str | None, params_spec: str 
             raise DeltarodError("--centre-z and --scale place a standard trajectory (gate, line, line-axis), not fourier")
         alias = _group(ctx).get_command(ctx, "excite")  # the group's copy, in the wrapper
         assert alias is not None
-        return ctx.invoke(alias,
-                          **excite.make_context("fourier", list(ctx.args) + (["--out", out] if out else [])).params)
+        return ctx.invoke(alias, **excite.make_context("fourier", list(ctx.args) + (["--out", out] if out else [])).params)
     if ctx.args:
         raise DeltarodError(f"unexpected option(s) {cut(' '.join(ctx.args))} for trajectory {shown(name)}")
     if out is None:
@@ -83,16 +88,27 @@ def model_terms(model: str, prm, tr, fix: str | None):
 @click.command()
 @click.option("--trajectory", "traj", required=True, help=TRAJ_HELP)
 @click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP)
-@click.option("--model", type=ModelChoice(), default=registry.EXACT, show_default=True,
-              help=registry.help_text() + ".")
-@click.option("--fix", default=None, help="paper model only: switches to exact physics, comma-separated "
-              "(rod-inertia, rod-metric, platform-mass, exact-bars) or 'all'.")
+@click.option("--model", type=ModelChoice(), default=registry.EXACT, show_default=True, help=registry.help_text() + ".")
+@click.option(
+    "--fix",
+    default=None,
+    help="paper model only: switches to exact physics, comma-separated "
+    "(rod-inertia, rod-metric, platform-mass, exact-bars) or 'all'.",
+)
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Output torque CSV (t,tau1,tau2,tau3).")
 @click.option("--terms", "terms_out", default=None, type=click.Path(dir_okay=False), help="Also write the torque terms CSV.")
 @placement_options
 @friendly
-def torques(traj: str, params_spec: str, model: str, fix: str | None, out: str, terms_out: str | None,
-            centre_z: float | None, scale: float | None) -> None:
+def torques(
+    traj: str,
+    params_spec: str,
+    model: str,
+    fix: str | None,
+    out: str,
+    terms_out: str | None,
+    centre_z: float | None,
+    scale: float | None,
+) -> None:
     """Actuator torques along a trajectory, from the reference, the paper's model or another registered model."""
     prm = P.resolve(params_spec)
     tr = load_trajectory(traj, prm, centre_z, scale)

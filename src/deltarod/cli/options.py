@@ -33,8 +33,9 @@ class ModelChoice(click.Choice):
     too): ``before`` and ``after`` are choices that are not models (``none``, ``difference``), ``only`` keeps the
     models a command can use. A former name of a model is refused with one line naming its new name."""
 
-    def __init__(self, before: tuple[str, ...] = (), after: tuple[str, ...] = (),
-                 only: Callable[[registry.Model], bool] | None = None) -> None:
+    def __init__(
+        self, before: tuple[str, ...] = (), after: tuple[str, ...] = (), only: Callable[[registry.Model], bool] | None = None
+    ) -> None:
         self.before, self.after, self.only = before, after, only
         super().__init__(())
 
@@ -49,8 +50,11 @@ class ModelChoice(click.Choice):
 
     def convert(self, value, param, ctx):
         if value in registry.RENAMED and value not in self.choices:
-            self.fail(f"{value!r} is the former name of the model {registry.RENAMED[value]!r}: use "
-                      f"{registry.RENAMED[value]!r}", param, ctx)
+            self.fail(
+                f"{value!r} is the former name of the model {registry.RENAMED[value]!r}: use {registry.RENAMED[value]!r}",
+                param,
+                ctx,
+            )
         return super().convert(value, param, ctx)
 
 
@@ -75,6 +79,7 @@ class Count(click.ParamType):
         self.minimum = minimum
 
     def convert(self, value, param, ctx):
+        n: int | None
         if isinstance(value, int) and not isinstance(value, bool):
             n = value
         else:
@@ -98,8 +103,15 @@ def renamed_option(old: str, new: str):
         if value is not None:
             raise click.UsageError(f"{old} is spelt {new} on every command: pass {new} {value}", ctx)
 
-    return click.option(old, "renamed_" + old.strip("-").replace("-", "_"), default=None, hidden=True,
-                        expose_value=False, is_eager=True, callback=refuse)
+    return click.option(
+        old,
+        "renamed_" + old.strip("-").replace("-", "_"),
+        default=None,
+        hidden=True,
+        expose_value=False,
+        is_eager=True,
+        callback=refuse,
+    )
 
 
 #: A random seed: numpy takes any non-negative whole number.
@@ -108,12 +120,22 @@ SEED = click.IntRange(min=0)
 
 def max_samples_option(default: int, unit: str):
     """The ``--max-samples N`` option of every command whose options choose a size (docs/robustness.md)."""
-    return click.option("--max-samples", "max_samples", type=Count(1), default=default, show_default=True,
-                        help=f"Largest number of {unit} to compute: a bigger request is refused before any memory is "
-                        "spent (raise it to ask for more).")
+    return click.option(
+        "--max-samples",
+        "max_samples",
+        type=Count(1),
+        default=default,
+        show_default=True,
+        help=f"Largest number of {unit} to compute: a bigger request is refused before any memory is "
+        "spent (raise it to ask for more).",
+    )
+
+
 #: Help of the placement options (the same on every command that takes a trajectory).
-CENTRE_Z_HELP = ("Place a standard trajectory (gate, line, line-axis) with its centre (the paper's (0, 0, -0.8) m) at "
-                 "height Z, m (default: the workspace rule, docs/workspace.md).")
+CENTRE_Z_HELP = (
+    "Place a standard trajectory (gate, line, line-axis) with its centre (the paper's (0, 0, -0.8) m) at "
+    "height Z, m (default: the workspace rule, docs/workspace.md)."
+)
 SCALE_HELP = "Scale a standard trajectory's shape about its centre by K (default: 1 if it fits the workspace, docs/workspace.md)."
 
 
@@ -135,6 +157,10 @@ def load_trajectory(spec: str, prm=None, centre_z: float | None = None, scale: f
     checked against it. Says where a standard trajectory was placed when that is not the paper's way-points."""
     tr = resolve(spec, prm, centre_z, scale)
     if tr.placement is not None and not tr.placement.is_paper:
-        click.echo(f"{tr.name}: placed with its centre at z = {tr.placement.centre_z:.6g} m, scale {tr.placement.scale:g} "
-                   f"({'as given' if tr.placement.height_rule == 'given' and tr.placement.scale_rule == 'given' else 'the workspace rule, docs/workspace.md'})", err=True)
+        given = tr.placement.height_rule == "given" and tr.placement.scale_rule == "given"
+        click.echo(
+            f"{tr.name}: placed with its centre at z = {tr.placement.centre_z:.6g} m, scale {tr.placement.scale:g} "
+            f"({'as given' if given else 'the workspace rule, docs/workspace.md'})",
+            err=True,
+        )
     return tr

@@ -5,7 +5,9 @@ from __future__ import annotations
 import click
 
 from ..core import params as P
-from ..robots.delta_rod import description, mjcf as M, workspace as W
+from ..robots.delta_rod import description
+from ..robots.delta_rod import mjcf as M
+from ..robots.delta_rod import workspace as W
 from .options import PARAMS_HELP
 from .wrapper import friendly
 
@@ -32,8 +34,13 @@ def urdf(params_spec: str, out: str) -> None:
 
 @click.command("workspace")
 @click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP)
-@click.option("--out", "out", default=None, type=click.Path(file_okay=False),
-              help="Output directory: workspace.png, workspace.md, workspace.json, discs.csv (default: the table only).")
+@click.option(
+    "--out",
+    "out",
+    default=None,
+    type=click.Path(file_okay=False),
+    help="Output directory: workspace.png, workspace.md, workspace.json, discs.csv (default: the table only).",
+)
 @friendly
 def workspace_command(params_spec: str, out: str | None) -> None:
     """The robot's reachable workspace: z range, the largest horizontal disc at each height, the rod's limits, and

@@ -15,23 +15,42 @@ from ..core.errors import DeltarodError
 from ..core.limits import MAX_CASES
 from ..reporting import study_report
 from .options import PARAMS_HELP, Finite, max_samples_option, placement_options
+
 RANGE_HELP = "START:STOP:COUNT (m, inclusive) or one value"
 
 
 def _common(func):
     """The options every study takes."""
 
-    @click.option("--out", "out", required=True, type=click.Path(file_okay=False),
-                  help="Study directory: cases/ (one file per finished case), results.parquet (or .csv), figures/, summary.md. "
-                       "Re-running into the same directory computes only the cases not stored yet.")
+    @click.option(
+        "--out",
+        "out",
+        required=True,
+        type=click.Path(file_okay=False),
+        help="Study directory: cases/ (one file per finished case), results.parquet (or .csv), figures/, summary.md. "
+        "Re-running into the same directory computes only the cases not stored yet.",
+    )
     @click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP)
-    @click.option("--executor", type=click.Choice(["process", "dask"]), default=None,
-                  help="process: a local process pool (the default); dask: Dask's distributed scheduler "
-                       "(needs: pip install 'deltarod[distributed]').")
-    @click.option("--scheduler", default=None, metavar="ADDRESS",
-                  help="Dask scheduler address (e.g. tcp://10.0.0.5:8786); implies --executor dask. Without it, "
-                       "--executor dask starts a local Dask cluster.")
-    @click.option("--workers", type=click.IntRange(min=1), default=None, help="Worker processes (default: every core); ignored with --scheduler.")
+    @click.option(
+        "--executor",
+        type=click.Choice(["process", "dask"]),
+        default=None,
+        help="process: a local process pool (the default); dask: Dask's distributed scheduler "
+        "(needs: pip install 'deltarod[distributed]').",
+    )
+    @click.option(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="Dask scheduler address (e.g. tcp://10.0.0.5:8786); implies --executor dask. Without it, "
+        "--executor dask starts a local Dask cluster.",
+    )
+    @click.option(
+        "--workers",
+        type=click.IntRange(min=1),
+        default=None,
+        help="Worker processes (default: every core); ignored with --scheduler.",
+    )
     @click.option("--batch", type=click.IntRange(min=1), default=None, help="Cases per task (default: automatic, at most 8).")
     @click.option("--quiet", is_flag=True, help="No progress bar.")
     @max_samples_option(MAX_CASES, "cases (points of the study's grid)")
@@ -57,9 +76,12 @@ def _execute(st, out, executor, scheduler, workers, batch, quiet) -> None:
         with studies.open_executor("dask", None if scheduler else workers, scheduler) as ex:
             res = study_report.run(st, out, ex, batch=batch, progress=not quiet)
     c = res.status_counts
-    click.echo(f"{st.kind} study: {len(st.cases)} cases ({res.computed} computed, {res.reused} already stored); "
-               f"{c['ok']} ok, {c['unreachable']} unreachable" + (f", {c['error']} error" if c["error"] else "")
-               + f"; {res.seconds:.1f} s")
+    click.echo(
+        f"{st.kind} study: {len(st.cases)} cases ({res.computed} computed, {res.reused} already stored); "
+        f"{c['ok']} ok, {c['unreachable']} unreachable"
+        + (f", {c['error']} error" if c["error"] else "")
+        + f"; {res.seconds:.1f} s"
+    )
     click.echo(res.headline)
     click.echo(f"table: {res.table_path}")
     click.echo(f"summary: {res.summary}")
@@ -75,8 +97,13 @@ def study() -> None:
 @click.option("--x", "x", default="-0.2:0.2:9", show_default=True, help="Grid of x, " + RANGE_HELP)
 @click.option("--y", "y", default="-0.2:0.2:9", show_default=True, help="Grid of y, " + RANGE_HELP)
 @click.option("--z", "z", default="-0.95:-0.65:4", show_default=True, help="Grid of z, " + RANGE_HELP)
-@click.option("--width", type=Finite(min=0, min_open=True), default=0.1, show_default=True,
-              help="Width of the gate-shaped move at each point (m, along x).")
+@click.option(
+    "--width",
+    type=Finite(min=0, min_open=True),
+    default=0.1,
+    show_default=True,
+    help="Width of the gate-shaped move at each point (m, along x).",
+)
 @click.option("--height", type=Finite(min=0), default=0.025, show_default=True, help="Height of the move (m).")
 @_common
 def workspace(x, y, z, width, height, out, params_spec, executor, scheduler, workers, batch, quiet, max_samples) -> None:
@@ -88,8 +115,12 @@ def workspace(x, y, z, width, height, out, params_spec, executor, scheduler, wor
 
 @study.command()
 @click.option("--trajectory", "traj", default="gate", show_default=True, help="A standard trajectory: gate, line, line-axis.")
-@click.option("--factors", default="0.5,0.75,1,1.25,1.5,2", show_default=True,
-              help="Time-scale factors, comma-separated (f > 1 slower; speed = 1/f); each segment must stay whole ms.")
+@click.option(
+    "--factors",
+    default="0.5,0.75,1,1.25,1.5,2",
+    show_default=True,
+    help="Time-scale factors, comma-separated (f > 1 slower; speed = 1/f); each segment must stay whole ms.",
+)
 @placement_options
 @_common
 def speed(traj, factors, out, params_spec, executor, scheduler, workers, batch, quiet, centre_z, scale, max_samples) -> None:
@@ -99,8 +130,14 @@ def speed(traj, factors, out, params_spec, executor, scheduler, workers, batch, 
 
 
 @study.command()
-@click.option("--param", "changes", multiple=True, required=True, metavar="NAME=START:STOP:COUNT",
-              help="A parameter to vary (any parameter key but alpha_deg, specification units); repeat for a second one.")
+@click.option(
+    "--param",
+    "changes",
+    multiple=True,
+    required=True,
+    metavar="NAME=START:STOP:COUNT",
+    help="A parameter to vary (any parameter key but alpha_deg, specification units); repeat for a second one.",
+)
 @click.option("--trajectory", "traj", default="gate", show_default=True, help="A standard trajectory: gate, line, line-axis.")
 @placement_options
 @_common

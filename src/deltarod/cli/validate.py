@@ -17,30 +17,64 @@ from .wrapper import fail, friendly
 @click.command()
 @click.option("--trajectory", "trajs", multiple=True, help=TRAJ_HELP + " (repeatable; default gate)")
 @click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP)
-@click.option("--campaign", "campaign_file", default=None, type=click.Path(dir_okay=False),
-              help="A campaign YAML (e.g. validation/campaign.yaml): a list of runs.")
-@click.option("--measured", default=None, type=click.Path(dir_okay=False),
-              help="A measured joint log (docs/measured.md): validate the models against it instead.")
-@click.option("--measured-without-rod", default=None, type=click.Path(dir_okay=False),
-              help="with --measured: a second log of the same motion without the rod (the paper's Figure 12).")
+@click.option(
+    "--campaign",
+    "campaign_file",
+    default=None,
+    type=click.Path(dir_okay=False),
+    help="A campaign YAML (e.g. validation/campaign.yaml): a list of runs.",
+)
+@click.option(
+    "--measured",
+    default=None,
+    type=click.Path(dir_okay=False),
+    help="A measured joint log (docs/measured.md): validate the models against it instead.",
+)
+@click.option(
+    "--measured-without-rod",
+    default=None,
+    type=click.Path(dir_okay=False),
+    help="with --measured: a second log of the same motion without the rod (the paper's Figure 12).",
+)
 @click.option("--deg", is_flag=True, help="with --measured: unbracketed angles and rates are in degrees.")
 @click.option("--kt", default=None, help="with --measured: torque constants K1,K2,K3 (N·m/A) when the log has currents.")
-@click.option("--window", default=0.025, show_default=True, type=Finite(min=0, min_open=True), help="with --measured: Savitzky-Golay window, s.")
+@click.option(
+    "--window",
+    default=0.025,
+    show_default=True,
+    type=Finite(min=0, min_open=True),
+    help="with --measured: Savitzky-Golay window, s.",
+)
 @click.option("--order", default=5, show_default=True, type=click.IntRange(2, 12), help="with --measured: Savitzky-Golay order.")
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="Output directory.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 @placement_options
 @friendly
-def validate(trajs: tuple[str, ...], params_spec: str, campaign_file: str | None, measured: str | None,
-             measured_without_rod: str | None, deg: bool, kt: str | None, window: float, order: int, out: str,
-             quiet: bool, centre_z: float | None, scale: float | None) -> None:
+def validate(
+    trajs: tuple[str, ...],
+    params_spec: str,
+    campaign_file: str | None,
+    measured: str | None,
+    measured_without_rod: str | None,
+    deg: bool,
+    kt: str | None,
+    window: float,
+    order: int,
+    out: str,
+    quiet: bool,
+    centre_z: float | None,
+    scale: float | None,
+) -> None:
     """Validation report(s): the paper's model against the reference, term by term, with the reference's checks;
     or, with --measured, every model against a measured joint log."""
     command = "deltarod " + " ".join(sys.argv[1:]) if sys.argv and "deltarod" in sys.argv[0] else "deltarod validate"
     if measured is None:
         ctx = click.get_current_context()
-        given = [f"--{name.replace('_', '-')}" for name in ("measured_without_rod", "deg", "kt", "window", "order")
-                 if ctx.get_parameter_source(name) is click.core.ParameterSource.COMMANDLINE]
+        given = [
+            f"--{name.replace('_', '-')}"
+            for name in ("measured_without_rod", "deg", "kt", "window", "order")
+            if ctx.get_parameter_source(name) is click.core.ParameterSource.COMMANDLINE
+        ]
         if given:
             raise DeltarodError(f"{', '.join(given)} appl{'y' if len(given) > 1 else 'ies'} to --measured only (a joint log)")
     placing = centre_z is not None or scale is not None
@@ -56,14 +90,21 @@ def validate(trajs: tuple[str, ...], params_spec: str, campaign_file: str | None
         if trajs:
             raise DeltarodError("give --campaign or --trajectory, not both")
         if placing:
-            raise DeltarodError("--centre-z and --scale apply to --trajectory, not to a campaign (its runs use the workspace rule)")
+            raise DeltarodError(
+                "--centre-z and --scale apply to --trajectory, not to a campaign (its runs use the workspace rule)"
+            )
         specs, text = campaign.load(campaign_file)
         results = campaign.run_many(specs, out, command=command, extra_hash=text, progress=not quiet)
         where = f"{out}/index.html"
     elif len(trajs) > 1:
         specs = [campaign.RunSpec(t, params_spec) for t in trajs]
-        results = campaign.run_many(specs, out, command=command, progress=not quiet,
-                                    load_trajectory=lambda spec, prm: load_trajectory(spec, prm, centre_z, scale))
+        results = campaign.run_many(
+            specs,
+            out,
+            command=command,
+            progress=not quiet,
+            load_trajectory=lambda spec, prm: load_trajectory(spec, prm, centre_z, scale),
+        )
         where = f"{out}/index.html"
     else:
         prm = P.resolve(params_spec)

@@ -28,8 +28,10 @@ MAX_WARNINGS = 5
 
 OUTPUT_OPTIONS = ("out", "terms_out", "html")  # the options that name what a command writes
 INTO_EXISTING = "--into-existing"
-INTO_EXISTING_HELP = ("Write into an --out folder that holds files deltarod did not write; they are left untouched "
-                      "(without it such a folder is refused). deltarod's own earlier output there is replaced.")
+INTO_EXISTING_HELP = (
+    "Write into an --out folder that holds files deltarod did not write; they are left untouched "
+    "(without it such a folder is refused). deltarod's own earlier output there is replaced."
+)
 
 
 def _command_line(ctx: click.Context) -> str:
@@ -44,8 +46,10 @@ def _check_outputs(ctx: click.Context, kwargs: dict) -> None:
         value = kwargs.get(p.name)
         if p.name in OUTPUT_OPTIONS and isinstance(p.type, click.Path) and value is not None:
             if isinstance(value, str) and not value.strip():
-                raise DeltarodError(f"{p.opts[0]} is empty: give a {'file' if p.type.file_okay else 'folder'} name"
-                                    + ("" if p.type.file_okay else " (. for the current folder)"))
+                raise DeltarodError(
+                    f"{p.opts[0]} is empty: give a {'file' if p.type.file_okay else 'folder'} name"
+                    + ("" if p.type.file_okay else " (. for the current folder)")
+                )
             (output.check_file if p.type.file_okay else output.check_dir)(value)
 
 
@@ -89,8 +93,11 @@ def friendly(func):
             except Exception as exc:  # noqa: BLE001 - a bug is still one line (the traceback with --debug)
                 if debug:
                     raise
-                fail(f"internal error ({type(exc).__name__}: {cut(str(exc), 200)}); run with --debug for the traceback "
-                      "and please report it", code=1)
+                fail(
+                    f"internal error ({type(exc).__name__}: {cut(str(exc), 200)}); run with --debug for the traceback "
+                    "and please report it",
+                    code=1,
+                )
         seen: list[str] = []
         for w in caught:
             text = " ".join(str(w.message).split())
@@ -103,12 +110,11 @@ def friendly(func):
     return wrapper
 
 
-
 def friendly_copy(cmd: click.Command) -> click.Command:
     """A copy of a command (or group) whose callbacks report errors as one line; the original is left as it is."""
     new = copy.copy(cmd)
     new.params = list(cmd.params)  # options added to the copy (--into-existing) stay off the original
-    if isinstance(cmd, click.Group):
+    if isinstance(cmd, click.Group) and isinstance(new, click.Group):
         new.commands = {name: friendly_copy(sub) for name, sub in cmd.commands.items()}
     elif cmd.callback is not None:
         new.callback = friendly(cmd.callback)
@@ -121,7 +127,6 @@ def add_into_existing(cmd: click.Command) -> None:
         for sub in cmd.commands.values():
             add_into_existing(sub)
         return
-    writes_folder = any(p.name in OUTPUT_OPTIONS and isinstance(p.type, click.Path) and not p.type.file_okay
-                        for p in cmd.params)
+    writes_folder = any(p.name in OUTPUT_OPTIONS and isinstance(p.type, click.Path) and not p.type.file_okay for p in cmd.params)
     if writes_folder and not any(p.name == "into_existing" for p in cmd.params):
         cmd.params.append(click.Option([INTO_EXISTING, "into_existing"], is_flag=True, help=INTO_EXISTING_HELP))

@@ -77,8 +77,8 @@ call cheap. No per-sample Python loop.
 from __future__ import annotations
 
 import functools
+from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Iterable
 
 import numpy as np
 
@@ -87,7 +87,8 @@ from ..core.errors import DeltarodError, ModelError, require_finite, shown
 from ..core.params import Params
 from ..core.terms import TERM_NAMES, TorqueTerms
 from ..core.trajectories import Trajectory
-from ..robots.delta_rod import kinematics, rod as rodkin
+from ..robots.delta_rod import kinematics
+from ..robots.delta_rod import rod as rodkin
 
 #: The specification's switches from the paper's modelling choices to the exact physics, in specification order.
 SWITCHES = ("rod-inertia", "rod-metric", "platform-mass", "exact-bars")
@@ -110,8 +111,10 @@ def parse_fix(text: str) -> frozenset[str]:
         return _ALL
     bad = [w for w in parts if w not in _ALL]
     if bad:
-        raise DeltarodError(f"unknown switch{'es' if len(bad) > 1 else ''} {', '.join(repr(w) for w in bad)}; "
-                            f"valid switches: {', '.join(SWITCHES)} (comma-separated), 'all', or '' for none")
+        raise DeltarodError(
+            f"unknown switch{'es' if len(bad) > 1 else ''} {', '.join(repr(w) for w in bad)}; "
+            f"valid switches: {', '.join(SWITCHES)} (comma-separated), 'all', or '' for none"
+        )
     return frozenset(parts)
 
 
@@ -131,20 +134,20 @@ def as_fix(fix: Iterable[str] | str) -> frozenset[str]:
 class _Consts:
     legs: kinematics.LegConstants  # the legs' geometry, for kinematics.leg_motion
     a: float
-    reach: float       # l1 + l2
-    rod_min: float     # max(l1, l2): the rod can follow only max(l1, l2) <= |P| <= l1 + l2
+    reach: float  # l1 + l2
+    rod_min: float  # max(l1, l2): the rod can follow only max(l1, l2) <= |P| <= l1 + l2
     g: float
-    mag_a: float       # m_a g a_c (m_a g a / 2 for the uniform arm)
-    I_arm: float       # I_m + I_ac + m_a a_c^2 (I_m + m_a a^2/3 for the uniform arm)
+    mag_a: float  # m_a g a_c (m_a g a / 2 for the uniform arm)
+    I_arm: float  # I_m + I_ac + m_a a_c^2 (I_m + m_a a^2/3 for the uniform arm)
     m_b: float
-    mbga: float        # m_b g a
-    mba2: float        # m_b a^2
+    mbga: float  # m_b g a
+    mba2: float  # m_b a^2
     m_p: float
     m_l2: float
     l2: float
-    I1: float          # m_l1 l1^2/3 (eq. 25)
-    K0: float          # m_l1 l1/2 - m_l2 l2/2: K(l) = K0 + m_l2 l
-    I2c: float         # m_l2 l2^2/3
+    I1: float  # m_l1 l1^2/3 (eq. 25)
+    K0: float  # m_l1 l1/2 - m_l2 l2/2: K(l) = K0 + m_l2 l
+    I2c: float  # m_l2 l2^2/3
     c_d: float
     f_v: float
     f_c: float
@@ -154,10 +157,26 @@ class _Consts:
 def _consts(p: Params) -> _Consts:
     legs = kinematics.leg_constants(p)
     return _Consts(
-        legs=legs, a=p.a, reach=p.l1 + p.l2, rod_min=max(p.l1, p.l2), g=p.g,
-        mag_a=p.arm_gravity_moment, I_arm=p.I_m + p.arm_inertia, m_b=p.m_b, mbga=p.m_b * p.g * p.a,
-        mba2=p.m_b * p.a**2, m_p=p.m_p, m_l2=p.m_l2, l2=p.l2, I1=p.m_l1 * p.l1**2 / 3,
-        K0=p.m_l1 * p.l1 / 2 - p.m_l2 * p.l2 / 2, I2c=p.m_l2 * p.l2**2 / 3, c_d=p.c_d, f_v=p.f_v, f_c=p.f_c)
+        legs=legs,
+        a=p.a,
+        reach=p.l1 + p.l2,
+        rod_min=max(p.l1, p.l2),
+        g=p.g,
+        mag_a=p.arm_gravity_moment,
+        I_arm=p.I_m + p.arm_inertia,
+        m_b=p.m_b,
+        mbga=p.m_b * p.g * p.a,
+        mba2=p.m_b * p.a**2,
+        m_p=p.m_p,
+        m_l2=p.m_l2,
+        l2=p.l2,
+        I1=p.m_l1 * p.l1**2 / 3,
+        K0=p.m_l1 * p.l1 / 2 - p.m_l2 * p.l2 / 2,
+        I2c=p.m_l2 * p.l2**2 / 3,
+        c_d=p.c_d,
+        f_v=p.f_v,
+        f_c=p.f_c,
+    )
 
 
 _Scalar, _Array = kinematics.SCALAR, kinematics.ARRAY
@@ -211,10 +230,17 @@ def _rod(k: _Consts, xp, x, y, z, vx, vy, vz, ax, ay, az, l, pp, pv, vv, pa, ri:
     def to_f(a_l, a_t, a_p):  # F = J_t2^-T xi (eq. 33): xi_l grad l + xi_theta grad theta + xi_phi grad phi
         return (a_l * x / l - a_t * z / qx, a_l * y / l - a_p * z / qy, a_l * z / l + a_t * x / qx + a_p * y / qy)
 
-    return dict(phi2=(l, xp.atan2(x, -z), xp.atan2(y, -z)), dphi2=(dl, dth, dph), ddphi2=(ddl, ddth, ddph),
-                xi_gravity=(xg_l, xg_t, xg_p), xi_inertia=(xi_l, xi_t, xi_p), xi_damping=(xd_l, 0.0 * l, 0.0 * l),
-                F_gravity=to_f(xg_l, xg_t, xg_p), F_inertia=to_f(xi_l, xi_t, xi_p),
-                F_damping=(xd_l * x / l, xd_l * y / l, xd_l * z / l))
+    return dict(
+        phi2=(l, xp.atan2(x, -z), xp.atan2(y, -z)),
+        dphi2=(dl, dth, dph),
+        ddphi2=(ddl, ddth, ddph),
+        xi_gravity=(xg_l, xg_t, xg_p),
+        xi_inertia=(xi_l, xi_t, xi_p),
+        xi_damping=(xd_l, 0.0 * l, 0.0 * l),
+        F_gravity=to_f(xg_l, xg_t, xg_p),
+        F_inertia=to_f(xi_l, xi_t, xi_p),
+        F_damping=(xd_l * x / l, xd_l * y / l, xd_l * z / l),
+    )
 
 
 # --------------------------------------------------------------------------------------------- the whole model
@@ -254,9 +280,11 @@ def _core(k: _Consts, xp, x, y, z, vx, vy, vz, ax, ay, az, fix: frozenset, rod: 
         T["friction"][i] = k.f_v * dth + k.f_c * xp.sign(dth)
     # J^-T: row i = (s_i . dB_i) (s_j x s_k) / det S
     (s1x, s1y, s1z), (s2x, s2y, s2z), (s3x, s3y, s3z) = rows
-    C = ((s2y * s3z - s2z * s3y, s2z * s3x - s2x * s3z, s2x * s3y - s2y * s3x),
-         (s3y * s1z - s3z * s1y, s3z * s1x - s3x * s1z, s3x * s1y - s3y * s1x),
-         (s1y * s2z - s1z * s2y, s1z * s2x - s1x * s2z, s1x * s2y - s1y * s2x))
+    C = (
+        (s2y * s3z - s2z * s3y, s2z * s3x - s2x * s3z, s2x * s3y - s2y * s3x),
+        (s3y * s1z - s3z * s1y, s3z * s1x - s3x * s1z, s3x * s1y - s3y * s1x),
+        (s1y * s2z - s1z * s2y, s1z * s2x - s1x * s2z, s1x * s2y - s1y * s2x),
+    )
     det = s1x * C[0][0] + s1y * C[0][1] + s1z * C[0][2]
     Kr = [(cx * f, cy * f, cz * f) for (cx, cy, cz), f in ((C[i], scale[i] / det) for i in range(3))]
 
@@ -277,8 +305,14 @@ def _core(k: _Consts, xp, x, y, z, vx, vy, vz, ax, ay, az, fix: frozenset, rod: 
     for i in range(3):  # bars, platform side: 3 m_b (a_p - g_vec) (eqs. 37-39)
         T["bars_gravity"][i] = T["bars_gravity"][i] + Kr[i][2] * (mb3 * g)
     if eb:
-        add("bars_inertia", (2.0 * k.m_b * ax + sbx * (k.m_b / 3.0), 2.0 * k.m_b * ay + sby * (k.m_b / 3.0),
-                             2.0 * k.m_b * az + sbz * (k.m_b / 3.0)))
+        add(
+            "bars_inertia",
+            (
+                2.0 * k.m_b * ax + sbx * (k.m_b / 3.0),
+                2.0 * k.m_b * ay + sby * (k.m_b / 3.0),
+                2.0 * k.m_b * az + sbz * (k.m_b / 3.0),
+            ),
+        )
     else:
         add("bars_inertia", (mb3 * ax, mb3 * ay, mb3 * az))
     if pm:
@@ -291,6 +325,7 @@ def _core(k: _Consts, xp, x, y, z, vx, vy, vz, ax, ay, az, fix: frozenset, rod: 
     if rod or want_rod:
         parts = _rod(k, xp, x, y, z, vx, vy, vz, ax, ay, az, l, pp, pv, vv, pa, ri, rm)
     if rod:
+        assert parts is not None
         put("rod_gravity", parts["F_gravity"])
         put("rod_inertia", parts["F_inertia"])
         put("rod_damping", parts["F_damping"])
@@ -306,8 +341,13 @@ def _explain(params: Params, traj: Trajectory) -> None:
     bad = ~(traj.p[:, 2] < 0)
     if bad.any():
         n = int(np.argmax(bad))
-        raise ModelError(f"the paper's rod coordinates (system 2) need the platform below the base: z = {shown(traj.p[n, 2])} m "
-                         f"at sample {n} (t = {traj.t[n]:.6g} s)", "paper", n, float(traj.t[n]))
+        raise ModelError(
+            f"the paper's rod coordinates (system 2) need the platform below the base: z = {shown(traj.p[n, 2])} m "
+            f"at sample {n} (t = {traj.t[n]:.6g} s)",
+            "paper",
+            n,
+            float(traj.t[n]),
+        )
     raise ModelError("the paper model cannot evaluate this trajectory", "paper")  # pragma: no cover
 
 
@@ -324,9 +364,9 @@ def _evaluate(params: Params, traj: Trajectory, fix, rod: bool, want_rod: bool =
     try:
         if traj.t.shape[0] == 1 and not want_rod:
             args = traj.p[0].tolist() + traj.v[0].tolist() + traj.a[0].tolist()
-            return _core(k, _Scalar, *args, fix, rod)
+            return _core(k, _Scalar, *args, fix, rod)  # type: ignore[call-arg]  # mypy cannot count a list's *args
         with np.errstate(invalid="ignore", divide="ignore"):  # a bad sample is reported by name below
-            return _core(k, _Array, *_columns(traj), fix, rod, want_rod)
+            return _core(k, _Array, *_columns(traj), fix, rod, want_rod)  # type: ignore[call-arg]  # (the same)
     except (_Bad, ValueError, ZeroDivisionError):
         _explain(params, traj)
         raise  # pragma: no cover
@@ -402,10 +442,24 @@ def rod_state(params: Params, traj: Trajectory, fix: Iterable[str] | str = froze
     out = {name: _stack(n, T[name]) for name in ("rod_gravity", "rod_inertia", "rod_damping")}
     phi1, dphi1, ddphi1 = rodkin.rates_1(traj.p, traj.v, traj.a)
     require_finite("paper model rod state", {**P, **out}, traj.t, traj.sample_text)  # system 1 is NaN on its axis
-    return RodState(fix, phi1, dphi1, ddphi1, P["phi2"], P["dphi2"], P["ddphi2"],
-                    P["xi_gravity"] + P["xi_inertia"] + P["xi_damping"], P["xi_gravity"], P["xi_inertia"],
-                    P["xi_damping"], P["F_gravity"] + P["F_inertia"] + P["F_damping"], P["F_gravity"],
-                    P["F_inertia"], P["F_damping"], out["rod_gravity"] + out["rod_inertia"] + out["rod_damping"])
+    return RodState(
+        fix,
+        phi1,
+        dphi1,
+        ddphi1,
+        P["phi2"],
+        P["dphi2"],
+        P["ddphi2"],
+        P["xi_gravity"] + P["xi_inertia"] + P["xi_damping"],
+        P["xi_gravity"],
+        P["xi_inertia"],
+        P["xi_damping"],
+        P["F_gravity"] + P["F_inertia"] + P["F_damping"],
+        P["F_gravity"],
+        P["F_inertia"],
+        P["F_damping"],
+        out["rod_gravity"] + out["rod_inertia"] + out["rod_damping"],
+    )
 
 
 def lagrangian(params: Params, phi: np.ndarray, dphi: np.ndarray, fix: Iterable[str] | str = frozenset()) -> np.ndarray:
