@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -18,22 +17,12 @@ from ..core import params as P
 from ..core.errors import DeltarodError
 from ..core.figures import LEG_COLORS, plt
 from ..core.params import Params
+from . import tables
 
 
-def _fmt(x: float, digits: int = 4) -> str:
-    if x is None or (isinstance(x, float) and math.isnan(x)):
-        return "—"
-    if isinstance(x, float) and math.isinf(x):
-        return "∞"
-    if x == 0 or 1e-3 <= abs(x) < 1e5:
-        return f"{x:.{digits}g}"
-    return f"{x:.{max(digits - 1, 1)}e}"
-
-
-def _md_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
-    out = ["| " + " | ".join(header) + " |", "| " + " | ".join("---" for _ in header) + " |"]
-    out += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
-    return "\n".join(out)
+def _fmt(x: float | None, digits: int = 4) -> str:
+    """The identification report's numbers: 4 significant digits, scientific outside [1e-3, 1e5)."""
+    return tables.fmt(x, digits, upper=1e5)
 
 
 def _figure_verification(v: Verification, title: str):
@@ -254,7 +243,7 @@ def _write_report_into(
                 "—" if not math.isfinite(r["relative"]) else f"{100 * r['relative']:.3g} %",
             ]
         table.append(row)
-    md += [_md_table(head, table), ""]
+    md += [tables.md_table(head, table), ""]
     if truth is not None:
         biased = [r["name"] for r in rows if r["identified"] and r["significant"]]
         md += [
@@ -265,7 +254,7 @@ def _write_report_into(
         ]
     md += ["## Identifiability", ""]
     md += [
-        _md_table(
+        tables.md_table(
             ["step", "parameters", "rows", "rank", "cond(Y)", "cond(Y), unit columns", "cond, base columns", "residual σ (N·m)"],
             [
                 [
@@ -288,7 +277,7 @@ def _write_report_into(
         md += [
             "Only these combinations are identifiable (base parameters, by QR with column pivoting):",
             "",
-            _md_table(
+            tables.md_table(
                 ["step", "base parameter", "value", "std"],
                 [[b["step"], b["expression"], _fmt(b["value"], 6), _fmt(b["std"], 3)] for b in combos],
             ),
@@ -303,7 +292,7 @@ def _write_report_into(
             "",
             "The identified model predicts the torques of a trajectory it was not fitted to.",
             "",
-            _md_table(
+            tables.md_table(
                 ["leg", "RMS error (N·m)", "max error (N·m)", "peak |τ| (N·m)", "RMS / peak"],
                 [
                     [

@@ -23,6 +23,7 @@ from ..core import files
 from ..core import params as params_mod
 from ..core.figures import plt, save
 from ..models import paper_model
+from . import tables
 
 
 @dataclass(frozen=True)
@@ -252,9 +253,7 @@ def _all_four_max(col: Collected) -> float:
 
 
 def _fmt(x: float) -> str:
-    if not np.isfinite(x):
-        return "–"
-    return f"{x:.3g}" if (x == 0 or 1e-3 <= abs(x) < 1e4) else f"{x:.2e}"
+    return tables.fmt(float(x))
 
 
 def _where(col: Collected, c: int) -> str:

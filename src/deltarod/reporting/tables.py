@@ -3,11 +3,19 @@
 from __future__ import annotations
 
 import html
+import math
 
 
-def fmt(x: float) -> str:
-    """A number as a report prints it: 3 significant digits, in scientific notation outside [1e-3, 1e4)."""
-    return f"{x:.3g}" if (x == 0 or 1e-3 <= abs(x) < 1e4) else f"{x:.2e}"
+def fmt(x: float | None, digits: int = 3, upper: float = 1e4) -> str:
+    """A number as a report prints it: ``digits`` significant digits, in scientific notation outside
+    [1e-3, ``upper``); "—" for a missing value or NaN, "∞" for an infinity."""
+    if x is None or math.isnan(x):
+        return "—"
+    if math.isinf(x):
+        return "∞" if x > 0 else "−∞"
+    if x == 0 or 1e-3 <= abs(x) < upper:
+        return f"{x:.{digits}g}"
+    return f"{x:.{max(digits - 1, 1)}e}"
 
 
 def md_table(header, rows) -> str:
