@@ -4,14 +4,17 @@ tracks to the hold error, PD alone that is stable but worse."""
 from __future__ import annotations
 
 import math
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from deltarod import preset
 from deltarod.analysis import control
-from deltarod.core import trajectories
+from deltarod.core import params, trajectories
 from deltarod.core.errors import DeltarodError
+from deltarod.robots.delta_rod.workspace import resolve
 
 
 @pytest.fixture(scope="module")
@@ -93,3 +96,26 @@ def test_the_about_half_verdict_is_computed_by_the_library():
     assert control.about_half(trad, {"rms_error": [5.0, 5.0, 5.0]}).verdict() == "does not hold"
     both = control.about_half({"rms_error": [2.0, 2.0, 2.0]}, {"rms_error": [0.8, 1.0, 1.2]})
     assert both.holds and both.verdict() == "holds"
+
+
+def test_unstable_gains_are_refused_before_simulating_and_the_bound_is_the_real_one(monkeypatch):
+    """A zero-order hold keeps the PD loop stable only while kd T / I < 2 (Jury, exact discretization of a held
+    inertia): the paper's default gains pass on its robot and are refused on the small Delta, naming the bound;
+    just below the bound the loop tracks, just above it diverges (the check switched off to see it)."""
+    small = params.load(Path(__file__).resolve().parents[1] / "validation" / "small-delta.yaml")
+    tr = resolve("gate", small)
+    plant = control.Plant(small)
+    inertia = plant.actuated_inertia(tr)
+    control.check_stable_gains(
+        control.Plant(params.preset("paper")).actuated_inertia(trajectories.standard("gate")), control.Gains(), 1e-3
+    )
+    with pytest.raises(DeltarodError, match=r"unstable at a 1000 Hz servo rate: kd T / I = 3\.6") as exc:
+        control.simulate(plant, tr)
+    kd_max = float(re.search(r"kd below about ([\d.]+)", str(exc.value)).group(1))
+    w = np.linalg.eigvals(np.linalg.solve(inertia, np.eye(3))).real.max()
+    assert kd_max == pytest.approx(2.0 / (w * 1e-3), rel=1e-2)
+    monkeypatch.setattr(control, "check_stable_gains", lambda *a: None)
+    ok = control.simulate(plant, tr, gains=control.Gains(kp=(40.0,) * 3, kd=(0.85 * kd_max,) * 3))
+    assert np.abs(ok.error).max() < 1e-3
+    with pytest.raises(DeltarodError, match="diverged"):
+        control.simulate(plant, tr, gains=control.Gains(kp=(40.0,) * 3, kd=(1.15 * kd_max,) * 3))

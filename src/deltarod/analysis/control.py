@@ -118,6 +118,15 @@ class Plant:
         st = self.ref.states(_first(traj))
         return st.q[0].copy(), st.v[0].copy()
 
+    def actuated_inertia(self, traj: Trajectory) -> np.ndarray:
+        """The inertia (3, 3) kg·m² the motors see at the trajectory's first sample: ``G^T M G``, with M the tree's
+        mass matrix and G the map from motor rates to all joint rates."""
+        st = self.ref.states(_first(traj))
+        M = pin.crba(self.model, self.data, st.q[0])
+        M = np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle
+        G = st.G[0]
+        return G.T @ M @ G
+
     def motors(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         iq = [self.ref.iq[f"motor_{i}"] for i in (1, 2, 3)]
         return q[iq].copy(), v[self.act].copy()
@@ -182,6 +191,24 @@ def discrete_feedforward(
     return u_all, rates
 
 
+def check_stable_gains(inertia: np.ndarray, gains: Gains, period: float) -> None:
+    """Refuse PD gains that a zero-order hold makes unstable: for a rigid inertia I held over a period T, the rate
+    gain must keep ``kd T / I < 2`` (the Jury condition of the exactly discretized loop; it is necessary whatever
+    kp is). ``inertia`` (3, 3) kg·m² is what the motors see (:meth:`Plant.actuated_inertia`); the worst mode is
+    the largest generalized eigenvalue of (diag(kd), inertia)."""
+    kd = np.diag(np.asarray(gains.kd, dtype=float))
+    w = np.linalg.eigvals(np.linalg.solve(inertia, kd)).real
+    worst = float(w.max()) * period
+    if worst >= 2.0:
+        kd_max = float(np.max(np.diag(kd))) * 2.0 / worst  # the gains scaled down until the worst mode meets it
+        raise DeltarodError(
+            f"the PD gains are unstable at a {1 / period:.6g} Hz servo rate: kd T / I = {worst:.3g} for the inertia "
+            f"the motors see at the start ({float(np.linalg.eigvalsh(inertia).min()):.3g} kg·m² in its lightest "
+            f"direction); the rate gain must keep it below 2 (kd below about {kd_max:.3g} N·m·s/rad with "
+            "these proportions), or the servo rate must be higher"
+        )
+
+
 def simulate(
     plant: Plant,
     traj: Trajectory,
@@ -235,6 +262,7 @@ def simulate(
     rate_d = desired.dtheta
     if hold == "discrete":
         ff, rate_d = discrete_feedforward(ctrl_params, traj, desired.theta, T, ff_substeps, guess=ff)
+    check_stable_gains(plant.actuated_inertia(traj), gains, T)
     kp, kd = np.asarray(gains.kp, dtype=float), np.asarray(gains.kd, dtype=float)
     rng = np.random.default_rng(seed)
     q, v = plant.initial_state(traj)
