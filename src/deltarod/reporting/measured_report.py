@@ -6,7 +6,6 @@
 
 from __future__ import annotations
 
-import base64
 import html
 import json
 from pathlib import Path
@@ -20,8 +19,8 @@ from ..core.figures import LEG_COLORS, plt
 from ..core.params import DESCRIPTIONS
 from ..core.terms import TERM_NAMES
 from . import plots
+from .tables import figure_html, html_table, page
 from .tables import fmt as _fmt
-from .tables import html_table, page
 from .tables import md_table as _md_table
 
 
@@ -480,11 +479,7 @@ def _write_into(r: MeasuredRun, d: Path) -> None:
             body.append(f"<p>{html.escape(text)}</p>")
         body += [html_table(*tables[k]) for k in keys]
         for f in fig_names:
-            data = base64.b64encode((d / "figures" / f"{f}.png").read_bytes()).decode()
-            body.append(
-                f"<figure><img alt='{html.escape(captions[f])}' src='data:image/png;base64,{data}'/>"
-                f"<figcaption>{html.escape(captions[f])}</figcaption></figure>"
-            )
+            body.append(figure_html(d / "figures" / f"{f}.png", captions[f]))
     body += ["<h2>7. Files</h2>", f"<p>{html.escape(_files_text(r))}</p>"]
     files.write_text_atomic(
         d / "report.html", page(f"deltarod measured validation — {Path(m['run']['log']).name}, {m['run']['params']}", body)

@@ -8,7 +8,6 @@ A run writes into its output directory, atomically (a failed run leaves nothing 
 
 from __future__ import annotations
 
-import base64
 import datetime as _dt
 import html
 import json
@@ -30,8 +29,8 @@ from ..models import closed_loop as CL
 from ..models import mujoco_reference, paper_model, reference
 from ..robots.delta_rod import kinematics, rod
 from . import plots
+from .tables import figure_html, html_table, md_table, page
 from .tables import fmt as _fmt
-from .tables import html_table, md_table, page
 
 SCHEMA = "deltarod-validation/1"
 ERRATA = provenance.PACKAGE_DIR / "paper-errata.md"  # docs/paper-errata.md, shipped with the package
@@ -439,11 +438,7 @@ def _write_into(r: Run, d: Path, links: dict[str, str]) -> None:
     for title, key in SECTIONS:
         body += [f"<h2>{html.escape(title)}</h2>", html_table(*tables[key])]
         for f in fig_of[key]:
-            data = base64.b64encode((d / "figures" / f"{f}.png").read_bytes()).decode()
-            body.append(
-                f"<figure><img alt='{html.escape(captions[f])}' src='data:image/png;base64,{data}'/>"
-                f"<figcaption>{html.escape(captions[f])}</figcaption></figure>"
-            )
+            body.append(figure_html(d / "figures" / f"{f}.png", captions[f]))
     body += ["<h2>7. Errata of the paper</h2>", f"<pre class='errata'>{html.escape(errata)}</pre>"]
     files.write_text_atomic(
         d / "report.html", page(f"deltarod validation — {m['run']['trajectory']}, {m['run']['params']}", body)

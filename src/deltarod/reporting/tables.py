@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import base64
 import html
 import math
+from pathlib import Path
 
 
 def fmt(x: float | None, digits: int = 3, upper: float = 1e4) -> str:
@@ -21,6 +23,13 @@ def fmt(x: float | None, digits: int = 3, upper: float = 1e4) -> str:
 def md_table(header, rows) -> str:
     """A Markdown table of ``rows`` (lists of text) under ``header``."""
     return "\n".join(["| " + " | ".join(header) + " |", "|" + "---|" * len(header)] + ["| " + " | ".join(r) + " |" for r in rows])
+
+
+def figure_html(png: str | Path, caption: str) -> str:
+    """A figure embedded in an HTML page (the PNG inlined, so the page works offline), with its caption."""
+    data = base64.b64encode(Path(png).read_bytes()).decode()
+    cap = html.escape(caption)
+    return f"<figure><img alt='{cap}' src='data:image/png;base64,{data}'/><figcaption>{cap}</figcaption></figure>"
 
 
 def html_table(header, rows) -> str:
