@@ -23,6 +23,7 @@ from ..core.joint_trajectories import JointTrajectory
 from ..core.terms import TorqueTerms, group_term_names
 from ..core.trajectories import Trajectory
 from ..robots.generic.description import RobotDescription
+from . import batched_loop as BL
 from . import closed_loop as CL
 from .assembly import assemble
 
@@ -73,6 +74,8 @@ class Robot:
         self.follower = CL.Follower(self.loop, self.q_assembled)
         #: Internal freedoms at the assembled configuration (resolved by the minimum-norm rule).
         self.internal = self.follower.internal
+        #: The whole-motion solver (:mod:`deltarod.models.batched_loop`), None where it does not apply.
+        self.batched = BL.prepare(self.follower, self.q_assembled)
 
     # ------------------------------------------------------------------ what the robot is
     @property
@@ -182,7 +185,16 @@ class Robot:
         Gs = np.empty((N, m.nv, len(self.joints)))
         rate = _rate_function(motion)
         fol = self.follower
-        for k in range(N):
+        start = 0
+        if self.batched is not None and N > 1:
+            try:
+                q0, _ = fol.newton(self.configuration(motion.q[0]), motion.q[0])
+            except CL.LoopError as exc:
+                raise self._refuse(motion, 0, str(exc)) from None
+            res = BL.follow(self.batched, fol, q0, motion.t, motion.q, motion.v, motion.a, BRANCH_JUMP)
+            start = res.good  # trusted up to there; sample by sample from there on
+            Q[:start], V[:start], A[:start], Gs[:start] = res.Q[:start], res.V[:start], res.A[:start], res.G[:start]
+        for k in range(start, N):
             try:
                 if k == 0:
                     q, J = fol.newton(self.configuration(motion.q[0]), motion.q[0])
