@@ -356,3 +356,12 @@ def normalized(tree: Tree, Q: np.ndarray) -> np.ndarray:
             qi = g.iq[:, None] + (0 if g.kind == "S" else 3) + np.arange(4)
             Q[:, qi] /= np.linalg.norm(Q[:, qi], axis=-1, keepdims=True)
     return Q
+
+
+def unwrapped(tree: Tree, Q: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """Q (N, nq) with each revolute joint's angle moved by whole turns to within π of ``ref``'s (the same pose)."""
+    out = Q.copy()
+    for g in tree.groups:
+        if g.kind == "R":
+            out[:, g.iq] -= 2 * np.pi * np.round((Q[:, g.iq] - ref[:, g.iq]) / (2 * np.pi))
+    return out

@@ -112,22 +112,23 @@ class Result:
     good: int
 
 
-#: Each level of the solve takes every RATIO-th sample of the one below; the top level holds at most TOP samples.
+#: Each level of the solve takes every RATIO-th sample of the one below; the top level every TOP_STRIDE-th.
 RATIO = 4
-TOP = 32
+TOP_STRIDE = 64
 
 
 def _levels(N: int) -> list[np.ndarray]:
-    """Sample indices of each level, coarsest first; each level's new samples lie between two of the levels above
-    (the first and the last sample are in the top level)."""
-    stride = 1
-    while (N - 1) // (stride * RATIO) >= TOP:
-        stride *= RATIO
+    """Sample indices of each level, coarsest first: every :data:`TOP_STRIDE`-th sample and the last, then every
+    sample a :data:`RATIO` finer stride adds, down to every sample; each level's new samples lie between two of the
+    levels above."""
+    stride = TOP_STRIDE
+    while stride > 1 and stride >= N:
+        stride //= RATIO
     out: list[np.ndarray] = []
     done = np.zeros(N, dtype=bool)
     while stride >= 1:
         idx = np.arange(0, N, stride)
-        if stride == 1 or not out:
+        if not out:
             idx = np.union1d(idx, [N - 1])
         new = idx[~done[idx]]
         done[new] = True
@@ -164,6 +165,8 @@ def _newton(pr: Prepared, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nda
     W_out, V_out = np.zeros((m, nv, 3)), np.zeros((m, nv, 3))
     todo = np.arange(m)
     for _ in range(MAX_ITER + 1):
+        if not todo.size:
+            break
         r, J, (x, W, V0) = _residual_jacobian(pr, Q[todo])
         done = np.abs(r).max(axis=1) < TOL
         k = todo[done]
@@ -204,6 +207,10 @@ def _complete(pr: Prepared, J: np.ndarray, kin: tuple, va: np.ndarray, aa: np.nd
     return G, V, A, ok
 
 
+#: Rounds of the top level at most (each continues from the samples the round before solved).
+TOP_ROUNDS = 8
+
+
 def follow(
     pr: Prepared,
     fol: CL.Follower,
@@ -217,39 +224,66 @@ def follow(
     """All joints' motion along the actuated motion qa, va, aa (N, n) at times t (N,) s from the first sample's
     configuration q0 (nq,), assembled, in its assembly mode.
 
-    Coarse to fine: the top level (every 4^L-th sample) starts from q0 moved to first order by the velocity map
-    there; each finer level's new samples start from the quintic Hermite interpolation of their two neighbours of
-    the levels above (configuration, velocity, acceleration), close enough at 1 kHz that most need no Newton step."""
+    Coarse to fine (:func:`_levels`). A sample of the top level starts from the nearest solved sample before it,
+    moved to first order by the velocity map there, ``q_k ⊕ G_k (q_act - q_act,k)``; the first round goes from
+    sample 0, and where one fails the next round goes on from the samples solved before it. A sample of a finer
+    level starts from the quintic Hermite interpolation of its two neighbours of the levels above (configuration,
+    velocity, acceleration), close enough at 1 kHz that most need no Newton step, or, where Newton fails from there,
+    from its nearer neighbour to first order."""
     N, n, nq, nv = len(qa), qa.shape[1], len(q0), pr.tree.nv
     Q, V, A = np.zeros((N, nq)), np.zeros((N, nv)), np.zeros((N, nv))
     G = np.zeros((N, nv, n))
     dQ, ddQ = np.zeros((N, nq)), np.zeros((N, nq))
     ok = np.zeros(N, dtype=bool)
-    solved = np.zeros(N, dtype=bool)
-    for level, idx in enumerate(_levels(N)):
-        if level == 0:
-            try:
-                G0 = fol.velocity_map(fol.evaluate(q0)[1])
-            except CL.LoopError:  # the actuators cannot move independently: the per-sample path says so, at sample 0
-                return Result(Q, V, A, G, 0)
-            guess = BK.integrate(pr.tree, np.broadcast_to(q0, (len(idx), nq)), (qa[idx] - qa[0]) @ G0.T)
-        else:
-            known = np.flatnonzero(solved)
-            pos = np.searchsorted(known, idx)
-            k0, k1 = known[pos - 1], known[pos]
-            guess = BK.normalized(pr.tree, _hermite(t[idx], k0, k1, t, Q, dQ, ddQ))
+
+    def solve(idx: np.ndarray, guess: np.ndarray) -> np.ndarray:
+        """Newton and the completion at samples idx from the guesses; stores what passes; returns that mask."""
         guess[:, pr.act_q] = qa[idx]
         q, conv, J, kin = _newton(pr, guess)
+        q = BK.unwrapped(pr.tree, q, guess)  # a Newton run that went far may come back a whole turn away
         g, v, a, good = _complete(pr, J, kin, va[idx], aa[idx])
-        Q[idx], V[idx], A[idx], G[idx], ok[idx] = q, v, a, g, conv & good
-        solved[idx] = True
-        dQ[idx], ddQ[idx] = BK.configuration_rates(pr.tree, q, v, a)
+        good &= conv
+        k = idx[good]
+        Q[k], V[k], A[k], G[k], ok[k] = q[good], v[good], a[good], g[good], True
+        dQ[k], ddQ[k] = BK.configuration_rates(pr.tree, q[good], v[good], a[good])
+        return good
+
+    def first_order(idx: np.ndarray, k0: np.ndarray) -> np.ndarray:
+        return BK.integrate(pr.tree, Q[k0], np.einsum("nvk,nk->nv", G[k0], qa[idx] - qa[k0]))
+
+    levels = _levels(N)
+    if not solve(np.array([0]), q0[None, :].copy())[0]:
+        return Result(Q, V, A, G, 0)  # the actuators cannot move independently there: the per-sample path says so
+    pending = levels[0][levels[0] != 0]
+    for _ in range(TOP_ROUNDS):
+        if not pending.size:
+            break
+        known = np.flatnonzero(ok)
+        good = solve(pending, first_order(pending, known[np.searchsorted(known, pending) - 1]))
+        first_bad = int(np.argmin(good)) if not good.all() else len(good)
+        ok[pending[first_bad:]] = False  # beyond a failure the next round starts again from what was solved
+        pending = pending[first_bad:]
+        if first_bad == 0:
+            break
+    for idx in levels[1:]:
+        known = np.flatnonzero(ok)
+        if not known.size:
+            break
+        pos = np.clip(np.searchsorted(known, idx), 1, len(known) - 1)
+        k0, k1 = known[pos - 1], known[pos]
+        inside = (k0 < idx) & (idx < k1)
+        idx, k0, k1 = idx[inside], k0[inside], k1[inside]
+        good = solve(idx, BK.normalized(pr.tree, _hermite(t[idx], k0, k1, t, Q, dQ, ddQ)))
+        if not good.all():
+            idx, k0, k1 = idx[~good], k0[~good], k1[~good]
+            near = np.where(t[idx] - t[k0] <= t[k1] - t[idx], k0, k1)
+            solve(idx, first_order(idx, near))
     failed = ~ok
     # the assembly mode kept: each sample within branch_jump of the previous one's second-order prediction
     if N > 1:
         h = np.diff(t)[:, None]
         pred = BK.integrate(pr.tree, Q[:-1], h * V[:-1] + 0.5 * h * h * A[:-1])
         jump = BK.distance(pr.tree, pred, Q[1:])[:, pr.pas].max(axis=1, initial=0.0)
-        failed[1:] |= jump > branch_jump
+        failed[1:] |= ~(jump <= branch_jump)
     good_until = int(np.argmax(failed)) if failed.any() else N
     return Result(Q, V, A, G, good_until)

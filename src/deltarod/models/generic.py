@@ -112,12 +112,19 @@ class Robot:
     def configuration(self, q_act: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
         """The configuration (nq,) with the actuated joints at ``q_act`` (n,), in the assembly mode of ``guess``
         (default: the assembled configuration): the actuated joints moved there from the guess's in steps of at most
-        :data:`CONTINUATION_STEP` (rad or m), Newton at each (continuation keeps the mode where one far jump may not)."""
+        :data:`CONTINUATION_STEP` (rad or m), each predicted to first order by the velocity map and corrected by
+        Newton (continuation keeps the mode where one far jump may not)."""
         q = self.q_assembled if guess is None else np.asarray(guess, dtype=float)
         start, goal = self.actuated_positions(q), np.asarray(q_act, dtype=float)
         steps = max(1, int(np.ceil(np.abs(goal - start).max(initial=0.0) / CONTINUATION_STEP)))
-        for s in np.linspace(0.0, 1.0, steps + 1)[1:]:
-            q = CL.solve_positions(self.loop, q, start + s * (goal - start))
+        fol, m = self.follower, self.model
+        _, J = fol.evaluate(q)
+        for s0, s1 in zip(np.linspace(0.0, 1.0, steps + 1)[:-1], np.linspace(0.0, 1.0, steps + 1)[1:]):
+            try:
+                pred = pin.integrate(m, q, fol.velocity_map(J) @ ((s1 - s0) * (goal - start)))
+            except CL.LoopError:  # no velocity map here (a singular or over-actuated robot): Newton from q itself
+                pred = q
+            q, J = fol.newton(pred, start + s1 * (goal - start))
         return q
 
     # ------------------------------------------------------------------ motion
