@@ -377,8 +377,9 @@ def measurements(tmp_path_factory) -> Path:
 
 
 def _same_identification(a, b, tol: float = 1e-10) -> None:
-    """Equal steps (ranks, identifiable parameters, samples) and estimates and standard deviations to ``tol``
-    relative (round-off amplified by the fit's conditioning: about 1e-12 measured)."""
+    """Equal steps (ranks, identifiable parameters, samples) and estimates, standard deviations and the joint
+    covariance (across the steps) to ``tol`` relative (round-off amplified by the fit's conditioning: about 1e-12
+    measured)."""
     assert [(s.fit.rank, s.fit.identifiable, s.samples) for s in a.steps] == [
         (s.fit.rank, s.fit.identifiable, s.samples) for s in b.steps
     ]
@@ -387,6 +388,8 @@ def _same_identification(a, b, tol: float = 1e-10) -> None:
         assert abs(a.values[k] - b.values[k]) <= tol * max(abs(a.values[k]), 1e-9), k
         if np.isfinite(a.std[k]):
             assert abs(a.std[k] - b.std[k]) <= tol * a.std[k], k
+    scale = np.sqrt(np.outer(np.diag(a.cov), np.diag(a.cov)))
+    assert np.all(np.abs(a.cov - b.cov) <= tol * scale)
 
 
 @pytest.mark.parametrize("two_steps, space", [(False, "torque"), (True, "torque"), (True, "xi")])

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from ..analysis.identification import Identification, Verification, base_table, estimate_table, to_params
+from ..analysis.identification import covariance as cov_mod
 from ..core import figures, files
 from ..core import params as P
 from ..core.errors import DeltarodError
@@ -114,10 +115,12 @@ def report_data(
     params_result: tuple[Params | None, list[str], str | None] | None = None,
     command: str = "",
 ) -> dict:
-    """Every number of the identification report, machine-readable (``identification.json``)."""
+    """Every number of the identification report, machine-readable (``identification.json``): since schema
+    ``/2`` also ``covariance``, the estimates' covariance over the parameter keys
+    (:mod:`deltarod.analysis.identification.covariance`)."""
     rows = estimate_table(ident, truth)
     out: dict[str, Any] = {
-        "schema": "deltarod-identification/1",
+        "schema": cov_mod.SCHEMA,
         "command": command,
         "model": ident.model,
         "fix": sorted(ident.fix),
@@ -142,6 +145,9 @@ def report_data(
         ],
         "estimates": rows,
     }
+    if ident.cov is not None:
+        prm = params_result[0] if params_result is not None else None
+        out["covariance"] = cov_mod.key_covariance(ident, prm).to_dict(ident)
     if verification is not None:
         out["verification"] = {
             "measurement": verification.name,

@@ -28,13 +28,16 @@ linear in its bodies' masses), so the regressor is the model, whatever switches 
 be told apart) are found by QR with column pivoting of the column-normalised regressor; the independent ones
 then identify *base parameters* (e.g. ``m_b + 0.333 m_p``), and the dependent ones keep the base set's values.
 Standard deviations are ``sigma sqrt(diag((Y^T Y)^-1))`` with ``sigma² = |r|²/(n - rank)`` from the residual;
-step 2's covariance adds the propagated uncertainty of step 1's estimates.
+step 2's covariance adds the propagated uncertainty of step 1's estimates, and the covariance of all the estimates
+(``Identification.cov``) keeps the two steps' cross block (step 2's estimates depend on step 1's).
 
 The package's modules, one idea each: :mod:`~deltarod.analysis.identification.parameters` (the parameters and the
 models), :mod:`~deltarod.analysis.identification.regressors`, :mod:`~deltarod.analysis.identification.fitting`,
 :mod:`~deltarod.analysis.identification.measurements`, :mod:`~deltarod.analysis.identification.steps` (the
-steps, the parameter set, the verification) and :mod:`~deltarod.analysis.identification.chunked` (the same from
-measurements read in chunks, too long to hold). Their public names are importable from the package too. The report
+steps, the parameter set, the verification), :mod:`~deltarod.analysis.identification.chunked` (the same from
+measurements read in chunks, too long to hold) and :mod:`~deltarod.analysis.identification.covariance` (the
+estimates' covariance over the robot's parameter keys, as ``identification.json`` holds it). Their public names
+are importable from the package too. The report
 and its figures are written by :mod:`deltarod.reporting.identification`.
 """
 

@@ -23,7 +23,7 @@ from ...core.params import Params
 from ...models import paper_model
 from .. import filters, logs
 from .. import measured_stream as MS
-from .fitting import Compressed, least_squares, with_extra_cov
+from .fitting import Compressed, joint_covariance, least_squares, with_extra_cov
 from .measurements import MEASUREMENT_COLUMNS, Measurement
 from .parameters import parameter_names, parameter_values
 from .regressors import Regressor, regressor, rod_regressor_xi, xi_map
@@ -225,6 +225,7 @@ def identify(
         label = "all parameters at once (with the rod)" if rod else "step 1: the Delta without its rod (eqs. 41-43)"
         steps.append(Step(label, measured.name, names, fit, samples=c.rows // 3))
         data.append(kept.data(names, fix))
+        cov = joint_covariance(all_names, fit)
     else:
         if not rod:
             raise DeltarodError("rod=False means the measurement has no rod: there is no second step")
@@ -258,13 +259,14 @@ def identify(
         ind = [i for i, ok in enumerate(fit2.identifiable) if ok]
         Mp, *_ = np.linalg.lstsq(c2.matrix[:, ind], c2.matrix[:, nr + 1 :], rcond=None)
         fit2 = with_extra_cov(fit2, Mp @ fit1.cov @ Mp.T)
+        cov = joint_covariance(all_names, fit1, fit2, Mp)
         put(fit2)
         steps.append(
             Step("step 2: the telescopic rod (eqs. 44-45)", measured.name, rod_names, fit2, space=rod_space, samples=c2.rows // 3)
         )
         data.append(kept2.data(all_names, fix))
     identified = tuple(k for s in steps for k, ok in zip(s.fit.names, s.fit.identifiable) if ok)
-    return Identification(fix, base, all_names, values, std, tuple(steps), identified, tuple(data))
+    return Identification(fix, base, all_names, values, std, tuple(steps), identified, tuple(data), cov)
 
 
 def verify(ident: Identification, measurement: Source) -> Verification:

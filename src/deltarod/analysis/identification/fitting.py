@@ -209,3 +209,24 @@ def with_extra_cov(fit: Fit, cov_b_extra: np.ndarray) -> Fit:
         fit.rows,
         fit.singular_values,
     )
+
+
+def joint_covariance(names: Sequence[str], fit1: Fit, fit2: Fit | None = None, M: np.ndarray | None = None) -> np.ndarray:
+    """Covariance (p, p) of the estimates of ``names`` from one fit, or from two steps: ``fit2`` fitted to the
+    measurement less ``fit1``'s prediction, so that ``d theta_2 = -M d pi_1 + (its own noise)`` with ``M``
+    (rank of fit2, len(fit1.names)) the projection of fit1's columns on fit2's independent ones. The cross-step
+    block is then ``-M cov_1`` (fit2's covariance already holds ``M cov_1 M^T``). Names of neither fit: zero
+    rows (not identified); so are the dependent parameters'."""
+    names = tuple(names)
+    cov = np.zeros((len(names), len(names)))
+    i1 = [names.index(n) for n in fit1.names]
+    cov[np.ix_(i1, i1)] = fit1.cov
+    if fit2 is not None:
+        i2 = [names.index(n) for n in fit2.names]
+        cov[np.ix_(i2, i2)] = fit2.cov
+        if M is not None:
+            ind = [i2[j] for j, ok in enumerate(fit2.identifiable) if ok]
+            cross = -np.asarray(M) @ fit1.cov  # (rank 2, p1)
+            cov[np.ix_(ind, i1)] = cross
+            cov[np.ix_(i1, ind)] = cross.T
+    return 0.5 * (cov + cov.T)

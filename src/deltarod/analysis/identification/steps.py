@@ -14,7 +14,7 @@ from ...core.params import UNITS as _PARAM_UNITS
 from ...core.params import Params, arm_inertia
 from ...core.trajectories import Trajectory
 from ...models import paper_model
-from .fitting import Fit, least_squares, with_extra_cov
+from .fitting import Fit, joint_covariance, least_squares, with_extra_cov
 from .measurements import Measurement
 from .parameters import PARAMETERS, POSITIVE, UNITS, model_label, parameter_names, parameter_values
 from .regressors import Regressor, regressor, rod_regressor_xi, xi_map
@@ -38,7 +38,9 @@ class Identification:
 
     ``values``: every parameter of the model (identified, else the base set's); ``std``: the standard deviation
     of each identified one (NaN for those not identified alone); ``steps``; ``base``: the base parameter set;
-    ``fix``: the model's switches; ``regressors`` and ``measured``: the data of each step (for figures)."""
+    ``fix``: the model's switches; ``regressors`` and ``measured``: the data of each step (for figures);
+    ``cov`` (p, p): the covariance of ``values`` over ``names`` (SI units), across the steps too (step 2's
+    estimates depend on step 1's: their cross block is kept), zero rows for those not identified alone."""
 
     fix: frozenset
     base: Params
@@ -48,6 +50,7 @@ class Identification:
     steps: tuple[Step, ...]
     identified: tuple[str, ...]
     data: tuple[tuple[Regressor, np.ndarray], ...] = field(default=(), compare=False, repr=False)
+    cov: np.ndarray | None = field(default=None, compare=False, repr=False)
 
     @property
     def model(self) -> str:
@@ -112,6 +115,7 @@ def identify(
         label = "all parameters at once (with the rod)" if rod else "step 1: the Delta without its rod (eqs. 41-43)"
         steps.append(Step(label, measured.name, names, fit, samples=len(measured)))
         data.append((Y, measured.tau))
+        cov = joint_covariance(all_names, fit)
     else:
         if not rod:
             raise DeltarodError("rod=False means the measurement has no rod: there is no second step")
@@ -140,6 +144,7 @@ def identify(
         ind = [i for i, ok in enumerate(fit2.identifiable) if ok]
         M, *_ = np.linalg.lstsq(A[:, ind], Yd_proj, rcond=None)
         fit2 = with_extra_cov(fit2, M @ fit1.cov @ M.T)
+        cov = joint_covariance(all_names, fit1, fit2, M)
         put(fit2)
         steps.append(
             Step(
@@ -148,7 +153,7 @@ def identify(
         )
         data.append((Yall, measured.tau))
     identified = tuple(k for s in steps for k, ok in zip(s.fit.names, s.fit.identifiable) if ok)
-    return Identification(fix, base, all_names, values, std, tuple(steps), identified, tuple(data))
+    return Identification(fix, base, all_names, values, std, tuple(steps), identified, tuple(data), cov)
 
 
 def _rotor_inertia(base: Params, I_u: float, m_a: float, m_b: float) -> float:
@@ -227,8 +232,11 @@ def to_params(ident: Identification, clamp_sigmas: float = 3.0, clamp: bool = Fa
 
 
 def _combined_std(ident: Identification, coef: Mapping[str, float]) -> float:
-    """Standard deviation of ``sum(coef[k] * pi_k)``, from the step that identified those parameters
-    (cross-step covariances are not kept: the steps use different data)."""
+    """Standard deviation of ``sum(coef[k] * pi_k)``, from the joint covariance (else from the step that
+    identified those parameters, without the cross-step block)."""
+    if ident.cov is not None:
+        c = np.array([coef.get(k, 0.0) for k in ident.names])
+        return math.sqrt(max(float(c @ ident.cov @ c), 0.0))
     var = 0.0
     for step in ident.steps:
         names = step.fit.names
