@@ -190,10 +190,17 @@ def sweep(changes, traj, out, params_spec, executor, scheduler, workers, batch, 
     "--spread",
     "spreads",
     multiple=True,
-    required=True,
     metavar="KEY=normal:SIGMA",
     help="A parameter's spread: KEY=normal:SIGMA (standard deviation) or KEY=uniform:HALF (half-width), in the key's "
     "unit, or in % of the nominal value (e.g. m_p=normal:5%); repeat for more keys (independent).",
+)
+@click.option(
+    "--from-identification",
+    "identification",
+    default=None,
+    metavar="FILE",
+    help="An identification.json of deltarod identify: its estimated keys drawn from the multivariate normal of "
+    "its estimates and covariance, around its identified parameter set (then no --params); --spread adds other keys.",
 )
 @click.option("--cases", type=click.IntRange(min=1), default=1000, show_default=True, help="Number of parameter draws.")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seed of the draws.")
@@ -201,7 +208,21 @@ def sweep(changes, traj, out, params_spec, executor, scheduler, workers, batch, 
 @placement_options
 @_common
 def uncertainty(
-    spreads, cases, seed, traj, centre_z, scale, out, params_spec, executor, scheduler, workers, batch, quiet, max_samples
+    spreads,
+    identification,
+    cases,
+    seed,
+    traj,
+    centre_z,
+    scale,
+    out,
+    params_spec,
+    executor,
+    scheduler,
+    workers,
+    batch,
+    quiet,
+    max_samples,
 ) -> None:
     """Parameter uncertainty: the band of the reference's torques and of the paper model's error over random
     parameter sets around --params, set against the model's structural error (is the paper's simplification larger
@@ -209,8 +230,13 @@ def uncertainty(
 
     The cases run in batches (--batch draws each, default 250), each stored as a part of the table in OUT/parts as it
     finishes: a stopped study resumes where it stopped."""
+    given = click.get_current_context().get_parameter_source("params_spec") != click.core.ParameterSource.DEFAULT
+    if identification is not None and given:
+        raise DeltarodError("--params and --from-identification: the identification's parameter set is the nominal")
+    if identification is None and not spreads:
+        raise DeltarodError("give --spread KEY=normal:SIGMA (repeat for more keys) or --from-identification FILE")
     st = U.uncertainty(
-        params_spec,
+        None if identification is not None else params_spec,
         list(spreads),
         cases,
         seed,
@@ -219,6 +245,7 @@ def uncertainty(
         scale=scale,
         batch=batch or U.DEFAULT_BATCH,
         max_samples=max_samples,
+        identification=identification,
     )
     if executor is None:
         executor = "dask" if scheduler else "process"

@@ -14,7 +14,8 @@ import numpy as np
 
 from ..analysis.studies import uncertainty as U
 from ..core import files
-from ..core.figures import LEG_COLORS, plt, save
+from ..core.figures import LEG_COLORS, fig_legend, plt, save
+from ..core.figures import figure as figure_function
 from . import tables
 
 #: The band's width in standard deviations (two: about 95 % of a normal spread).
@@ -125,9 +126,8 @@ def summary_text(s: U.Summary, line: str, with_figure: bool = True) -> str:
         "",
         f"**Answer:** {line}.",
         "",
-        "Spreads (independent; % = of the nominal value): "
-        + ", ".join(f"`{sp.text}`" for sp in st.spreads)
-        + f"; seed {st.seed}.",
+        f"Distribution of the draws: {st.distribution}; seed {st.seed}. Every other parameter at the nominal value "
+        f"({st.params_name}).",
         "",
         f"Cases: {s.counts['ok']} ok, {s.counts['unreachable']} unreachable, {s.counts['error']} refused by the parameters "
         f"(e.g. a negative mass); the band is over the {s.reference.n} ok ones.",
@@ -154,10 +154,11 @@ def summary_text(s: U.Summary, line: str, with_figure: bool = True) -> str:
     return "\n".join(text) + "\n"
 
 
+@figure_function
 def figure(s: U.Summary):
     """Per leg: the reference's torque band (mean ± SIGMAS std, and min-max) with the nominal torque, and the
-    paper model's error band with its nominal (structural) error."""
-    fig, axs = plt.subplots(2, 3, figsize=(15, 7), sharex=True, constrained_layout=True)
+    paper model's error band with its nominal (structural) error; one legend below the panels."""
+    fig, axs = plt.subplots(2, 3, figsize=(15, 7.5), sharex=True)
     for j, leg in enumerate(U.LEGS):
         for row, (band, nominal, what) in enumerate(
             ((s.reference, s.nominal_torque, "reference torque"), (s.error, s.nominal_error, "paper model's error"))
@@ -170,10 +171,11 @@ def figure(s: U.Summary):
             ax.plot(s.t, nominal[:, j], color="k", lw=1.0, label="nominal parameters")
             ax.set_title(f"leg {leg}: {what}")
             ax.grid(alpha=0.3)
+            ax.set_ylabel(f"{what} (N·m)")
             if row == 1:
                 ax.set_xlabel("t (s)")
-            if j == 0:
-                ax.set_ylabel("N·m")
-                ax.legend(fontsize=7)
-    fig.suptitle(f"{s.study.trajectory}: {s.reference.n} draws ({', '.join(sp.text for sp in s.study.spreads)})")
+    fig_legend(fig, axs[0, 0])
+    st = s.study
+    drawn = [sp.text for sp in st.spreads] + ([f"covariance of {', '.join(st.correlated.keys)}"] if st.correlated else [])
+    fig.suptitle(f"{st.trajectory}: {s.reference.n} draws ({', '.join(drawn)})")
     return fig

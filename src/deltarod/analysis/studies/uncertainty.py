@@ -1,7 +1,9 @@
 """The uncertainty study: is the paper's simplification larger than what we do not know about the robot anyway?
 
 ``N`` parameter sets are drawn around a nominal one (each key's spread independent: ``KEY=normal:SIGMA`` or
-``KEY=uniform:HALF``, absolute in the key's unit or relative with ``%``; draw ``i`` from the seeded generator
+``KEY=uniform:HALF``, absolute in the key's unit or relative with ``%``; and/or the estimated keys of an
+identification from the multivariate normal of its estimates and covariance, around its identified parameter set;
+:mod:`~deltarod.analysis.studies.draws`; draw ``i`` from the seeded generator
 ``numpy.random.default_rng([seed, i])``, so that a draw does not depend on how the cases are batched or where
 they run). Along one standard trajectory (placed in the nominal robot's workspace, the same motion for every
 draw) each case computes the reference's torques and the paper model's; it keeps per leg the reference's peak and
@@ -30,7 +32,6 @@ import hashlib
 import io
 import json
 import math
-import re
 import sys
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
@@ -48,67 +49,24 @@ from ...core.trajectories import Trajectory
 from ...models import paper_model, reference, reference_states
 from ..compare import ladder_rungs
 from .cases import code_hash, module_file
+from .draws import Correlated, Spread, from_identification, parse_spread, sample
 from .executors import _executor_size, process_pool
-from .kinds import SWEEPABLE, _params, _standard_motion
+from .kinds import _params, _standard_motion
 from .table import Table, read_table
 
 SCHEMA = "deltarod-uncertainty/1"
-DISTRIBUTIONS = ("normal", "uniform")
 #: Draws per batch by default: a part of the table, and a task of the executor.
 DEFAULT_BATCH = 250
 #: Memory of one case's row of the table and of its share of a batch in flight, bytes (for the size check).
 CASE_BYTES = 2000
-_SPREAD = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*=\s*(normal|uniform)\s*:\s*([^%\s]+)\s*(%?)\s*$")
 LEGS = (1, 2, 3)
 
 
 @dataclass(frozen=True)
-class Spread:
-    """How one parameter varies: ``kind`` ``normal`` (``width`` its standard deviation) or ``uniform`` (``width``
-    its half-width), in the key's unit, or in % of the nominal value when ``relative``."""
-
-    key: str
-    kind: str
-    width: float
-    relative: bool = False
-
-    def scale(self, nominal: float) -> float:
-        return self.width / 100.0 * abs(nominal) if self.relative else self.width
-
-    @property
-    def text(self) -> str:
-        return f"{self.key}={self.kind}:{self.width:g}{'%' if self.relative else ''}"
-
-
-def parse_spread(spec: str | Spread) -> Spread:
-    """A :class:`Spread` from ``KEY=normal:SIGMA``, ``KEY=uniform:HALF`` (``%`` after the number: relative to the
-    nominal value); KEY any parameter key but ``alpha_deg``."""
-    if isinstance(spec, Spread):
-        return spec
-    m = _SPREAD.match(spec) if isinstance(spec, str) else None
-    if m is None:
-        raise DeltarodError(
-            f"parameter spread: expected KEY=normal:SIGMA or KEY=uniform:HALF (a % after the number: relative), "
-            f"e.g. m_p=normal:5%, got {shown(spec)}"
-        )
-    key, kind, width, rel = m.groups()
-    if key not in SWEEPABLE:
-        hint = " (a list of angles cannot vary)" if key == "alpha_deg" else ""
-        raise DeltarodError(f"parameter spread {key!r}{hint}: expected one of {', '.join(SWEEPABLE)}")
-    try:
-        w = float(width)
-    except ValueError:
-        w = math.nan
-    if not (math.isfinite(w) and w >= 0):
-        raise DeltarodError(f"parameter spread {key}: the width must be a finite number >= 0, got {shown(width)}")
-    return Spread(key, kind, w, bool(rel))
-
-
-@dataclass(frozen=True)
 class Uncertainty:
-    """An uncertainty study: ``cases`` draws of the parameters around ``nominal`` (``spreads``, seeded by ``seed``)
-    along the standard ``trajectory`` (its ``waypoints`` and ``durations_ms`` placed in the nominal's workspace);
-    ``batch`` draws per part of the table."""
+    """An uncertainty study: ``cases`` draws of the parameters around ``nominal`` (``spreads``, and the keys of
+    ``correlated`` from an identification's covariance; seeded by ``seed``) along the standard ``trajectory`` (its
+    ``waypoints`` and ``durations_ms`` placed in the nominal's workspace); ``batch`` draws per part of the table."""
 
     nominal: Params
     params_name: str
@@ -119,8 +77,31 @@ class Uncertainty:
     waypoints: tuple[tuple[float, float, float], ...]
     durations_ms: tuple[int, ...]
     batch: int = DEFAULT_BATCH
+    correlated: Correlated | None = None
 
     kind = "uncertainty"
+
+    @property
+    def keys(self) -> tuple[str, ...]:
+        """The keys drawn: the spreads', then the covariance's."""
+        return tuple(s.key for s in self.spreads) + (self.correlated.keys if self.correlated is not None else ())
+
+    @property
+    def distribution(self) -> str:
+        """Where the draws come from, in words."""
+        parts = (
+            [", ".join(f"`{sp.text}`" for sp in self.spreads) + " (independent; % = of the nominal value)"]
+            if self.spreads
+            else []
+        )
+        if self.correlated is not None:
+            c = self.correlated
+            parts.append(
+                f"the multivariate normal of `{c.source}` (the {c.model or 'identified'} model's estimates and their "
+                f"covariance) over {', '.join(c.keys)}"
+                + (f", with {', '.join(c.held)} held at the nominal value (not identified alone)" if c.held else "")
+            )
+        return "; ".join(parts)
 
     @property
     def batches(self) -> int:
@@ -142,7 +123,7 @@ class Uncertainty:
                 "durations_ms": list(self.durations_ms),
             },
             "batch": self.batch,
-        }
+        } | ({"covariance": self.correlated.to_dict()} if self.correlated is not None else {})
 
     @property
     def key(self) -> str:
@@ -153,16 +134,8 @@ class Uncertainty:
         return trajectories.from_segments(self.trajectory, self.waypoints, [n / 1000 for n in self.durations_ms])
 
     def values(self, i: int) -> dict[str, float]:
-        """The drawn values of draw ``i``, by key (in the keys' units)."""
-        rng = np.random.default_rng([self.seed, i])
-        z = rng.standard_normal(len(self.spreads))
-        u = rng.uniform(-1.0, 1.0, len(self.spreads))
-        nominal = self.nominal.to_dict()
-        out = {}
-        for k, s in enumerate(self.spreads):
-            x = float(nominal[s.key])
-            out[s.key] = x + s.scale(x) * float(z[k] if s.kind == "normal" else u[k])
-        return out
+        """The drawn values of draw ``i``, by key (in the keys' units; :func:`~deltarod.analysis.studies.draws.sample`)."""
+        return sample(self.seed, i, self.spreads, self.nominal.to_dict(), self.correlated)
 
     def draw(self, i: int) -> Params | str:
         """The parameters of draw ``i``, or why they are not a robot (one line)."""
@@ -186,12 +159,13 @@ def from_dict(d: dict) -> Uncertainty:
         tuple((float(x), float(y), float(z)) for x, y, z in tr["waypoints"]),
         tuple(int(n) for n in tr["durations_ms"]),
         int(d["batch"]),
+        Correlated.from_dict(d["covariance"]) if "covariance" in d else None,
     )
 
 
 def uncertainty(
-    params: str | Path | Params = "paper",
-    spreads: Sequence[str | Spread] | str = ("m_p=normal:10%",),
+    params: str | Path | Params | None = None,
+    spreads: Sequence[str | Spread] | str | None = None,
     cases: int = 1000,
     seed: int = 0,
     trajectory: str = "gate",
@@ -199,19 +173,45 @@ def uncertainty(
     scale: float | None = None,
     batch: int = DEFAULT_BATCH,
     max_samples: int = limits.MAX_CASES,
+    identification: str | Path | None = None,
 ) -> Uncertainty:
-    """The uncertainty study of ``cases`` draws of the parameters ``spreads`` (see :func:`parse_spread`) around
-    ``params`` along ``trajectory`` (placed in its workspace). Every input is checked here: more than
+    """The uncertainty study of ``cases`` draws of the parameters ``spreads`` (see :func:`parse_spread`; default
+    ``m_p=normal:10%`` without ``identification``) around ``params`` (default ``paper``) along ``trajectory``
+    (placed in its workspace).
+
+    ``identification``: an ``identification.json`` (schema ``deltarod-identification/2``); its estimated keys are
+    drawn from the multivariate normal of their estimates and covariance, around its identified parameter set
+    (the nominal, so ``params`` is not given with it: the covariance belongs to that set's geometry and base
+    values); ``spreads`` may add independent spreads of other keys. Every input is checked here: more than
     ``max_samples`` cases are refused before any is drawn."""
-    nominal, pname = _params(params)
+    correlated = None
+    if identification is not None:
+        if params is not None:
+            raise DeltarodError(
+                f"uncertainty study: the identification {identification} gives the nominal parameters (its identified "
+                "set, whose geometry its covariance belongs to): give no other parameter set"
+            )
+        correlated, nominal = from_identification(identification)
+        pname = f"the parameters identified in {identification}"
+    else:
+        nominal, pname = _params("paper" if params is None else params)
+    if spreads is None:
+        spreads = () if identification is not None else ("m_p=normal:10%",)
     if isinstance(spreads, (str, Spread)):
         spreads = [spreads]
     sp = tuple(parse_spread(s) for s in spreads)
-    if not sp:
-        raise DeltarodError("uncertainty study: give at least one parameter spread (KEY=normal:SIGMA)")
+    if not sp and correlated is None:
+        raise DeltarodError("uncertainty study: give at least one parameter spread (KEY=normal:SIGMA) or an identification")
     keys = [s.key for s in sp]
     if len(set(keys)) != len(keys):
         raise DeltarodError(f"uncertainty study: parameter {next(k for k in keys if keys.count(k) > 1)!r} given twice")
+    if correlated is not None:
+        both = [k for k in keys if k in correlated.keys]
+        if both:
+            raise DeltarodError(
+                f"parameter spread {both[0]}: {both[0]} is drawn from the covariance of {identification} already "
+                "(give each key one way)"
+            )
     for s in sp:
         if getattr(nominal, s.key) is None:
             raise DeltarodError(f"parameter spread {s.key}: the nominal parameters do not give {s.key} (nothing to vary)")
@@ -220,15 +220,17 @@ def uncertainty(
             raise DeltarodError(f"uncertainty study: {what} must be a whole number >= {lo}, got {shown(v)}")
     limits.check_size("the uncertainty study", cases, max_samples, "cases", CASE_BYTES)
     waypoints, ms = _standard_motion(trajectory, nominal, centre_z, scale)
-    return Uncertainty(nominal, pname, sp, cases, seed, trajectory, waypoints, ms, batch)
+    return Uncertainty(nominal, pname, sp, cases, seed, trajectory, waypoints, ms, batch, correlated)
 
 
 # ============================================================================================ one batch
-_CODE = hashlib.sha256((code_hash() + "\0").encode() + module_file(__name__).read_bytes()).hexdigest()[:16]
+_CODE = hashlib.sha256(
+    (code_hash() + "\0").encode() + module_file(__name__).read_bytes() + b"\0" + module_file(sample.__module__).read_bytes()
+).hexdigest()[:16]
 
 
 def study_code() -> str:
-    """Hash of the code that makes the study's numbers (the cases' modules and this one)."""
+    """Hash of the code that makes the study's numbers (the cases' modules, this one and the draws')."""
     return _CODE
 
 
@@ -238,7 +240,7 @@ VALUE_COLUMNS = tuple(f"{q}_{leg}" for q in ("reference_peak", "reference_rms", 
 
 def columns(study: Uncertainty) -> list[str]:
     """The table's columns, in order."""
-    return ["draw", "status", "message"] + [f"p_{s.key}" for s in study.spreads] + list(VALUE_COLUMNS)
+    return ["draw", "status", "message"] + [f"p_{k}" for k in study.keys] + list(VALUE_COLUMNS)
 
 
 def _stats(x: np.ndarray) -> dict[str, np.ndarray]:
@@ -313,8 +315,8 @@ def run_batch(study_dict: dict, b: int) -> dict[str, Any]:
         rows["draw"].append(i)
         rows["status"].append(status)
         rows["message"].append(message)
-        for s in study.spreads:
-            rows[f"p_{s.key}"].append(drawn[s.key])
+        for k in study.keys:
+            rows[f"p_{k}"].append(drawn[k])
         for q in ("reference_peak", "reference_rms", "error_peak", "error_rms"):
             for leg, v in zip(LEGS, values.get(q, nan3)):
                 rows[f"{q}_{leg}"].append(float(v))
