@@ -112,7 +112,8 @@ class Result:
     good: int
 
 
-#: Each level of the solve takes every RATIO-th sample of the one below; the top level holds at most TOP samples.
+#: Each level of the solve takes every RATIO-th sample of the one below; the top level holds at most RATIO·TOP + 1
+#: samples (at least TOP + 1 on motions longer than that).
 RATIO = 4
 TOP = 32
 

@@ -77,18 +77,20 @@ def plan(A: np.ndarray, pattern: np.ndarray) -> Plan | None:
 
 
 def factor(pl: Plan, A: np.ndarray) -> Factors:
-    """Eliminate N systems A (N, k, k) with the plan's pivots."""
+    """Eliminate N systems A (N, k, k) with the plan's pivots. A system whose pivot is zero gets non-finite factors
+    (and solutions) without a warning: the callers check the solutions."""
     A = np.array(A, dtype=float)
     piv, low, up = [], [], []
-    for s in pl.steps:
-        d = A[:, s.r, s.c]
-        u = A[:, s.r, s.cols]
-        lmul = A[:, s.rows, s.c] / d[:, None]
-        if s.rows.size and s.cols.size:
-            A[:, s.rows[:, None], s.cols[None, :]] -= lmul[:, :, None] * u[:, None, :]
-        piv.append(d)
-        low.append(lmul)
-        up.append(u)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for s in pl.steps:
+            d = A[:, s.r, s.c]
+            u = A[:, s.r, s.cols]
+            lmul = A[:, s.rows, s.c] / d[:, None]
+            if s.rows.size and s.cols.size:
+                A[:, s.rows[:, None], s.cols[None, :]] -= lmul[:, :, None] * u[:, None, :]
+            piv.append(d)
+            low.append(lmul)
+            up.append(u)
     return Factors(pl, tuple(piv), tuple(low), tuple(up))
 
 
@@ -96,13 +98,14 @@ def solve(F: Factors, B: np.ndarray) -> np.ndarray:
     """X (N, k, m) with A X = B for B (N, k, m), from the factors of A."""
     b = np.array(B, dtype=float)
     steps = F.plan.steps
-    for s, lmul in zip(steps, F.lower):
-        if s.rows.size:
-            b[:, s.rows] -= lmul[:, :, None] * b[:, s.r][:, None, :]
     x = np.empty_like(b)
-    for s, d, u in zip(steps[::-1], F.pivots[::-1], F.upper[::-1]):
-        rhs = b[:, s.r]
-        if s.cols.size:
-            rhs = rhs - np.einsum("nc,ncm->nm", u, x[:, s.cols])
-        x[:, s.c] = rhs / d[:, None]
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # zero pivots: non-finite rows, see factor
+        for s, lmul in zip(steps, F.lower):
+            if s.rows.size:
+                b[:, s.rows] -= lmul[:, :, None] * b[:, s.r][:, None, :]
+        for s, d, u in zip(steps[::-1], F.pivots[::-1], F.upper[::-1]):
+            rhs = b[:, s.r]
+            if s.cols.size:
+                rhs = rhs - np.einsum("nc,ncm->nm", u, x[:, s.cols])
+            x[:, s.c] = rhs / d[:, None]
     return x
