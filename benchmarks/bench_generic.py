@@ -1,13 +1,18 @@
-"""Cost of the generic closed-loop path (any robot: per-sample Newton, velocity map, accelerations, batched rnea)
-against the Delta's closed-form path on the same robot, per trajectory sample; and per sample on the example
-robots. The two paths agree to 1e-10 N·m (tests/test_generic.py).
+"""Cost of the generic closed-loop path (any robot: the whole motion at once where it applies, else per-sample
+Newton; velocity map, accelerations, batched rnea) against the Delta's closed-form path on the same robot, per
+trajectory sample; and per sample on the example robots. The two paths agree to 1e-10 N·m (tests/test_generic.py,
+tests/test_batched_loop.py).
 
-Run: python benchmarks/bench_generic.py   (target from issue 17: the generic path on the Delta within 5x of the
-closed-form path per sample)
+Run: python benchmarks/bench_generic.py [--long 60]   (target from issue 17: the generic path on the Delta within 5x
+of the closed-form path per sample)
+
+Measured (Intel Xeon, 2 cores, Python 3.11.7, numpy 2.4.6; another job on the machine): see the closing note of
+issue 17; the whole-motion path took the Delta's gate from ~200 µs to ~60 µs per sample (closed form ~3.6 µs).
 """
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
@@ -15,7 +20,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from common import best_of, machine  # noqa: E402
+from common import best_of, long_gate, machine  # noqa: E402
 from deltarod import preset  # noqa: E402
 from deltarod import robot as robot_api  # noqa: E402
 from deltarod.analysis import joint_motion  # noqa: E402
@@ -26,22 +31,36 @@ from deltarod.models import generic, reference  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def main() -> None:
-    print(f"machine: {machine()}")
-    ref = reference.build(preset("paper"))
-    robot = generic.Robot(ref.robot_description())
-    traj = trajectories.standard("gate")
+def _delta(traj, ref, robot, per_sample: bool) -> None:
     jm = ref.states(traj).joints
-    motion = JointTrajectory(traj.t, jm.theta, jm.dtheta, jm.ddtheta, robot.joints, "gate")
+    motion = JointTrajectory(traj.t, jm.theta, jm.dtheta, jm.ddtheta, robot.joints, traj.name)
     n = len(traj)
     closed = best_of(lambda: ref.torques(traj)) / n * 1e6
     gen = best_of(lambda: robot.torques(motion), repeat=3) / n * 1e6
     states = best_of(lambda: robot.states(motion), repeat=3) / n * 1e6
     diff = float(np.abs(robot.torques(motion) - ref.torques(traj)).max())
-    print(
-        f"Delta, gate ({n} samples): closed form {closed:.1f} µs/sample | generic {gen:.1f} µs/sample (states {states:.1f}) "
-        f"| ratio {gen / closed:.1f} (target <= 5) | largest difference {diff:.2g} N·m"
+    line = (
+        f"Delta, {traj.name} ({n} samples): closed form {closed:.1f} µs/sample | generic {gen:.1f} µs/sample "
+        f"(states {states:.1f}) | ratio {gen / closed:.1f} (target <= 5) | largest difference {diff:.2g} N·m"
     )
+    if per_sample:
+        batched, robot.batched = robot.batched, None
+        walk = best_of(lambda: robot.states(motion), repeat=3) / n * 1e6
+        robot.batched = batched
+        line += f" | states sample by sample {walk:.1f} µs/sample"
+    print(line)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--long", type=float, default=60.0, help="seconds of the long gate at 1 kHz (0: skip)")
+    args = ap.parse_args()
+    print(f"machine: {machine()}")
+    ref = reference.build(preset("paper"))
+    robot = generic.Robot(ref.robot_description())
+    _delta(trajectories.standard("gate"), ref, robot, per_sample=True)
+    if args.long:
+        _delta(long_gate(args.long), ref, robot, per_sample=False)
     for folder in ("five_bar", "four_bar_knee"):
         path = ROOT / "urdf" / folder
         if not path.exists():

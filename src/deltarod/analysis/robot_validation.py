@@ -22,6 +22,9 @@ from ..models.generic import Robot, States
 from ..models.registry import Model
 from . import compare, provenance
 
+#: Relative difference below which two joints' largest errors tie (round-off of the torques is ~1e-13 relative).
+TIE = 1e-9
+
 
 @dataclass(frozen=True)
 class RobotRun:
@@ -125,7 +128,10 @@ def metrics(r: RobotRun, command: str) -> dict:
     robot, m = r.robot, r.mobility
     ref_total = r.ref_terms.total
     err = compare.error_stats(ref_total, r.model_terms.total)
-    worst = int(np.argmax(err["max"]))
+    # the first of the joints whose largest error ties the largest (a symmetric motion gives mirror joints the same
+    # error to round-off, which must not decide which one the report names)
+    peak = np.asarray(err["max"], dtype=float)
+    worst = int(np.argmax(peak >= (1.0 - TIE) * peak.max(initial=0.0)))
     return {
         "run": {
             "robot": robot.name,

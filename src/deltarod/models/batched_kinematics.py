@@ -235,15 +235,26 @@ def spatial_motion(tree: Tree, W: np.ndarray, V0: np.ndarray, v: np.ndarray, a: 
     w, v0 = np.zeros((N, ns, 3)), np.zeros((N, ns, 3))
     al, a0 = np.zeros((N, ns, 3)), np.zeros((N, ns, 3))
     for g in tree.groups:
-        cols = g.iv[:, None] + np.arange({"R": 1, "P": 1, "S": 3, "F": 6}[g.kind])  # (k, c)
+        sl = slice(g.start, g.stop)
+        if g.kind in "RP":  # one column each: (N, k, 3) directly
+            Wc, Vc = W[:, g.iv], V0[:, g.iv]
+            vc, ac = v[:, g.iv][..., None], a[:, g.iv][..., None]
+            wj, vj = w[:, g.parents] + Wc * vc, v0[:, g.parents] + Vc * vc
+            if g.kind == "R":  # (V_j × S_c): angular ω × W_c, linear ω × V_c + v0 × W_c
+                al[:, sl] = al[:, g.parents] + Wc * ac + cross(wj, Wc) * vc
+                a0[:, sl] = a0[:, g.parents] + Vc * ac + (cross(wj, Vc) + cross(vj, Wc)) * vc
+            else:  # W_c = 0
+                al[:, sl] = al[:, g.parents]
+                a0[:, sl] = a0[:, g.parents] + Vc * ac + cross(wj, Vc) * vc
+            w[:, sl], v0[:, sl] = wj, vj
+            continue
+        cols = g.iv[:, None] + np.arange(3 if g.kind == "S" else 6)  # (k, c)
         Wc, Vc = W[:, cols], V0[:, cols]  # (N, k, c, 3)
         vc, ac = v[:, cols][..., None], a[:, cols][..., None]  # (N, k, c, 1)
         wj = w[:, g.parents] + (Wc * vc).sum(2)
         vj = v0[:, g.parents] + (Vc * vc).sum(2)
-        # (V_j × S_c): angular ω × W_c, linear ω × V_c + v0 × W_c
         dW = cross(wj[:, :, None], Wc)
         dV = cross(wj[:, :, None], Vc) + cross(vj[:, :, None], Wc)
-        sl = slice(g.start, g.stop)
         w[:, sl], v0[:, sl] = wj, vj
         al[:, sl] = al[:, g.parents] + (Wc * ac + dW * vc).sum(2)
         a0[:, sl] = a0[:, g.parents] + (Vc * ac + dV * vc).sum(2)

@@ -45,6 +45,8 @@ class Prepared:
     plan: LU.Plan
     cols: np.ndarray  # (E,) velocity column of each (point, column) pair
     pair_pt: np.ndarray  # (E,) its point
+    #: Whether every closure row is independent (no row left out of the solves).
+    all_rows: bool
     #: (flat index into J (N, 3 nc nv), pairs) for the pairs of frame1 (+) and of frame2 (-): unique indices in each
     scatter: tuple[tuple[np.ndarray, np.ndarray], ...]
 
@@ -82,7 +84,8 @@ def prepare(fol: CL.Follower, q_ref: np.ndarray) -> Prepared | None:
         e = np.flatnonzero((pair_pt_a < nc) == first)
         dest = (3 * (pair_pt_a[e] % nc)[:, None] + np.arange(3)[None, :]) * cl.model.nv + cols_a[e][:, None]  # (|e|, 3)
         scatter.append((dest.ravel(), e))
-    return Prepared(tree, pts, nc, rows, act, pas, np.array(cl.actuated_q), pl, cols_a, pair_pt_a, tuple(scatter))
+    all_rows = bool(np.array_equal(rows, np.arange(3 * nc)))
+    return Prepared(tree, pts, nc, rows, act, pas, np.array(cl.actuated_q), pl, cols_a, pair_pt_a, all_rows, tuple(scatter))
 
 
 def _residual_jacobian(pr: Prepared, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
@@ -154,33 +157,39 @@ def _hermite(t: np.ndarray, k0: np.ndarray, k1: np.ndarray, t_all: np.ndarray, X
     )
 
 
-def _newton(pr: Prepared, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple]:
+def _newton(pr: Prepared, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
     """Newton on the closures from Q (m, nq) (the actuated joints held): the configurations, whether each converged
     (m,), and at them the Jacobian (m, 3 nc, nv) and the kinematics (x, W, V0), from the last evaluation."""
-    m, nv = len(Q), pr.tree.nv
-    Q = Q.copy()
-    conv = np.zeros(m, dtype=bool)
-    J_out = np.zeros((m, 3 * pr.n_closures, nv))
-    x_out = np.zeros((m, len(pr.pts.slot), 3))
-    W_out, V_out = np.zeros((m, nv, 3)), np.zeros((m, nv, 3))
-    todo = np.arange(m)
-    for _ in range(MAX_ITER + 1):
-        if not todo.size:
-            break
-        r, J, (x, W, V0) = _residual_jacobian(pr, Q[todo])
-        done = np.abs(r).max(axis=1) < TOL
-        k = todo[done]
-        conv[k], J_out[k], x_out[k], W_out[k], V_out[k] = True, J[done], x[done], W[done], V0[done]
-        todo, r, J = todo[~done], r[~done], J[~done]
-        if not todo.size:
-            break
-        F = LU.factor(pr.plan, J[:, pr.rows][:, :, pr.pas])
+    nv = pr.tree.nv
+    r, J, (x, W, V0) = _residual_jacobian(pr, Q)
+    conv = np.abs(r).max(axis=1) < TOL
+    if conv.all():  # the guesses were solutions (most of the finest level's)
+        return Q, conv, J, (x, W, V0)
+    Q, J, x, W, V0 = Q.copy(), J.copy(), x.copy(), W.copy(), V0.copy()
+    todo, r = np.flatnonzero(~conv), r[~conv]
+    Jt = J[todo]
+    for _ in range(MAX_ITER):
+        F = LU.factor(pr.plan, _block(pr, Jt, pr.pas))
         dv = np.zeros((len(todo), nv))
         dv[:, pr.pas] = -LU.solve(F, r[:, pr.rows, None])[..., 0]
-        ok = np.all(np.isfinite(dv), axis=1)
-        todo, dv = todo[ok], dv[ok]
+        fine = np.all(np.isfinite(dv), axis=1)
+        todo, dv = todo[fine], dv[fine]
+        if not todo.size:
+            break
         Q[todo] = BK.integrate(pr.tree, Q[todo], dv)
-    return Q, conv, J_out, (x_out, W_out, V_out)
+        r, Jt, (xt, Wt, Vt) = _residual_jacobian(pr, Q[todo])
+        done = np.abs(r).max(axis=1) < TOL
+        k = todo[done]
+        conv[k], J[k], x[k], W[k], V0[k] = True, Jt[done], xt[done], Wt[done], Vt[done]
+        todo, r, Jt = todo[~done], r[~done], Jt[~done]
+        if not todo.size:
+            break
+    return Q, conv, J, (x, W, V0)
+
+
+def _block(pr: Prepared, J: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """The independent rows of J (m, rows, nv) at the columns ``cols``."""
+    return J[:, :, cols] if pr.all_rows else J[:, pr.rows][:, :, cols]
 
 
 def _complete(pr: Prepared, J: np.ndarray, kin: tuple, va: np.ndarray, aa: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -188,10 +197,10 @@ def _complete(pr: Prepared, J: np.ndarray, kin: tuple, va: np.ndarray, aa: np.nd
     their Jacobians J and kinematics, and whether each passed the checks on every closure row (m,)."""
     x, W, V0 = kin
     m, n, nv, nc = len(J), va.shape[1], pr.tree.nv, pr.n_closures
-    F = LU.factor(pr.plan, J[:, pr.rows][:, :, pr.pas])
+    F = LU.factor(pr.plan, _block(pr, J, pr.pas))
     G = np.zeros((m, nv, n))
     G[:, pr.act, np.arange(n)] = 1.0
-    G[:, pr.pas] = -LU.solve(F, J[:, pr.rows][:, :, pr.act])
+    G[:, pr.pas] = -LU.solve(F, _block(pr, J, pr.act))
     ok = np.abs(J @ G).max(axis=(1, 2), initial=0.0) <= 1e-7 * np.maximum(np.abs(J).max(axis=(1, 2)), 1.0)
     V = np.einsum("nvk,nk->nv", G, va)
     A = np.zeros((m, nv))
@@ -199,7 +208,7 @@ def _complete(pr: Prepared, J: np.ndarray, kin: tuple, va: np.ndarray, aa: np.nd
     w, v0, al, a0 = BK.spatial_motion(pr.tree, W, V0, V, A)
     acc = BK.point_accelerations(pr.pts, x, w, v0, al, a0)
     drift = (acc[:, :nc] - acc[:, nc:]).reshape(m, 3 * nc)
-    A[:, pr.pas] = -LU.solve(F, drift[:, pr.rows, None])[..., 0]
+    A[:, pr.pas] = -LU.solve(F, (drift if pr.all_rows else drift[:, pr.rows])[..., None])[..., 0]
     # J_c a + drift = 0 on every row (the rows left out of the solve included)
     miss = np.abs(np.einsum("nrv,nv->nr", J[:, :, pr.pas], A[:, pr.pas]) + drift).max(axis=1)
     ok &= miss <= 1e-8 * (1.0 + np.abs(drift).max(axis=1))
