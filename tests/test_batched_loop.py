@@ -340,6 +340,12 @@ class _Spy:
         monkeypatch.setattr(BL, "follow", follow)
 
 
+def _all_batched(goods: list[int], N: int) -> bool:
+    """Every block of the batched solve trusted whole, and together they cover the N samples (each block from the
+    previous one's last sample)."""
+    return sum(goods) - (len(goods) - 1) == N and all(g == BL.CHUNK for g in goods[:-1])
+
+
 def _per_sample(robot: generic.Robot, motion: JointTrajectory) -> generic.States:
     keep = robot.batched
     robot.batched = None
@@ -369,7 +375,7 @@ def test_batched_path_equals_per_sample_path_and_closed_form_on_the_delta(name, 
     traj, motion = _delta_motion(name)
     spy = _Spy(monkeypatch)
     batched = robot.states(motion)
-    assert spy.goods == [len(motion)]  # every sample from the batched solve
+    assert _all_batched(spy.goods, len(motion))  # every sample from the batched solve
     _assert_same(batched, _per_sample(robot, motion))
     assert np.abs(robot.torques(motion, batched) - ref.torques(traj)).max() < 1e-10
 
@@ -383,10 +389,25 @@ def test_batched_path_equals_per_sample_path_on_the_shipped_robots(folder, monke
         motion = joint_motion.resolve(name, robot)
         spy = _Spy(monkeypatch)
         batched = robot.states(motion)
-        assert spy.goods == [len(motion)], name
+        assert _all_batched(spy.goods, len(motion)), name
         per = _per_sample(robot, motion)
         _assert_same(batched, per)
         assert np.abs(robot.torques(motion, batched) - robot.torques(motion, per)).max() < 1e-10
+
+
+def test_a_long_motion_goes_in_blocks_that_equal_the_walk(monkeypatch):
+    """Blocks of BL.CHUNK samples, each from the previous block's last sample: the same states as one block and as
+    the per-sample walk (block size 100 on the 601-sample gate: 7 blocks)."""
+    ref, robot = _delta()
+    traj, motion = _delta_motion("gate")
+    whole = robot.states(motion)
+    monkeypatch.setattr(BL, "CHUNK", 100)
+    spy = _Spy(monkeypatch)
+    blocks = robot.states(motion)
+    assert spy.goods == [100] * 6 + [7]  # 100 samples a block, the last sample of each repeated as the next's first
+    _assert_same(blocks, whole)
+    _assert_same(blocks, _per_sample(robot, motion))
+    assert np.abs(robot.torques(motion, blocks) - ref.torques(traj)).max() < 1e-10
 
 
 # ---------------------------------------------------------------------------------------------- 4. fallback

@@ -216,6 +216,9 @@ def _complete(pr: Prepared, J: np.ndarray, kin: tuple, va: np.ndarray, aa: np.nd
     return G, V, A, ok
 
 
+#: Samples solved together at most (longer motions go in blocks, each from the last sample of the one before):
+#: the arrays of a block (~16 kB a sample) then stay within the processor's caches.
+CHUNK = 1024
 #: Rounds of the top level at most (each continues from the samples the round before solved).
 TOP_ROUNDS = 8
 

@@ -198,9 +198,20 @@ class Robot:
                 q0, _ = fol.newton(self.configuration(motion.q[0]), motion.q[0])
             except CL.LoopError as exc:
                 raise self._refuse(motion, 0, str(exc)) from None
-            res = BL.follow(self.batched, fol, q0, motion.t, motion.q, motion.v, motion.a, BRANCH_JUMP)
-            start = res.good  # trusted up to there; sample by sample from there on
-            Q[:start], V[:start], A[:start], Gs[:start] = res.Q[:start], res.V[:start], res.A[:start], res.G[:start]
+            k0 = 0  # blocks of BL.CHUNK samples, each from the previous one's last (its working set stays in cache)
+            while True:
+                sl = slice(k0, min(N, k0 + BL.CHUNK))
+                res = BL.follow(self.batched, fol, q0, motion.t[sl], motion.q[sl], motion.v[sl], motion.a[sl], BRANCH_JUMP)
+                start = k0 + res.good  # trusted up to there; sample by sample from there on
+                Q[k0:start], V[k0:start], A[k0:start], Gs[k0:start] = (
+                    res.Q[: res.good],
+                    res.V[: res.good],
+                    res.A[: res.good],
+                    res.G[: res.good],
+                )
+                if start < sl.stop or sl.stop == N:
+                    break
+                k0, q0 = sl.stop - 1, Q[sl.stop - 1]
         for k in range(start, N):
             try:
                 if k == 0:
