@@ -22,6 +22,7 @@ import click
 import pytest
 
 from deltarod.cli import COMMANDS, load_command, main
+from deltarod.core import files, trajectories
 
 ROOT = Path(__file__).resolve().parents[1]
 HEAVY = (
@@ -68,6 +69,47 @@ def test_the_delta_torques_command_loads_no_report_or_any_robot_path():
     loaded = set(json.loads(out.stdout.strip().splitlines()[-1]))
     avoid = ("matplotlib", "scipy.signal", "scipy.stats", "deltarod.reporting", "deltarod.cli.any_robot", "deltarod.cli.identify")
     assert not [m for m in loaded if m.startswith(avoid)], sorted(m for m in loaded if m.startswith(avoid))[:10]
+
+
+#: What a run of `deltarod torques` on the Delta must not import: nothing of it needs them, and their imports are
+#: a large part of a short run's time (scipy alone was 0.2 s; xml.sax pulls in urllib.request, http and ssl).
+NOT_FOR_TORQUES = (
+    "scipy",
+    "matplotlib",
+    "pandas",
+    "pyarrow",
+    "mujoco",
+    "casadi",
+    "meshcat",
+    "xml.sax",
+    "urllib.request",
+    "deltarod.reporting",
+    "deltarod.viz",
+    "deltarod.cli.any_robot",
+    "deltarod.cli.identify",
+    "deltarod.analysis.identification",
+    "deltarod.analysis.filters",
+)
+
+
+def test_a_torques_run_imports_only_what_it_needs(tmp_path):
+    """`deltarod torques --trajectory FILE.csv` run whole in a fresh interpreter (the CSV read, the reference's
+    torques, the CSV written) imports none of :data:`NOT_FOR_TORQUES`, and does not read the installed packages'
+    entry points for plug-in models (the model asked for is a built-in one)."""
+    traj = tmp_path / "line.csv"
+    files.write_trajectory(traj, trajectories.standard("line"))
+    code = (
+        "import sys, json\nfrom deltarod.cli import main\nfrom deltarod.models import registry\n"
+        f"try:\n    main(['torques', '--trajectory', {str(traj)!r}, '--out', {str(tmp_path / 'tau.csv')!r}])\n"
+        "except SystemExit as exc:\n    assert not exc.code, exc.code\n"
+        "print(json.dumps([sorted(sys.modules), registry._LOADED]))"
+    )
+    env = {"PYTHONPATH": str(ROOT / "src"), "PATH": "/usr/bin:/bin"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env)
+    modules, scanned = json.loads(out.stdout.strip().splitlines()[-1])
+    assert (tmp_path / "tau.csv").exists() and "pinocchio" in modules  # the run did its work
+    assert not [m for m in modules if m.startswith(NOT_FOR_TORQUES)], sorted(m for m in modules if m.startswith(NOT_FOR_TORQUES))
+    assert scanned == [], "the plug-in entry points were read for a built-in model"
 
 
 @pytest.mark.parametrize("name", sorted(COMMANDS))

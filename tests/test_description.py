@@ -5,13 +5,17 @@ from __future__ import annotations
 
 import io
 from pathlib import Path
+from xml.sax.saxutils import quoteattr
 
 import numpy as np
 import pinocchio as pin
 import pytest
 import yourdfpy
+from hypothesis import given
+from hypothesis import strategies as st
 
 from deltarod import preset
+from deltarod.core import urdf_text
 from deltarod.core.errors import DeltarodError
 from deltarod.models import reference
 from deltarod.robots.delta_rod import description
@@ -35,6 +39,13 @@ def test_committed_files_load_in_pinocchio_and_yourdfpy():
     assert {"motor_1", "motor_2", "motor_3", "rod_slide", "platform_free"} <= set(robot.joint_map)
     desc = description.load(urdf)
     assert len(desc.closures) == 7 and desc.actuated == ("motor_1", "motor_2", "motor_3")
+
+
+@given(st.text(alphabet=st.sampled_from("ab \"'&<>\n\r\t;#é"), max_size=12) | st.text(max_size=12))
+def test_attribute_values_are_quoted_as_the_standard_library_quotes_them(text):
+    """urdf_text.quoteattr (written out to keep xml.sax, which imports urllib.request, off the reference's start-up)
+    gives what xml.sax.saxutils.quoteattr gives, on names with quotes of both kinds, markup and control characters."""
+    assert urdf_text.quoteattr(text) == quoteattr(text)
 
 
 def test_visual_geometry_present():

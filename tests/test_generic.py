@@ -12,6 +12,7 @@ import dataclasses
 import numpy as np
 import pinocchio as pin
 import pytest
+import scipy.linalg
 from hypothesis import Phase, given, settings
 from hypothesis import strategies as st
 
@@ -94,6 +95,31 @@ def test_a_6d_weld_and_a_3d_point_give_the_same_torques():
     a = generic.Robot(L.four_bar(weld=False, damping=0.01)).torques(motion)
     b = generic.Robot(L.four_bar(weld=True, damping=0.01)).torques(motion)
     assert np.abs(a - b).max() < 1e-10
+
+
+@given(
+    m=st.integers(1, 24),
+    n=st.integers(1, 24),
+    rank=st.integers(0, 24),
+    seed=st.integers(0, 2**32 - 1),
+    repeated=st.lists(st.integers(0, 23), max_size=4),
+)
+def test_the_closure_rows_kept_are_those_a_pivoted_qr_keeps(m, n, rank, seed, repeated):
+    """The Follower's independent closure rows (closed_loop.independent_rows, numpy only) are the rows LAPACK's
+    column-pivoted QR of J_pas^T (scipy.linalg.qr, pivoting=True) picks, on random matrices of every shape and rank,
+    with rows repeated or scaled copies of others (as redundant closure rows are): the same rank decisions as
+    before scipy was dropped from the models' import path."""
+    rng = np.random.default_rng(seed)
+    r = min(rank, m, n)
+    A = rng.normal(size=(m, r)) @ rng.normal(size=(r, n)) * rng.uniform(0.1, 2.0, size=(m, 1))
+    for k in repeated:
+        if k < m:
+            A[k] = A[(k + 1) % m] * rng.choice([-2.0, 0.5, 1.0])
+    kept = CL.rank(A)
+    rows = CL.independent_rows(A, kept)
+    piv = scipy.linalg.qr(A.T, pivoting=True, mode="economic")[2] if A.size else np.zeros(0, dtype=int)
+    assert rows.tolist() == sorted(piv[:kept].tolist())
+    assert CL.rank(A[rows]) == kept  # the rows kept span what all of them span
 
 
 @settings(max_examples=12, deadline=None, phases=(Phase.explicit, Phase.generate))  # each example ~0.5 s: no shrinking

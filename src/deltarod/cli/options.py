@@ -64,6 +64,9 @@ class ModelChoice(click.Choice):
         pass
 
     def convert(self, value, param, ctx):
+        known = registry.registered(value) if isinstance(value, str) else None
+        if known is not None and self._offered(known):  # a model registered in code: no plug-in scan needed
+            return value
         if value in registry.RENAMED and value not in self.choices:
             self.fail(
                 f"{value!r} is the former name of the model {registry.RENAMED[value]!r}: use {registry.RENAMED[value]!r}",

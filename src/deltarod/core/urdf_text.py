@@ -8,9 +8,21 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from xml.sax.saxutils import quoteattr
 
 from .output import atomic_dir
+
+#: What :func:`quoteattr` escapes (besides the quote), as ``xml.sax.saxutils.quoteattr`` does.
+_ESCAPES = (("&", "&amp;"), ("<", "&lt;"), (">", "&gt;"), ("\n", "&#10;"), ("\r", "&#13;"), ("\t", "&#9;"))
+
+
+def quoteattr(text: str) -> str:
+    """``text`` as a quoted XML attribute value, character for character as ``xml.sax.saxutils.quoteattr`` writes it
+    (that module imports urllib.request, http and ssl: 10 ms of every start-up that builds the reference)."""
+    for char, entity in _ESCAPES:
+        text = text.replace(char, entity)
+    if '"' not in text:
+        return f'"{text}"'
+    return f"'{text}'" if "'" not in text else '"' + text.replace('"', "&quot;") + '"'
 
 
 def fmt(x: float) -> str:

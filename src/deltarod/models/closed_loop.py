@@ -25,7 +25,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg import qr as scipy_qr
 
 from ..core.errors import DeltarodError
 
@@ -236,6 +235,25 @@ def rank(A: np.ndarray) -> int:
         return 0
     s = np.linalg.svd(A, compute_uv=False)
     return int(np.sum(s > RANK_TOL * s[0])) if s[0] > 0 else 0
+
+
+def independent_rows(A: np.ndarray, r: int) -> np.ndarray:
+    """Indices (r,), sorted, of r rows of ``A`` (m, n) chosen as a column-pivoted QR of ``A.T`` chooses them
+    (LAPACK's geqp3): at each step the row whose part orthogonal to the rows chosen so far is the longest (the first
+    of equals), by Gram–Schmidt with one re-orthogonalization (numpy only; ``r`` is the rank, from :func:`rank`)."""
+    W = np.array(A, dtype=float)
+    chosen: list[int] = []
+    Q = np.zeros((0, W.shape[1]))
+    for _ in range(min(r, W.shape[0])):
+        norms = np.einsum("ij,ij->i", W, W)
+        norms[chosen] = -1.0
+        j = int(np.argmax(norms))
+        chosen.append(j)
+        q = W[j] - Q.T @ (Q @ W[j])  # the second pass of Gram–Schmidt: orthogonal to working precision
+        q /= np.linalg.norm(q)
+        Q = np.vstack([Q, q])
+        W -= np.outer(W @ q, q)
+    return np.sort(np.array(chosen, dtype=int))
 
 
 def null_basis(A: np.ndarray, n: int) -> np.ndarray:
@@ -514,11 +532,7 @@ class Follower:
         J = jacobian(cl, self.data, q_ref)
         Jp = J[:, self.pas]
         r = rank(Jp)
-        if Jp.size:
-            _, _, piv = scipy_qr(Jp.T, pivoting=True, mode="economic")
-            self.rows = np.sort(piv[:r])
-        else:
-            self.rows = np.zeros(0, dtype=int)
+        self.rows = independent_rows(Jp, r)
         #: Internal freedoms (passive motions the closures allow with the actuators still).
         self.internal = len(self.pas) - r
         self._points = list(cl.frames1) + list(cl.frames2) if cl.frames1 and set(cl.kinds) == {"3d"} else None

@@ -17,7 +17,8 @@ plug-in"):
 
 * deltarod's own, registered in code below (:func:`register`);
 * **plug-ins**: the entry points of the group :data:`GROUP` (``deltarod.models``) of every installed package, loaded
-  once, on the first :func:`get`, :func:`names`, :func:`models` (:func:`load_plugins`). Each loads to a ``Model``
+  once, on the first :func:`names`, :func:`models`, or :func:`get` of a name not registered in code
+  (:func:`load_plugins`; a command that runs a built-in model does not read the entry points). Each loads to a ``Model``
   (registered under its own name) or to a plain function (made a model named by its entry point,
   :func:`deltarod.models.model.from_function`). A plug-in that fails to load is one line (a :class:`PluginWarning`,
   kept in :func:`plugin_problems`) and the others, and the built-in models, are there as before; the same object
@@ -87,10 +88,21 @@ def unregister(name: str) -> Model:
     return _MODELS.pop(get(name).name)
 
 
+def registered(name: str) -> Model | None:
+    """The model registered under ``name`` so far (deltarod's own, or a plug-in loaded already), or None; no
+    plug-in is loaded for it."""
+    return _MODELS.get(name)
+
+
 def get(name: str) -> Model:
-    """The model called ``name`` (plug-ins loaded first, :func:`load_plugins`); a name ``module:function`` (or
-    ``path/file.py:function``) not registered yet is imported and registered (:func:`from_reference`). An unknown
-    name, or a former one, is one line naming the choices."""
+    """The model called ``name``: one registered already (deltarod's own) as it is; else the plug-ins are loaded
+    first (:func:`load_plugins`), and a name ``module:function`` (or ``path/file.py:function``) not registered yet is
+    imported and registered (:func:`from_reference`). An unknown name, or a former one, is one line naming the
+    choices. (A built-in model is found without reading the installed packages' entry points: a plug-in cannot
+    take a built-in model's name, so the answer is the same; the scan costs milliseconds per hundred installed
+    packages of every command's start-up.)"""
+    if name in _MODELS:
+        return _MODELS[name]
     load_plugins()
     if name in _MODELS:
         return _MODELS[name]

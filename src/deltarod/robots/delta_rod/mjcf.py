@@ -42,13 +42,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
 from ...core.errors import UnreachableError
 from ...core.files import write_text_atomic
 from ...core.params import Params
+from ...core.urdf_text import quoteattr
 from . import kinematics
 from .description import FLANGE, MAX_TURN, MOTOR_4, PLATFORM_ROT_INERTIA, ROTOR, SIDES, TOOL_SPIN, YOKE, fmt, fmt_vec
 
