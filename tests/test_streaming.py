@@ -74,6 +74,38 @@ def test_chunks_read_what_the_whole_file_reader_reads(tmp_path):
     assert [c.start for c in chunks] == list(np.cumsum([0] + [len(c) for c in chunks[:-1]]))
 
 
+@pytest.mark.parametrize("read_bytes", [50, 997, stream.READ_BYTES])
+def test_reads_cut_anywhere_in_a_line_give_the_same_rows_lines_and_errors(tmp_path, monkeypatch, read_bytes):
+    """The CSV reader reads blocks of bytes (at most stream.READ_BYTES) and cuts them after their last whole line:
+    blocks shorter than a line, or ending inside one (in a multi-byte character of a comment), give the rows and
+    file lines the whole-file reader gives, and a bad byte or value later on names the same line. (A comment, alone
+    on its line or after a row, with commas in it, is not a row: it neither shifts the lines nor is named as bad.)"""
+    monkeypatch.setattr(stream, "READ_BYTES", read_bytes)
+    rows = [f"{k * 0.001!r},{float(np.cos(k))!r},{k}" for k in range(3000)]
+    rows[11], rows[1111], rows[2222] = "", "# a comment, a line that is not a row", rows[2222] + " # é, ü"
+    path = tmp_path / "t.csv"
+    path.write_text("t,x,k\n" + "\n".join(rows) + "\n", encoding="utf-8")
+    whole = files.read_csv(path, ["t", "x", "k"])
+    assert len(whole["k"]) == 2998  # the blank line and the comment line are not rows
+    for n in (7, 1000, 5000):
+        chunks = list(stream.open_table(path, ["t", "x", "k"]).chunks(n))
+        assert np.array_equal(np.concatenate([c.columns["x"] for c in chunks]), whole["x"])
+        k = np.concatenate([c.columns["k"] for c in chunks]).astype(int)
+        assert np.array_equal(np.concatenate([c.lines for c in chunks]), k + 2)
+    data = path.read_bytes()
+    at = data.index(f"\n{2500 * 0.001!r},".encode()) + 1  # the start of row 2500: file line 2502
+    for bad, message in (
+        (data[:at] + b"\xff" + data[at:], "line 2502: not UTF-8"),
+        (data[:at] + b"nan" + data[at:], "line 2502"),
+    ):
+        path.write_bytes(bad)
+        with pytest.raises(InputFileError, match=message) as chunked:
+            list(stream.open_table(path, ["t", "x", "k"]).chunks(300))
+        with pytest.raises(InputFileError) as held:
+            files.read_csv(path, ["t", "x", "k"])
+        assert str(chunked.value) == str(held.value)
+
+
 @pytest.mark.parametrize(
     "line, fix, message",
     [

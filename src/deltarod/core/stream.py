@@ -13,7 +13,6 @@ file is written whole or not at all, :mod:`deltarod.core.output`).
 from __future__ import annotations
 
 import contextlib
-import itertools
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,6 +27,8 @@ from .output import atomic_path
 #: Rows per chunk of a streamed table: about 5 MB of a ten-column table, and a few tens of MB of what a model
 #: computes from it (its states, its terms).
 CHUNK_ROWS = 65_536
+#: The most bytes a CSV reader reads at once (about a chunk's bytes are read at a time, never more than this).
+READ_BYTES = 1 << 24
 
 
 def is_parquet(path: str | Path) -> bool:
@@ -61,7 +62,13 @@ def parse_rows(path: Path, header: list[str], lines: Sequence[str], first_line: 
     """The numbers (n, len(header)) of the text ``lines`` (the file's lines from line ``first_line`` on; blank ones
     skipped, as a ``#`` comment's text) and each row's file line (n,). A row of the wrong length, a value that is
     not a number or not finite: one line naming the file, the line and the column."""
-    kept = [i for i, ln in enumerate(lines) if ln.strip()]
+    try:  # the common case first: no blank line, every row good (numpy's C reader; no Python loop over the lines)
+        data = np.loadtxt(lines, delimiter=",", ndmin=2, dtype=float) if lines else None
+    except ValueError:
+        data = None
+    if data is not None and data.shape == (len(lines), len(header)) and bool(np.all(np.isfinite(data))):
+        return data, first_line + np.arange(len(lines), dtype=np.int64)
+    kept = [i for i, ln in enumerate(lines) if _values(ln).strip()]
     rows = [lines[i] for i in kept] if len(kept) < len(lines) else lines
     if not rows:
         return np.empty((0, len(header))), np.empty(0, dtype=np.int64)
@@ -75,10 +82,16 @@ def parse_rows(path: Path, header: list[str], lines: Sequence[str], first_line: 
     return data, first_line + np.asarray(kept, dtype=np.int64)
 
 
+def _values(line: str) -> str:
+    """A line's text before its ``#`` comment (numpy's reader skips comments)."""
+    return line.split("#", 1)[0] if "#" in line else line
+
+
 def raise_first_bad(path: Path, header: list[str], body: list[tuple[int, str]]) -> None:
-    """Raise the one-line error of the first bad row of ``body`` ((file line, text) pairs)."""
+    """Raise the one-line error of the first bad row of ``body`` ((file line, text) pairs; a line that is blank or
+    a comment is not a row)."""
     for lineno, line in body:
-        cells = line.split(",")
+        cells = _values(line).split(",")
         if len(cells) != len(header):
             raise InputFileError(
                 f"{path} line {lineno}: {len(cells)} values, expected {len(header)} (header: {cut(','.join(header))})",
@@ -192,20 +205,24 @@ class CsvReader(Reader):
         idx = [self.header.index(c) for c in self.required]
         newlines, offset, start, last_t = 1, self._offset, 0, None  # newlines: the file's b"\n" read so far
         pending, pending_line = list(self._rest), 2  # lines not parsed yet, from file line pending_line
-        done = False
+        carry, done = b"", False  # carry: the bytes after the last b"\n" read (a line not read to its end)
         try:
             while not done:
-                raw = list(itertools.islice(fh, rows))  # as many lines as a chunk holds (their bytes)
-                done = not raw
-                if raw:
-                    data = b"".join(raw)
+                # about a chunk's bytes at a time (the mean line length so far), cut after the last whole line:
+                # one read and one split per chunk, not a Python object per line read (half the time of reading lines)
+                block = fh.read(min(max(1 << 16, rows * max(16, offset // newlines)), READ_BYTES))
+                done = not block
+                data = carry + block
+                cut = len(data) if done else data.rfind(b"\n") + 1
+                data, carry = data[:cut], data[cut:]
+                if data:
                     pending += decode(path, data, offset, newlines, self.what).splitlines()
                     offset += len(data)
-                    newlines += len(raw)
+                    newlines += data.count(b"\n")
                 while len(pending) >= rows or (done and pending):
-                    block, pending = pending[:rows], pending[rows:]
-                    values, lines = parse_rows(path, self.header, block, pending_line)
-                    pending_line += len(block)
+                    block_lines, pending = pending[:rows], pending[rows:]
+                    values, lines = parse_rows(path, self.header, block_lines, pending_line)
+                    pending_line += len(block_lines)
                     if not len(lines):
                         continue
                     cols = {c: values[:, i].copy() for c, i in zip(self.required, idx)}
