@@ -34,8 +34,9 @@ import numpy as np  # noqa: E402
 import numpy_baseline  # noqa: E402
 from common import best_of, long_gate, machine  # noqa: E402
 from deltarod import preset  # noqa: E402
-from deltarod.core import files, trajectories  # noqa: E402
-from deltarod.models import closed_loop, reference  # noqa: E402
+from deltarod.analysis import streaming  # noqa: E402
+from deltarod.core import files, stream, trajectories  # noqa: E402
+from deltarod.models import closed_loop, reference, registry  # noqa: E402
 
 
 def per_sample(repeat: int) -> dict[str, float]:
@@ -62,25 +63,108 @@ def per_sample(repeat: int) -> dict[str, float]:
     return out
 
 
-def processes(repeat: int) -> tuple[float, float, float]:
+def _env(cached: bool, tmp: Path) -> dict[str, str]:
+    """The subprocesses' environment: deltarod's sources first on the path; ``cached``: with the bytecode cache an
+    installed package has (pip compiles it at install; here into ``tmp``), else every module of deltarod compiled
+    again by each process (PYTHONDONTWRITEBYTECODE and no cache, as a source checkout run with that variable)."""
+    env = dict(os.environ, PYTHONPATH=str(HERE.parent / "src"))
+    env.pop("PYTHONPYCACHEPREFIX", None)
+    if cached:
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+        env["PYTHONPYCACHEPREFIX"] = str(tmp / "pycache")
+    else:
+        env["PYTHONDONTWRITEBYTECODE"] = "1"
+    return env
+
+
+def _best_process(cmd: list[str], env: dict[str, str], repeat: int) -> float:
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, capture_output=True, env=env)
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def processes(repeat: int, cached: bool = True) -> tuple[float, float, float]:
     """Best wall time (s) of the ``deltarod torques`` process and of the numpy model's process on the same 60 s
-    trajectory CSV, run alternately; and the largest difference of their torques (N·m)."""
+    trajectory CSV, run alternately (with the bytecode cache or without, :func:`_env`); and the largest difference
+    of their torques (N·m)."""
     with tempfile.TemporaryDirectory() as tmp:
         t = Path(tmp)
         files.write_trajectory(t / "long.csv", long_gate(60.0))
         (t / "params.json").write_text(json.dumps(preset("paper").to_dict()))
-        env = dict(os.environ, PYTHONPATH=str(HERE.parent / "src"))
+        env = _env(cached, t)
         ours = [sys.executable, "-m", "deltarod", "torques", "--trajectory", str(t / "long.csv"), "--out", str(t / "a.csv")]
         base = [sys.executable, str(HERE / "numpy_baseline.py"), str(t / "params.json"), str(t / "long.csv"), str(t / "b.csv")]
         best = {"deltarod": float("inf"), "numpy": float("inf")}
-        for _ in range(repeat):
+        for _ in range(repeat + 1):  # (the first run of each writes the bytecode cache)
             for name, cmd in (("deltarod", ours), ("numpy", base)):
-                t0 = time.perf_counter()
-                subprocess.run(cmd, check=True, capture_output=True, env=env)
-                best[name] = min(best[name], time.perf_counter() - t0)
+                best[name] = min(best[name], _best_process(cmd, env, 1))
         a = np.loadtxt(t / "a.csv", delimiter=",", skiprows=1)
         b = np.loadtxt(t / "b.csv", delimiter=",", skiprows=1)
     return best["deltarod"], best["numpy"], float(np.abs(a - b).max())
+
+
+#: Start-up processes, each the one before plus what it names (the bytecode cached, :func:`_env`).
+STARTS = {
+    "python -c pass": "pass",
+    "+ import numpy": "import numpy",
+    "+ import pinocchio": "import numpy, pinocchio",
+    "+ deltarod's torques command (click, deltarod)": "import numpy, pinocchio, deltarod.cli.motion",
+}
+
+
+def breakdown(repeat: int) -> tuple[dict[str, float], dict[str, tuple[float, float]]]:
+    """Where the two processes' time goes, s: the start-up layers (:data:`STARTS`, processes that only import), and
+    the parts of each run on the 60 s CSV measured in process (best of ``repeat``): start-up, reading the CSV,
+    computing the torques, writing the CSV (deltarod's as ``deltarod torques`` does them: the streamed reader with
+    its checks, the registry's model per chunk, the streamed writer committing its file; the baseline's as its
+    script does: np.loadtxt, the model, np.savetxt)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        t = Path(tmp)
+        env = _env(True, t)
+        starts = {}
+        for label, code in STARTS.items():
+            _best_process([sys.executable, "-c", code], env, 1)  # the bytecode cache written
+            starts[label] = _best_process([sys.executable, "-c", code], env, repeat)
+        csv, prm = t / "long.csv", preset("paper")
+        files.write_trajectory(csv, long_gate(60.0))
+        model = registry.get(registry.EXACT)
+        read = lambda: [pc.traj for pc in streaming.trajectory_file(csv, prm).pieces()]  # noqa: E731
+        trajs = read()
+        tables = [np.column_stack([tr.t, model.total(prm, tr)]) for tr in trajs]
+
+        def write() -> None:
+            with files.output_set(), stream.writer(t / "tau.csv", list(files.TORQUE_COLUMNS)) as w:
+                for table in tables:
+                    w.write(table)
+
+        x = np.loadtxt(csv, delimiter=",", skiprows=1)
+        d = prm.to_dict()
+        tau = np.column_stack([x[:, 0], numpy_baseline.model(d, x[:, 0], x[:, 1:4], x[:, 4:7], x[:, 7:10])])
+        parts = {
+            "start-up (interpreter and imports)": (
+                starts["+ deltarod's torques command (click, deltarod)"],
+                _best_process([sys.executable, "-c", "import json, sys, numpy"], env, repeat),
+            ),
+            "read the CSV (and check it)": (
+                best_of(read, repeat),
+                best_of(lambda: np.loadtxt(csv, delimiter=",", skiprows=1), repeat),
+            ),
+            "compute the torques": (
+                best_of(lambda: [model.total(prm, tr) for tr in trajs], repeat),
+                best_of(lambda: numpy_baseline.model(d, x[:, 0], x[:, 1:4], x[:, 4:7], x[:, 7:10]), repeat),
+            ),
+            "write the CSV (17 digits)": (
+                best_of(write, repeat),
+                best_of(
+                    lambda: np.savetxt(t / "b.csv", tau, fmt="%.17g", delimiter=",", header="t,tau1,tau2,tau3", comments=""),
+                    repeat,
+                ),
+            ),
+        }
+    return starts, parts
 
 
 def main() -> None:
@@ -106,10 +190,26 @@ def main() -> None:
     ours, base, diff = processes(args.repeat)
     ratio = ours / base
     print(
-        f"whole process on the 60 s trajectory CSV (start-up, CSV in and out), best of {args.repeat}: deltarod torques "
-        f"{ours:.2f} s, numpy baseline {base:.2f} s; ratio {ratio:.2f} (target <= 0.5: {'met' if ratio <= 0.5 else 'NOT met'}); "
-        f"their torques differ by {diff:.2g} N·m at most"
+        f"whole process on the 60 s trajectory CSV (start-up, CSV in and out), best of {args.repeat}, bytecode cached (as "
+        f"installed): deltarod torques {ours:.2f} s, numpy baseline {base:.2f} s; ratio {ratio:.2f} (target <= 0.5: "
+        f"{'met' if ratio <= 0.5 else 'NOT met'}); their torques differ by {diff:.2g} N·m at most"
     )
+    cold, cold_base, _ = processes(args.repeat, cached=False)
+    print(
+        f"  the same without a bytecode cache (PYTHONDONTWRITEBYTECODE=1, deltarod's modules compiled by every run): "
+        f"deltarod torques {cold:.2f} s, numpy baseline {cold_base:.2f} s; ratio {cold / cold_base:.2f}"
+    )
+    starts, parts = breakdown(args.repeat)
+    print("start-up, best of processes that only import (each line adds to the one before):")
+    for label, sec in starts.items():
+        print(f"  {label:<48} {sec:6.3f} s")
+    print(f"the two processes' parts, s (best of {args.repeat}; in process but the start-up):")
+    print(f"  {'':<40} {'deltarod':>9} {'numpy':>9}")
+    for label, (a, b) in parts.items():
+        print(f"  {label:<40} {a:9.3f} {b:9.3f}")
+    sums = [sum(p[k] for p in parts.values()) for k in (0, 1)]
+    print(f"  {'sum of the parts':<40} {sums[0]:9.3f} {sums[1]:9.3f}  (ratio {sums[0] / sums[1]:.2f})")
+    print(f"  {'whole process, measured':<40} {ours:9.3f} {base:9.3f}")
     print(f"load average at the end: {os.getloadavg()[0]:.2f}")
 
 

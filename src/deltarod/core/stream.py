@@ -62,19 +62,20 @@ def parse_rows(path: Path, header: list[str], lines: Sequence[str], first_line: 
     """The numbers (n, len(header)) of the text ``lines`` (the file's lines from line ``first_line`` on; blank ones
     skipped, as a ``#`` comment's text) and each row's file line (n,). A row of the wrong length, a value that is
     not a number or not finite: one line naming the file, the line and the column."""
-    try:  # the common case first: no blank line, every row good (numpy's C reader; no Python loop over the lines)
-        data = np.loadtxt(lines, delimiter=",", ndmin=2, dtype=float) if lines else None
-    except ValueError:
-        data = None
-    if data is not None and data.shape == (len(lines), len(header)) and bool(np.all(np.isfinite(data))):
-        return data, first_line + np.arange(len(lines), dtype=np.int64)
+    if lines:  # the common case first: no blank line, every row good (numpy's C reader; no Python loop over the lines)
+        try:
+            every = np.loadtxt(lines, delimiter=",", ndmin=2, dtype=float)
+            if every.shape == (len(lines), len(header)) and bool(np.all(np.isfinite(every))):
+                return every, first_line + np.arange(len(lines), dtype=np.int64)
+        except ValueError:
+            pass
     kept = [i for i, ln in enumerate(lines) if _values(ln).strip()]
     rows = [lines[i] for i in kept] if len(kept) < len(lines) else lines
     if not rows:
         return np.empty((0, len(header))), np.empty(0, dtype=np.int64)
     try:
         data = np.loadtxt(rows, delimiter=",", ndmin=2, dtype=float)
-        ok = data.shape[1] == len(header) and bool(np.all(np.isfinite(data)))
+        ok = data.shape == (len(rows), len(header)) and bool(np.all(np.isfinite(data)))
     except ValueError:
         ok = False
     if not ok:
