@@ -7,11 +7,23 @@ whole ``deltarod torques`` process <= 0.5 of the numpy model's process. Every fi
 
 Run: python benchmarks/bench_reference.py [--repeat 7]
 
-Measured (Intel Xeon, 2 cores shared with other jobs, load average 1.9; best of 9): states 1.65, rnea 1.55,
-projection 0.17, torques 3.02, all terms 4.15 µs per sample (the terms by rnea group by group: 25.4); torques are
-1.9 times the batched rnea alone (before: 6.4). The process: deltarod torques 1.03 s, the numpy model 0.52 s (ratio
-1.99; its model 2.2 µs per sample in process, faster than Pinocchio's rnea; deltarod's imports take 0.5 s of its 1 s:
-numpy 0.14, pinocchio 0.06, scipy.linalg through models.closed_loop about 0.2).
+Measured (Intel Xeon, 2 cores shared with other jobs, load average 0.7-1.0; best of 7): states 1.70, rnea 1.52,
+projection 0.15, torques 2.79, all terms 3.94 µs per sample (the terms by rnea group by group: 15.6). The process,
+bytecode cached as an installed package has it: deltarod torques 0.71-0.73 s, the numpy model 0.47 s (ratio 1.51-1.55;
+from a source checkout with PYTHONDONTWRITEBYTECODE=1, deltarod's modules compiled by every run: 0.82 s, ratio 1.79).
+Where it goes (deltarod / numpy, s): start-up 0.27 / 0.09 (python 0.02, numpy 0.07, pinocchio 0.07, click and
+deltarod 0.12), reading the CSV 0.09 / 0.06 (numpy's loadtxt is 0.06 of deltarod's too), computing 0.17 / 0.14,
+writing at 17 digits 0.10 / 0.14; sum 0.63 / 0.43 (the process's remaining 0.1 s: the first rnea's thread start, the
+output's commit with its checksums, exiting). The target 0.5 is out of reach against this baseline: with nothing
+of deltarod's own, python, numpy and pinocchio start in 0.16 s, numpy's parser takes 0.06 s, the states and rnea
+0.17 s, 17-digit formatting 0.09 s (CPython's, the fastest of the exact ways measured: one %-format over a chunk
+0.094 s for 60 001 x 4 values, ','.join(map(repr)) 0.105, str(list) 0.116, format/f-strings 0.113, np.savetxt
+0.139): a floor of about 0.48 s, ratio 1.0. Before (run alternately with the sources before this work, load 0.8,
+best of 7): deltarod torques 1.00 s against 0.80 s after, ``deltarod torques --help`` 0.50 against 0.32 s:
+scipy.linalg was imported through
+models.closed_loop (0.2 s), xml.sax through core.urdf_text (urllib.request, http, ssl: 0.01 s), and the installed
+packages' entry points read for a built-in model (0.005 s per 150 packages). deltarod's own start-up is now mostly
+the creation of its ~60 dataclasses and the import of importlib.metadata (0.02 s: the version, plug-ins).
 """
 
 from __future__ import annotations
@@ -20,6 +32,7 @@ import argparse
 import dataclasses
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -64,16 +77,19 @@ def per_sample(repeat: int) -> dict[str, float]:
 
 
 def _env(cached: bool, tmp: Path) -> dict[str, str]:
-    """The subprocesses' environment: deltarod's sources first on the path; ``cached``: with the bytecode cache an
-    installed package has (pip compiles it at install; here into ``tmp``), else every module of deltarod compiled
-    again by each process (PYTHONDONTWRITEBYTECODE and no cache, as a source checkout run with that variable)."""
-    env = dict(os.environ, PYTHONPATH=str(HERE.parent / "src"))
-    env.pop("PYTHONPYCACHEPREFIX", None)
+    """The subprocesses' environment, deltarod's sources first on the path. ``cached``: with the bytecode cache an
+    installed package has (pip compiles it at install; here written into ``tmp`` by a first run); else a source
+    checkout run with PYTHONDONTWRITEBYTECODE=1 (a copy of the sources without __pycache__ in ``tmp``): deltarod's
+    modules compiled again by every process, the installed packages' (numpy, pinocchio) read from their cache."""
     if cached:
+        env = dict(os.environ, PYTHONPATH=str(HERE.parent / "src"), PYTHONPYCACHEPREFIX=str(tmp / "pycache"))
         env.pop("PYTHONDONTWRITEBYTECODE", None)
-        env["PYTHONPYCACHEPREFIX"] = str(tmp / "pycache")
-    else:
-        env["PYTHONDONTWRITEBYTECODE"] = "1"
+        return env
+    src = tmp / "src"
+    if not src.exists():
+        shutil.copytree(HERE.parent / "src", src, ignore=shutil.ignore_patterns("__pycache__"))
+    env = dict(os.environ, PYTHONPATH=str(src), PYTHONDONTWRITEBYTECODE="1")
+    env.pop("PYTHONPYCACHEPREFIX", None)
     return env
 
 
@@ -196,7 +212,7 @@ def main() -> None:
     )
     cold, cold_base, _ = processes(args.repeat, cached=False)
     print(
-        f"  the same without a bytecode cache (PYTHONDONTWRITEBYTECODE=1, deltarod's modules compiled by every run): "
+        f"  the same from a source checkout with PYTHONDONTWRITEBYTECODE=1 (deltarod's modules compiled by every run): "
         f"deltarod torques {cold:.2f} s, numpy baseline {cold_base:.2f} s; ratio {cold / cold_base:.2f}"
     )
     starts, parts = breakdown(args.repeat)

@@ -6,8 +6,12 @@ command's own (``resource.getrusage(RUSAGE_CHILDREN)`` in a wrapper process that
 
 Run: python benchmarks/bench_streaming.py [--hours 1] [--parquet]
 
-Measured (Intel Xeon, 2 cores shared with other jobs, load average 2.1): torques 31.4 s, peak 316 MB; torques and
-terms 79.8 s, peak 351 MB (a 374 MB log; outputs 274 MB and 1.9 GB). Before: 600 s at 1 kHz took 1.6 GB (torques).
+Measured (Intel Xeon, 2 cores shared with other jobs, load average 1.3-1.6): torques 28.2 s, peak 301 MB; torques and
+terms 96.4 s, peak 328 MB (a 374 MB log; outputs 274 MB and 1.9 GB). Run alternately with the sources before the
+start-up and CSV-reading work of issue 20 (load average 1.4): torques 26.0 and 26.0 s before, 25.2 and 26.3 s after,
+the outputs byte for byte the same: an hour's time is per sample, about 7 µs (profiled on 10 minutes: batched rnea
+1.9, closed-form states 1.4, 17-digit CSV formatting 1.6, numpy's CSV parser 1.1, the reach checks 0.4), not
+start-up. Under load (2-4) the same run took 31-45 s. Before streaming: 600 s at 1 kHz took 1.6 GB (torques).
 """
 
 from __future__ import annotations
