@@ -16,6 +16,11 @@ any input (``refusing to write into OUT ...``), which would hide the input's own
 from __future__ import annotations
 
 import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 from deltarod.core import output
@@ -73,3 +78,16 @@ def temporaries(root: str | Path) -> list[str]:
             if output.is_temporary(name) or (name.startswith(".") and (name.endswith(".tmp") or ".old." in name)):
                 found.append((Path(dirpath) / name).relative_to(root).as_posix())
     return sorted(found)
+
+
+def kill_when(args: list[str], ready: Callable[[], bool], env: dict[str, str] | None = None, timeout: float = 60.0) -> None:
+    """Run ``python -m deltarod ARGS`` in a session of its own and SIGKILL it (with its pool's workers) as soon as
+    ``ready()`` holds, it ends, or ``timeout`` s pass: a run stopped the hard way, for tests of resuming."""
+    proc = subprocess.Popen([sys.executable, "-m", "deltarod", *args], env=env, start_new_session=True)
+    try:
+        deadline = time.monotonic() + timeout
+        while not ready() and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)  # the command and the pool it started
+        proc.wait()

@@ -6,16 +6,13 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import os
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 from click.testing import CliRunner
 
+import safety
 from deltarod import preset
 from deltarod.analysis.studies import uncertainty as U
 from deltarod.cli import main
@@ -89,14 +86,7 @@ def test_a_killed_run_resumes_to_the_same_table(tmp_path):
     args = ["study", "uncertainty", *[a for s in SPREADS for a in ("--spread", s)], "--cases", "240", "--batch", "3"]
     args += ["--trajectory", "line", "--out", str(out), "--workers", "1", "--quiet"]
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"), OMP_NUM_THREADS="1")
-    proc = subprocess.Popen([sys.executable, "-m", "deltarod", *args], env=env, start_new_session=True)
-    try:
-        deadline = time.monotonic() + 60
-        while len(list((out / "parts").glob("*.npz"))) < 3 and proc.poll() is None and time.monotonic() < deadline:
-            time.sleep(0.01)
-    finally:
-        os.killpg(proc.pid, signal.SIGKILL)  # the command and its pool, which it started
-        proc.wait()
+    safety.kill_when(args, lambda: len(list((out / "parts").glob("*.npz"))) >= 3, env)
     st = U.uncertainty("paper", list(SPREADS), cases=240, batch=3, trajectory="line")
     left = U.pending(st, out)
     assert 0 < len(left) < st.batches  # stopped part-way, with some batches stored

@@ -10,10 +10,6 @@ import dataclasses
 import json
 import os
 import re
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +18,7 @@ from click.testing import CliRunner
 from hypothesis import given
 from hypothesis import strategies as st
 
+import safety
 from deltarod.analysis import excitation as X
 from deltarod.analysis import identification as I
 from deltarod.analysis.identification import covariance as C
@@ -282,14 +279,7 @@ def test_a_killed_run_from_an_identification_resumes_to_the_same_table(ident_fil
     args = ["study", "uncertainty", "--from-identification", str(ident_file), "--spread", "g=normal:0.01"]
     args += ["--cases", "120", "--batch", "3", "--trajectory", "line", "--out", str(out), "--workers", "1", "--quiet"]
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"), OMP_NUM_THREADS="1")
-    proc = subprocess.Popen([sys.executable, "-m", "deltarod", *args], env=env, start_new_session=True)
-    try:
-        deadline = time.monotonic() + 60
-        while len(list((out / "parts").glob("*.npz"))) < 3 and proc.poll() is None and time.monotonic() < deadline:
-            time.sleep(0.01)
-    finally:
-        os.killpg(proc.pid, signal.SIGKILL)  # the command and its pool, which it started
-        proc.wait()
+    safety.kill_when(args, lambda: len(list((out / "parts").glob("*.npz"))) >= 3, env)
     stdy = U.uncertainty(identification=ident_file, spreads=["g=normal:0.01"], cases=120, batch=3, trajectory="line")
     left = U.pending(stdy, out)
     assert 0 < len(left) < stdy.batches
