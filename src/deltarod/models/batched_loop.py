@@ -248,8 +248,9 @@ def follow(
     dQ, ddQ = np.zeros((N, nq)), np.zeros((N, nq))
     ok = np.zeros(N, dtype=bool)
 
-    def solve(idx: np.ndarray, guess: np.ndarray) -> np.ndarray:
-        """Newton and the completion at samples idx from the guesses; stores what passes; returns that mask."""
+    def solve(idx: np.ndarray, guess: np.ndarray, rates: bool = True) -> np.ndarray:
+        """Newton and the completion at samples idx from the guesses; stores what passes (and its configuration's
+        rates, for the Hermite guesses of a finer level); returns that mask."""
         guess[:, pr.act_q] = qa[idx]
         q, conv, J, kin = _newton(pr, guess)
         q = BK.unwrapped(pr.tree, q, guess)  # a Newton run that went far may come back a whole turn away
@@ -257,7 +258,8 @@ def follow(
         good &= conv
         k = idx[good]
         Q[k], V[k], A[k], G[k], ok[k] = q[good], v[good], a[good], g[good], True
-        dQ[k], ddQ[k] = BK.configuration_rates(pr.tree, q[good], v[good], a[good])
+        if rates:
+            dQ[k], ddQ[k] = BK.configuration_rates(pr.tree, q[good], v[good], a[good])
         return good
 
     def first_order(idx: np.ndarray, k0: np.ndarray) -> np.ndarray:
@@ -277,7 +279,8 @@ def follow(
         pending = pending[first_bad:]
         if first_bad == 0:
             break
-    for idx in levels[1:]:
+    for level, idx in enumerate(levels[1:], start=2):
+        finer = level < len(levels)  # a level below this one will interpolate between its samples
         known = np.flatnonzero(ok)
         if not known.size:
             break
@@ -285,11 +288,11 @@ def follow(
         k0, k1 = known[pos - 1], known[pos]
         inside = (k0 < idx) & (idx < k1)
         idx, k0, k1 = idx[inside], k0[inside], k1[inside]
-        good = solve(idx, BK.normalized(pr.tree, _hermite(t[idx], k0, k1, t, Q, dQ, ddQ)))
+        good = solve(idx, BK.normalized(pr.tree, _hermite(t[idx], k0, k1, t, Q, dQ, ddQ)), finer)
         if not good.all():
             idx, k0, k1 = idx[~good], k0[~good], k1[~good]
             near = np.where(t[idx] - t[k0] <= t[k1] - t[idx], k0, k1)
-            solve(idx, first_order(idx, near))
+            solve(idx, first_order(idx, near), finer)
     failed = ~ok
     # the assembly mode kept: each sample within branch_jump of the previous one's second-order prediction
     if N > 1:
