@@ -12,6 +12,7 @@ from click.testing import CliRunner
 
 from deltarod import robot as robot_api
 from deltarod.analysis import joint_motion
+from deltarod.analysis.robot_validation import TIE, worst_joint
 from deltarod.cli import main
 from deltarod.core import files
 from deltarod.robots.five_bar import conventions, params
@@ -136,3 +137,11 @@ def test_a_robot_from_mjcf_is_cross_checked_with_mujoco(tmp_path, short_motion):
     code, out = _cli("validate", "--robot", FIVE_BAR, "--joints", short_motion, "--out", tmp_path / "s")
     assert "engine cross-check (MuJoCo)" not in (tmp_path / "s" / "metrics.json").read_text()
     assert "No cross-check with MuJoCo: the robot was not loaded from MJCF" in (tmp_path / "s" / "report.md").read_text()
+
+
+def test_the_worst_joint_is_the_largest_error_and_ties_go_to_the_larger_share_of_the_peak():
+    assert worst_joint([0.1, 0.3, 0.2], [0.9, 0.1, 0.5]) == 1  # no tie: the largest error, whatever its share
+    assert worst_joint([0.3, 0.3 * (1 + TIE / 10), 0.2], [0.02, 0.01, 0.5]) == 0  # a tie to round-off: the larger share
+    assert worst_joint([0.3, 0.3 * (1 + TIE / 10)], [0.01, 0.02]) == 1
+    assert worst_joint([0.3, 0.3 * (1 + 10 * TIE)], [0.02, 0.01]) == 1  # apart by more than TIE: no tie
+    assert worst_joint([0.0, 0.0], [0.0, 0.0]) == 0

@@ -123,15 +123,21 @@ def term_rows(ref: TorqueTerms, model: TorqueTerms) -> list[dict]:
     return rows
 
 
+def worst_joint(largest, relative) -> int:
+    """The joint (index) a report names as the worst: the largest error ``largest`` (n,); among joints that tie to
+    :data:`TIE` (a symmetric motion gives mirror joints the same error to round-off, which must not decide), the one
+    whose error is the larger share of its peak torque ``relative`` (n,)."""
+    peak = np.asarray(largest, dtype=float)
+    tied = peak >= (1.0 - TIE) * peak.max(initial=0.0)
+    return int(np.argmax(np.where(tied, np.asarray(relative, dtype=float), -np.inf)))
+
+
 def metrics(r: RobotRun, command: str) -> dict:
     """The run's numbers as metrics.json holds them."""
     robot, m = r.robot, r.mobility
     ref_total = r.ref_terms.total
     err = compare.error_stats(ref_total, r.model_terms.total)
-    # the first of the joints whose largest error ties the largest (a symmetric motion gives mirror joints the same
-    # error to round-off, which must not decide which one the report names)
-    peak = np.asarray(err["max"], dtype=float)
-    worst = int(np.argmax(peak >= (1.0 - TIE) * peak.max(initial=0.0)))
+    worst = worst_joint(err["max"], err["relative"])
     return {
         "run": {
             "robot": robot.name,
