@@ -3,13 +3,14 @@ the velocity map and the accelerations, vectorized over samples (:mod:`deltarod.
 :mod:`deltarod.models.batched_lu`).
 
 The per-sample path (:class:`deltarod.models.closed_loop.Follower` in :meth:`deltarod.models.generic.Robot.states`)
-walks the samples in order, each Newton solve warm-started from the previous sample. Here every sample starts from
-the first sample's configuration moved to first order by the velocity map, ``q0 ⊕ G0 (q_act - q_act0)``, and Newton
-runs on all of them together. That can only be trusted where the result is the one the per-sample walk would reach,
-so the same checks decide: every closure row's residual below the tolerance, ``J_c G = 0`` and ``J_c a + drift =
-0`` on every row, and between consecutive samples no passive joint further than
-:data:`~deltarod.models.generic.BRANCH_JUMP` from the second-order prediction (the assembly mode kept). The
-result says up to which sample it passed them; the caller continues sample by sample from there.
+walks the samples in order, each Newton solve warm-started from the previous sample. Here Newton runs on many
+samples together, coarse to fine (:func:`follow`): every 64th sample from its nearest solved predecessor moved to
+first order by the velocity map, then the samples between from quintic Hermite guesses, most of which need no
+Newton step. That can only be trusted where the result is the one the per-sample walk would reach, so the same
+checks decide: every closure row's residual below the tolerance, ``J_c G = 0`` and ``J_c a + drift = 0`` on every
+row, and between consecutive samples no passive joint further than :data:`~deltarod.models.generic.BRANCH_JUMP`
+from the second-order prediction (the assembly mode kept). The result says up to which sample it passed them; the
+caller continues sample by sample from there (docs/specification.md#any-closed-loop-robot).
 
 It applies to robots whose closures are all 3D points, whose joints :func:`~deltarod.models.batched_kinematics.tree_of`
 handles, whose actuated joints are 1-D and without internal freedoms; :func:`prepare` returns None otherwise.
