@@ -242,9 +242,11 @@ def test_tree_of_refuses_an_unsupported_joint(joint):
     j = m.addJoint(0, pin.JointModelRY(), pin.SE3.Identity(), "ry")
     m.addJoint(j, joint, pin.SE3.Identity(), "other")
     assert BK.tree_of(m) is None
+    assert BK.unsupported_joint(m) == f"other ({joint.shortname()})"  # named, as the robot's summary says it
     m2 = pin.Model()
     m2.addJoint(0, pin.JointModelRY(), pin.SE3.Identity(), "ry")
     assert BK.tree_of(m2) is not None  # the same tree without it is handled
+    assert BK.unsupported_joint(m2) is None
 
 
 # ---------------------------------------------------------------------------------------------- 2. sparse LU

@@ -562,3 +562,10 @@ def test_robot_form_on_the_loaded_five_bar(loaded):
     assert lumped.robot_terms(robot, traj, "all").actuators == tuple(robot.joints)
     why = lumped.applies(loaded["mjcf"].description)  # MJCF carries no kind nor parameters
     assert why is not None and why.startswith("the five-bar lumped model is for robots of kind 'five_bar'")
+
+
+def test_the_robot_summary_says_how_motions_are_solved(loaded):
+    """Point closures and no internal freedom: the whole motion at once; a 6D weld: sample by sample, saying why."""
+    assert loaded["sidecar"].solver_text().startswith("motions solved whole")
+    assert loaded["3d"].solver_text().startswith("motions solved whole")
+    assert loaded["6d"].solver_text() == "motions walked sample by sample: a closure is 6D"

@@ -55,6 +55,7 @@ def test_delta_with_ball_joints_gives_the_reference_torques(tmp_path, rod):
     robot = Robot(load(robots_epr.write_delta(p, tmp_path, rod=rod)))
     mob = robot.mobility()
     assert (mob.mobility, mob.internal) == (9, 6) and mob.inertia_ratio < 1e-12
+    assert robot.solver_text() == "motions walked sample by sample: it has 6 internal freedoms (the minimum-norm rule is walked)"
     traj = trajectories.standard("gate")
     jm = kinematics.trajectory_joints(p, traj)
     motion = JointTrajectory(traj.t, jm.theta, jm.dtheta, jm.ddtheta, ("motor_1", "motor_2", "motor_3"), "gate")

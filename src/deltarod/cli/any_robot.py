@@ -95,6 +95,7 @@ def robot_command(path: str) -> None:
     click.echo(robot.description.summary())
     click.echo(robot.mobility().text())
     click.echo(robot.assembly.text())
+    click.echo(robot.solver_text())
     if robot.description.motions:
         click.echo("motions: " + ", ".join(robot.description.motions))
     click.echo("models: " + ", ".join(m.name for m in registry.for_robot(robot.description)))

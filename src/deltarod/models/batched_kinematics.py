@@ -94,6 +94,14 @@ def _homogeneous(R: np.ndarray, p: np.ndarray, corner: float = 1.0) -> np.ndarra
     return out
 
 
+def unsupported_joint(model: pin.Model) -> str | None:
+    """The first joint of a kind this module does not handle, as ``name (kind)``; None where it handles them all."""
+    for j in range(1, model.njoints):
+        if model.joints[j].shortname() not in _KINDS:
+            return f"{model.names[j]} ({model.joints[j].shortname()})"
+    return None
+
+
 def tree_of(model: pin.Model) -> Tree | None:
     """The model's tree, or None if a joint is of a kind this module does not handle."""
     nj = model.njoints

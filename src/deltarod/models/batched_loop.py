@@ -52,10 +52,26 @@ class Prepared:
     scatter: tuple[tuple[np.ndarray, np.ndarray], ...]
 
 
-def prepare(fol: CL.Follower, q_ref: np.ndarray) -> Prepared | None:
-    """The batched path for the loop of ``fol`` (pivots chosen at ``q_ref``), or None where it does not apply."""
+def unsupported(fol: CL.Follower) -> str | None:
+    """Why the batched path does not apply to the loop of ``fol`` (a phrase), or None where its structure allows it."""
     cl = fol.cl
-    if fol.internal or not cl.frames1 or set(cl.kinds) != {"3d"} or any(cl.actuated_circle):
+    if not cl.frames1:
+        return "the robot has no closure"
+    if fol.internal:
+        return f"it has {fol.internal} internal freedom{'s' if fol.internal != 1 else ''} (the minimum-norm rule is walked)"
+    if set(cl.kinds) != {"3d"}:
+        return "a closure is 6D"
+    if any(cl.actuated_circle):
+        return "an actuated joint is continuous (cos, sin)"
+    joint = BK.unsupported_joint(cl.model)
+    return f"joint {joint} is of a kind the batched kinematics does not handle" if joint else None
+
+
+def prepare(fol: CL.Follower, q_ref: np.ndarray) -> Prepared | None:
+    """The batched path for the loop of ``fol`` (pivots chosen at ``q_ref``), or None where it does not apply
+    (:func:`unsupported`, or a passive block not square and regular at ``q_ref``)."""
+    cl = fol.cl
+    if unsupported(fol) is not None:
         return None
     tree = BK.tree_of(cl.model)
     if tree is None:

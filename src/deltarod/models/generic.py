@@ -105,6 +105,13 @@ class Robot:
         """The closures' rank, mobility and internal freedoms at ``q`` (default: the assembled configuration)."""
         return CL.mobility(self.loop, self._data, self.q_assembled if q is None else q)
 
+    def solver_text(self) -> str:
+        """How motions are followed: the whole motion at once, or sample by sample and why."""
+        if self.batched is not None:
+            return "motions solved whole (vectorized over samples; sample by sample only where a check fails)"
+        why = BL.unsupported(self.follower) or "the closures' passive block is not regular at the assembled configuration"
+        return f"motions walked sample by sample: {why}"
+
     def actuated_positions(self, q: np.ndarray) -> np.ndarray:
         """The actuated joints' positions (n,) in configuration ``q``."""
         return self.loop.actuated_positions(q)
