@@ -46,10 +46,12 @@ def _delta(traj, ref, robot, per_sample: bool) -> None:
         f"(states {states:.1f}) | ratio {gen / closed:.1f} (target <= 5) | largest difference {diff:.2g} N·m"
     )
     if per_sample:
+        compiled, robot.compiled = robot.compiled, None
+        whole = best_of(lambda: robot.states(motion), repeat=3) / n * 1e6
         batched, robot.batched = robot.batched, None
         walk = best_of(lambda: robot.states(motion), repeat=3) / n * 1e6
-        robot.batched = batched
-        line += f" | states sample by sample {walk:.1f} µs/sample"
+        robot.batched, robot.compiled = batched, compiled
+        line += f" | states: numpy whole motion {whole:.1f}, Pinocchio walk {walk:.1f} µs/sample"
     print(line)
 
 
@@ -60,6 +62,7 @@ def main() -> None:
     print(f"machine: {machine()}")
     ref = reference.build(preset("paper"))
     robot = generic.Robot(ref.robot_description())
+    print(robot.solver_text())
     _delta(trajectories.standard("gate"), ref, robot, per_sample=True)
     if args.long:
         _delta(long_gate(args.long), ref, robot, per_sample=False)

@@ -375,6 +375,7 @@ def test_batched_path_equals_per_sample_path_and_closed_form_on_the_delta(name, 
     ref, robot = _delta()
     assert robot.batched is not None
     traj, motion = _delta_motion(name)
+    monkeypatch.setattr(robot, "compiled", None)  # the numpy path (tests/test_compiled_loop.py: the C)
     spy = _Spy(monkeypatch)
     batched = robot.states(motion)
     assert _all_batched(spy.goods, len(motion))  # every sample from the batched solve
@@ -389,6 +390,7 @@ def test_batched_path_equals_per_sample_path_on_the_shipped_robots(folder, monke
     assert robot.description.motions
     for name in robot.description.motions:
         motion = joint_motion.resolve(name, robot)
+        monkeypatch.setattr(robot, "compiled", None)  # the numpy path (tests/test_compiled_loop.py: the C)
         spy = _Spy(monkeypatch)
         batched = robot.states(motion)
         assert _all_batched(spy.goods, len(motion)), name
@@ -404,6 +406,7 @@ def test_a_long_motion_goes_in_blocks_that_equal_the_walk(monkeypatch):
     traj, motion = _delta_motion("gate")
     whole = robot.states(motion)
     monkeypatch.setattr(BL, "CHUNK", 100)
+    monkeypatch.setattr(robot, "compiled", None)  # the numpy path (tests/test_compiled_loop.py: the C)
     spy = _Spy(monkeypatch)
     blocks = robot.states(motion)
     assert spy.goods == [100] * 6 + [7]  # 100 samples a block, the last sample of each repeated as the next's first
@@ -435,6 +438,8 @@ def test_states_continue_sample_by_sample_after_the_last_trusted_sample(monkeypa
             x[N // 2 :] = rng.normal(size=x[N // 2 :].shape) * 10
         return BL.Result(Q, V, A, G, N // 2)
 
+    monkeypatch.setattr(robot, "compiled", None)  # the numpy path (tests/test_compiled_loop.py: the C)
+
     spy = _Spy(monkeypatch, garbage)
     mixed = robot.states(motion)
     assert spy.goods == [N // 2]
@@ -448,6 +453,7 @@ def test_a_motion_beyond_reach_is_refused_at_the_same_sample_with_and_without_th
     robot = generic.Robot(desc)
     assert robot.batched is not None
     motion = quintic_moves("too-far", robot.joints, [[0.3], [2.8]], [0.4])
+    monkeypatch.setattr(robot, "compiled", None)  # the numpy path (tests/test_compiled_loop.py: the C)
     spy = _Spy(monkeypatch)
     with pytest.raises(UnreachableError) as batched:
         robot.states(motion)

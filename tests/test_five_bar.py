@@ -565,7 +565,9 @@ def test_robot_form_on_the_loaded_five_bar(loaded):
 
 
 def test_the_robot_summary_says_how_motions_are_solved(loaded):
-    """Point closures and no internal freedom: the whole motion at once; a 6D weld: sample by sample, saying why."""
-    assert loaded["sidecar"].solver_text().startswith("motions solved whole")
-    assert loaded["3d"].solver_text().startswith("motions solved whole")
+    """Point closures and no internal freedom: compiled C (or, without a compiler, the whole motion at once in numpy);
+    a 6D weld: the Pinocchio walk, saying why."""
+    fast = ("motions walked sample by sample in compiled C", "motions solved whole")
+    assert loaded["sidecar"].solver_text().startswith(fast)
+    assert loaded["3d"].solver_text().startswith(fast)
     assert loaded["6d"].solver_text() == "motions walked sample by sample: a closure is 6D"

@@ -8,8 +8,9 @@ README), :func:`write` puts it in an output folder, and :func:`build` compiles a
 :mod:`~deltarod.export.compiled`.
 """
 
+from ..core.cbuild import compile_library, compiler
 from .ccode import ERRORS, ErrorCode
-from .compiled import EQUAL, Compiled, Difference, build, compare, compile_library, compiler, difference, python_torques
+from .compiled import EQUAL, Compiled, Difference, build, compare, difference, python_torques
 from .source import MODELS, STRICT_FLAGS, Export, default_name, generate, write
 
 __all__ = [

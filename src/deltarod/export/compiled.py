@@ -1,4 +1,4 @@
-"""Generated C, compiled and called from Python: :func:`compile_library` runs the system's C compiler on a
+"""Generated C, compiled and called from Python: :func:`~deltarod.core.cbuild.compile_library` runs the system's C compiler on a
 ``<name>.c`` (strict C99, warnings as errors), :class:`Compiled` loads the shared library with ctypes and calls its
 functions one sample at a time, as a controller would, and :func:`build` does both for an :class:`~deltarod.export.Export`.
 
@@ -9,50 +9,22 @@ runs its feedforward through the compiled function.
 from __future__ import annotations
 
 import ctypes
-import os
-import shlex
 import shutil
-import subprocess
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ..core.errors import DeltarodError, UnreachableError, cut
+from ..core.cbuild import compile_library
+from ..core.errors import DeltarodError, UnreachableError
 from ..core.trajectories import Trajectory
 from ..models import registry
 from ..robots.delta_rod import kinematics
 from . import ccode
-from .source import STRICT_FLAGS, Export
+from .source import Export
 
-#: Optimisation of deltarod's own builds (the README shows the same); never -ffast-math.
-OPTIMISE = ("-O2",)
 _D3 = ctypes.POINTER(ctypes.c_double)
-
-
-def compiler() -> list[str]:
-    """The C compiler's command: ``$CC`` (split as a shell would), else ``cc``; a one-line error when there is none."""
-    cmd = shlex.split(os.environ.get("CC", "") or "cc")
-    if not cmd or shutil.which(cmd[0]) is None:
-        raise DeltarodError(
-            f"no C compiler: {cmd[0] if cmd else 'cc'} is not on the PATH (install one, e.g. gcc, or set CC to its command)"
-        )
-    return cmd
-
-
-def compile_library(c_file: str | Path, out: str | Path, flags: tuple[str, ...] = STRICT_FLAGS + OPTIMISE) -> Path:
-    """Compile ``c_file`` (with its header beside it) into the shared library ``out`` (``-fPIC -shared``, ``-lm``);
-    a failure is one :class:`~deltarod.core.errors.DeltarodError` quoting the compiler's first lines."""
-    c_file, out = Path(c_file), Path(out)
-    cmd = compiler() + list(flags) + ["-fPIC", "-shared", str(c_file), "-o", str(out), "-lm"]
-    try:
-        res = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        raise DeltarodError(f"the C compiler could not be run ({' '.join(cmd)}): {exc}") from None
-    if res.returncode != 0 or res.stderr.strip():
-        raise DeltarodError(f"{c_file} did not compile cleanly ({' '.join(cmd)}): {cut(res.stderr.strip(), 600)}")
-    return out
 
 
 @dataclass(frozen=True)

@@ -17,6 +17,7 @@ from pathlib import Path
 from .. import __version__
 from ..core import files
 from ..core import params as P
+from ..core.cbuild import STRICT_FLAGS
 from ..core.errors import DeltarodError, shown
 from ..core.params import Params
 from ..models import paper_model, registry
@@ -29,7 +30,6 @@ MODELS = {
     registry.EXACT: "the exact model of the specification's robot, in closed form (derived symbolically with CasADi)",
 }
 #: What the generated code is compiled with in deltarod's own tests (and what the README shows).
-STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic")
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,9 @@ the closure residuals, warm-started from the previous sample's predicted configu
 found at the first sample is kept (a jump is refused, naming the sample), from the configuration
 :mod:`deltarod.models.assembly` finds; the velocities and accelerations are the closures' minimum-norm completion
 (:mod:`deltarod.models.closed_loop`); the torques are ``G^T (rnea + loads)`` with
-``rnea`` batched over samples in C++. The terms are each body group's gravity and inertia (inverse dynamics is
+``rnea`` batched over samples in C++. Robots :mod:`deltarod.models.batched_loop` handles are walked in compiled C
+(:mod:`deltarod.models.compiled_loop`) where a compiler is found, else solved whole in numpy; the Pinocchio walk
+takes over from any sample where their checks fail. The terms are each body group's gravity and inertia (inverse dynamics is
 linear in the inertias), the joints' damping and their dry friction (docs/specification.md#any-closed-loop-robot).
 """
 
@@ -25,6 +27,7 @@ from ..core.trajectories import Trajectory
 from ..robots.generic.description import RobotDescription
 from . import batched_loop as BL
 from . import closed_loop as CL
+from . import compiled_loop as CLK
 from .assembly import assemble
 
 #: Largest change of a passive joint (rad or m) the Newton corrector may make beyond the predicted configuration
@@ -76,6 +79,8 @@ class Robot:
         self.internal = self.follower.internal
         #: The whole-motion solver (:mod:`deltarod.models.batched_loop`), None where it does not apply.
         self.batched = BL.prepare(self.follower, self.q_assembled)
+        #: The same walk compiled (:mod:`deltarod.models.compiled_loop`), None without a C compiler or a batched path.
+        self.compiled = CLK.walk(self.batched)
 
     # ------------------------------------------------------------------ what the robot is
     @property
@@ -107,6 +112,8 @@ class Robot:
 
     def solver_text(self) -> str:
         """How motions are followed: the whole motion at once, or sample by sample and why."""
+        if self.compiled is not None:
+            return "motions walked sample by sample in compiled C (the Pinocchio walk only where a check fails)"
         if self.batched is not None:
             return "motions solved whole (vectorized over samples; sample by sample only where a check fails)"
         why = BL.unsupported(self.follower) or "the closures' passive block is not regular at the assembled configuration"
@@ -205,20 +212,12 @@ class Robot:
                 q0, _ = fol.newton(self.configuration(motion.q[0]), motion.q[0])
             except CL.LoopError as exc:
                 raise self._refuse(motion, 0, str(exc)) from None
-            k0 = 0  # blocks of BL.CHUNK samples, each from the previous one's last (its working set stays in cache)
-            while True:
-                sl = slice(k0, min(N, k0 + BL.CHUNK))
-                res = BL.follow(self.batched, fol, q0, motion.t[sl], motion.q[sl], motion.v[sl], motion.a[sl], BRANCH_JUMP)
-                start = k0 + res.good  # trusted up to there; sample by sample from there on
-                Q[k0:start], V[k0:start], A[k0:start], Gs[k0:start] = (
-                    res.Q[: res.good],
-                    res.V[: res.good],
-                    res.A[: res.good],
-                    res.G[: res.good],
-                )
-                if start < sl.stop or sl.stop == N:
-                    break
-                k0, q0 = sl.stop - 1, Q[sl.stop - 1]
+            if self.compiled is not None:
+                res = self.compiled.follow(q0, motion.t, motion.q, motion.v, motion.a, BRANCH_JUMP)
+                start = res.good  # trusted up to there; sample by sample from there on
+                Q[:start], V[:start], A[:start], Gs[:start] = res.Q[:start], res.V[:start], res.A[:start], res.G[:start]
+            else:
+                start = self._follow_blocks(motion, q0, Q, V, A, Gs)
         for k in range(start, N):
             try:
                 if k == 0:
@@ -232,6 +231,25 @@ class Robot:
             V[k] = G @ motion.v[k]
             A[k] = fol.acceleration(q, V[k], motion.a[k], J)
         return States(Q, V, A, Gs)
+
+    def _follow_blocks(self, motion: JointTrajectory, q0: np.ndarray, Q, V, A, Gs) -> int:
+        """The numpy whole-motion path in blocks of ``BL.CHUNK`` samples, each from the previous one's last (its
+        working set stays in cache); fills Q, V, A, Gs in place and returns up to which sample they are trusted."""
+        assert self.batched is not None
+        N, k0 = len(motion), 0
+        while True:
+            sl = slice(k0, min(N, k0 + BL.CHUNK))
+            res = BL.follow(self.batched, self.follower, q0, motion.t[sl], motion.q[sl], motion.v[sl], motion.a[sl], BRANCH_JUMP)
+            start = k0 + res.good
+            Q[k0:start], V[k0:start], A[k0:start], Gs[k0:start] = (
+                res.Q[: res.good],
+                res.V[: res.good],
+                res.A[: res.good],
+                res.G[: res.good],
+            )
+            if start < sl.stop or sl.stop == N:
+                return start
+            k0, q0 = sl.stop - 1, Q[sl.stop - 1]
 
     def task_motion(self, traj: Trajectory) -> JointTrajectory:
         """The actuated joints' motion that moves the end-effector frame along ``traj`` (its position; Newton on the
