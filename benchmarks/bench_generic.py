@@ -6,10 +6,11 @@ tests/test_batched_loop.py).
 Run: python benchmarks/bench_generic.py [--long 60]   (target from issue 17: the generic path on the Delta within 5x
 of the closed-form path per sample)
 
-Measured (Intel Xeon, 2 cores, Python 3.11.7, numpy 2.4.6, load average 0.9): the Delta's gate (601 samples) closed
-form 4.8 µs/sample, generic 73.0 (states 68.2; sample by sample 210.3): ratio 15.3; the gate for 60 s (60 001
-samples) closed form 3.1, generic 54.3: ratio 17.3; agreement 1.3e-12 and 1.5e-12 N·m. The five-bar 11.7 µs/sample
-and the knee 9.9 (sample by sample, before the whole-motion path: 118 and 117).
+Measured (Intel Xeon, 2 cores, Python 3.11.7, numpy 2.4.6, gcc 12, load average 1.1-1.7), with the compiled walk: the
+Delta's gate (601 samples) closed form 3.9 µs/sample, generic 14.8 (states 12.0): ratio 3.8; the gate for 60 s
+(60 001 samples) closed form 3.1, generic 11.8: ratio 3.8; agreement 1.1e-12 N·m. The same states by the numpy
+whole-motion path 67.1, by the Pinocchio walk 187.6 µs/sample. The five-bar and the knee 1.7 µs/sample (the
+Pinocchio walk: 118 and 117).
 """
 
 from __future__ import annotations
