@@ -23,11 +23,10 @@ from ...core.params import Params
 from ...models import paper_model
 from .. import filters, logs
 from .. import measured_stream as MS
-from .fitting import Compressed, joint_covariance, least_squares, with_extra_cov
+from .fitting import Compressed, joint_covariance, least_squares
 from .measurements import MEASUREMENT_COLUMNS, Measurement
-from .parameters import parameter_names, parameter_values
-from .regressors import Regressor, regressor, rod_regressor_xi, xi_map
-from .steps import Identification, Step, Verification
+from .regressors import Regressor, regressor
+from .steps import Identification, Step, Verification, propagated, record, rod_system, start
 
 #: At most this many samples of each step's data are kept for the report's figures (every k-th one).
 FIGURE_SAMPLES = 20_000
@@ -193,21 +192,10 @@ def identify(
 ) -> Identification:
     """:func:`deltarod.analysis.identification.steps.identify` on measurements read in chunks (see the module)."""
     fix = paper_model.as_fix(fix)
-    if rod_space not in ("torque", "xi"):
-        raise DeltarodError(f"rod_space must be 'torque' or 'xi', got {rod_space!r}")
-    all_names = parameter_names(fix)
-    delta_names = parameter_names(fix, rod=False)
-    rod_names = parameter_names(fix, delta=False)
-    prior = parameter_values(base)
-    values = {k: prior[k] for k in all_names}
-    std = {k: math.nan for k in all_names}
+    all_names, delta_names, rod_names, prior, values, std = start(base, fix, rod_space)
     steps: list[Step] = []
     data = []
-
-    def put(fit) -> None:
-        for k, v, s, ok in zip(fit.names, fit.estimate, fit.std, fit.identifiable):
-            values[k] = float(v)
-            std[k] = float(s) if ok else math.nan
+    put = lambda fit: record(values, std, fit)  # noqa: E731
 
     def fit_of(c: Compressed, cols: slice, b: int, names):
         assert c.matrix is not None
@@ -237,29 +225,19 @@ def identify(
             Step("step 1: the Delta without its rod (eqs. 41-43)", without_rod.name, delta_names, fit1, samples=c1.rows // 3)
         )
         data.append(kept1.data(delta_names, fix))
-        nd, nr = len(delta_names), len(rod_names)
+        nr = len(rod_names)
 
         def step2(m: Measurement, traj, Yall: Regressor) -> np.ndarray:
-            Yd, Yr = Yall.select(delta_names), Yall.select(rod_names)
-            resid = m.tau - Yd.columns @ fit1.estimate  # step 1's Delta along the measured motion
-            if rod_space == "torque":
-                A, b, Yd_proj = Yr.matrix, resid.reshape(-1), Yd.matrix
-            else:
-                W = xi_map(base, traj)
-                A = rod_regressor_xi(base, traj, fix).reshape(-1, nr)
-                b = np.einsum("nij,nj->ni", W, resid).reshape(-1)
-                Yd_proj = np.einsum("nij,njk->nik", W, Yd.columns).reshape(-1, nd)
+            A, b, Yd_proj = rod_system(base, traj, fix, m.tau, Yall, fit1, rod_names, rod_space)
             return np.column_stack([A, b, Yd_proj])  # the rod's columns, the residual, step 1's columns
 
         kept2 = _Kept(_every(measured.samples), [], [], [])
         c2 = _system(measured, base, fix, all_names, kept2, step2)
-        fit2 = fit_of(c2, slice(0, nr), nr, rod_names)
-        # step 1's uncertainty, propagated: d(theta_2) = -pinv(A_ind) Yd d(pi_1), on the compressed system
+        # step 1's uncertainty propagated on the compressed system (R of [A, b, Yd_proj])
         assert c2.matrix is not None
-        ind = [i for i, ok in enumerate(fit2.identifiable) if ok]
-        Mp, *_ = np.linalg.lstsq(c2.matrix[:, ind], c2.matrix[:, nr + 1 :], rcond=None)
-        fit2 = with_extra_cov(fit2, Mp @ fit1.cov @ Mp.T)
-        cov = joint_covariance(all_names, fit1, fit2, Mp)
+        fit2, cov = propagated(
+            all_names, fit1, fit_of(c2, slice(0, nr), nr, rod_names), c2.matrix[:, :nr], c2.matrix[:, nr + 1 :]
+        )
         put(fit2)
         steps.append(
             Step("step 2: the telescopic rod (eqs. 44-45)", measured.name, rod_names, fit2, space=rod_space, samples=c2.rows // 3)

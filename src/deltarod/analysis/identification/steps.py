@@ -88,21 +88,10 @@ def identify(
     those not identified. Raises :class:`~deltarod.core.errors.DeltarodError` on bad input (out of reach,
     too few samples, unknown space)."""
     fix = paper_model.as_fix(fix)
-    if rod_space not in ("torque", "xi"):
-        raise DeltarodError(f"rod_space must be 'torque' or 'xi', got {rod_space!r}")
-    all_names = parameter_names(fix)
-    delta_names = parameter_names(fix, rod=False)
-    rod_names = parameter_names(fix, delta=False)
-    prior = parameter_values(base)
-    values = {k: prior[k] for k in all_names}
-    std = {k: math.nan for k in all_names}
+    all_names, delta_names, rod_names, prior, values, std = start(base, fix, rod_space)
     steps: list[Step] = []
     data = []
-
-    def put(fit: Fit) -> None:
-        for k, v, s, ok in zip(fit.names, fit.estimate, fit.std, fit.identifiable):
-            values[k] = float(v)
-            std[k] = float(s) if ok else math.nan
+    put = lambda fit: record(values, std, fit)  # noqa: E731
 
     if without_rod is None:
         if rod_space != "torque":
@@ -129,22 +118,8 @@ def identify(
         data.append((Y1, without_rod.tau))
         tr2 = measured.trajectory(base)
         Yall = regressor(base, tr2, fix, all_names)
-        Yd, Yr = Yall.select(delta_names), Yall.select(rod_names)
-        tau_a = Yd.columns @ fit1.estimate  # step 1's Delta along the measured motion
-        resid = measured.tau - tau_a
-        if rod_space == "torque":
-            A, b, Yd_proj = Yr.matrix, resid.reshape(-1), Yd.matrix
-        else:
-            W = xi_map(base, tr2)
-            A = rod_regressor_xi(base, tr2, fix).reshape(-1, len(rod_names))
-            b = np.einsum("nij,nj->ni", W, resid).reshape(-1)
-            Yd_proj = np.einsum("nij,njk->nik", W, Yd.columns).reshape(-1, len(delta_names))
-        fit2 = least_squares(A, b, rod_names, prior)
-        # step 1's uncertainty, propagated: d(theta_2) = -pinv(A_ind) Yd d(pi_1)
-        ind = [i for i, ok in enumerate(fit2.identifiable) if ok]
-        M, *_ = np.linalg.lstsq(A[:, ind], Yd_proj, rcond=None)
-        fit2 = with_extra_cov(fit2, M @ fit1.cov @ M.T)
-        cov = joint_covariance(all_names, fit1, fit2, M)
+        A, b, Yd_proj = rod_system(base, tr2, fix, measured.tau, Yall, fit1, rod_names, rod_space)
+        fit2, cov = propagated(all_names, fit1, least_squares(A, b, rod_names, prior), A, Yd_proj)
         put(fit2)
         steps.append(
             Step(
@@ -154,6 +129,51 @@ def identify(
         data.append((Yall, measured.tau))
     identified = tuple(k for s in steps for k, ok in zip(s.fit.names, s.fit.identifiable) if ok)
     return Identification(fix, base, all_names, values, std, tuple(steps), identified, tuple(data), cov)
+
+
+def start(base: Params, fix, rod_space: str) -> tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...], dict, dict, dict]:
+    """An identification's names (all, the Delta's, the rod's), the base set's values as the prior, and the running
+    values and standard deviations (NaN until estimated); refuses an unknown ``rod_space``."""
+    if rod_space not in ("torque", "xi"):
+        raise DeltarodError(f"rod_space must be 'torque' or 'xi', got {rod_space!r}")
+    all_names = parameter_names(fix)
+    prior = parameter_values(base)
+    values = {k: prior[k] for k in all_names}
+    std = {k: math.nan for k in all_names}
+    return all_names, parameter_names(fix, rod=False), parameter_names(fix, delta=False), prior, values, std
+
+
+def record(values: dict, std: dict, fit: Fit) -> None:
+    """Put a fit's estimates and standard deviations (NaN where not identifiable) in ``values`` and ``std``."""
+    for k, v, s, ok in zip(fit.names, fit.estimate, fit.std, fit.identifiable):
+        values[k] = float(v)
+        std[k] = float(s) if ok else math.nan
+
+
+def rod_system(
+    base: Params, traj: Trajectory, fix, tau: np.ndarray, Yall: Regressor, fit1: Fit, rod_names, rod_space: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Step 2's least-squares system (eqs. 44-45) along a measured motion: the rod's regressor A, the measured torques
+    (N, 3) less step 1's Delta, b, in torque space or the xi-space of eq. (44), and step 1's columns in the same
+    space (for the propagation of step 1's uncertainty)."""
+    delta_names = fit1.names
+    Yd, Yr = Yall.select(delta_names), Yall.select(rod_names)
+    resid = tau - Yd.columns @ fit1.estimate  # step 1's Delta along the measured motion
+    if rod_space == "torque":
+        return Yr.matrix, resid.reshape(-1), Yd.matrix
+    W = xi_map(base, traj)
+    A = rod_regressor_xi(base, traj, fix).reshape(-1, len(rod_names))
+    b = np.einsum("nij,nj->ni", W, resid).reshape(-1)
+    return A, b, np.einsum("nij,njk->nik", W, Yd.columns).reshape(-1, len(delta_names))
+
+
+def propagated(all_names, fit1: Fit, fit2: Fit, A: np.ndarray, Yd_proj: np.ndarray) -> tuple[Fit, np.ndarray]:
+    """Step 2's fit with step 1's uncertainty propagated, ``d(theta_2) = -pinv(A_ind) Yd d(pi_1)``, and the joint
+    covariance of both steps (their cross block included)."""
+    ind = [i for i, ok in enumerate(fit2.identifiable) if ok]
+    M, *_ = np.linalg.lstsq(A[:, ind], Yd_proj, rcond=None)
+    fit2 = with_extra_cov(fit2, M @ fit1.cov @ M.T)
+    return fit2, joint_covariance(all_names, fit1, fit2, M)
 
 
 def _rotor_inertia(base: Params, I_u: float, m_a: float, m_b: float) -> float:
