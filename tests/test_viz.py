@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import base64
 import importlib.util
+import os
 import queue
 import re
 import signal
@@ -431,3 +432,26 @@ def test_cli_html_and_errors(tmp_path):
         assert res.exit_code == 2 and "needs the paper's model (deltarod.models.paper_model)" in res.output
     else:
         assert res.exit_code == 0, res.output
+
+
+def test_reading_the_servers_output_does_not_move_its_writes():
+    """The child prints its two URLs through the same open file the parent reads (one shared offset): reading must
+    leave that offset where the child's next write goes, or a read between its two lines sends the second over the
+    first (the server then never seen to start: a timeout, seen once in CI). Here the offset is put mid-file, as
+    between a child's writes, and read: it stays, and what the child writes next lands after the first line."""
+    srv = viz.Server()
+    srv._log = tempfile.TemporaryFile()
+    try:
+        fd = srv._log.fileno()
+        os.write(fd, b"zmq_url=tcp://127.0.0.1:6000\n")
+        assert srv._output() == "zmq_url=tcp://127.0.0.1:6000\n"
+        assert os.lseek(fd, 0, os.SEEK_CUR) == 29  # the child's offset, untouched by the read
+        os.lseek(fd, 8, os.SEEK_SET)
+        srv._output()
+        assert os.lseek(fd, 0, os.SEEK_CUR) == 8  # wherever it is
+        os.lseek(fd, 29, os.SEEK_SET)
+        os.write(fd, b"web_url=http://127.0.0.1:7000/static/\n")
+        assert srv._output().splitlines() == ["zmq_url=tcp://127.0.0.1:6000", "web_url=http://127.0.0.1:7000/static/"]
+    finally:
+        srv._log.close()
+        srv._log = None

@@ -88,10 +88,13 @@ class Server:
         return self
 
     def _output(self) -> str:
+        """What the child printed so far. Read with ``pread``: the child writes through the same open file, whose
+        offset a ``seek`` here would move back, so that its next line would overwrite the one before (its
+        ``zmq_url`` lost under ``web_url``, and the server never seen to start)."""
         if self._log is None:
             return ""
-        self._log.seek(0)
-        return self._log.read().decode("utf-8", "replace")
+        fd = self._log.fileno()
+        return os.pread(fd, os.fstat(fd).st_size, 0).decode("utf-8", "replace")
 
     def _check_host(self) -> None:
         for url in (self.zmq_url, self.web_url):
