@@ -50,6 +50,7 @@ from deltarod import preset  # noqa: E402
 from deltarod.analysis import streaming  # noqa: E402
 from deltarod.core import files, stream, trajectories  # noqa: E402
 from deltarod.models import closed_loop, reference, registry  # noqa: E402
+from deltarod.robots.delta_rod import description  # noqa: E402
 
 
 def per_sample(repeat: int) -> dict[str, float]:
@@ -102,24 +103,32 @@ def _best_process(cmd: list[str], env: dict[str, str], repeat: int) -> float:
     return best
 
 
-def processes(repeat: int, cached: bool = True) -> tuple[float, float, float]:
+def processes(repeat: int, cached: bool = True, floors: bool = False) -> tuple[dict[str, float], float]:
     """Best wall time (s) of the ``deltarod torques`` process and of the numpy model's process on the same 60 s
-    trajectory CSV, run alternately (with the bytecode cache or without, :func:`_env`); and the largest difference
-    of their torques (N·m)."""
+    trajectory CSV, run alternately (with the bytecode cache or without, :func:`_env`); with ``floors``, also of the
+    floor processes (floor_process.py, numpy's and pyarrow's CSV); and the largest difference of deltarod's and the
+    numpy model's torques (N·m)."""
     with tempfile.TemporaryDirectory() as tmp:
         t = Path(tmp)
         files.write_trajectory(t / "long.csv", long_gate(60.0))
         (t / "params.json").write_text(json.dumps(preset("paper").to_dict()))
+        urdf, _ = description.write(preset("paper"), t)
         env = _env(cached, t)
-        ours = [sys.executable, "-m", "deltarod", "torques", "--trajectory", str(t / "long.csv"), "--out", str(t / "a.csv")]
-        base = [sys.executable, str(HERE / "numpy_baseline.py"), str(t / "params.json"), str(t / "long.csv"), str(t / "b.csv")]
-        best = {"deltarod": float("inf"), "numpy": float("inf")}
+        py, csv = sys.executable, str(t / "long.csv")
+        cmds = {
+            "deltarod": [py, "-m", "deltarod", "torques", "--trajectory", csv, "--out", str(t / "a.csv")],
+            "numpy": [py, str(HERE / "numpy_baseline.py"), str(t / "params.json"), csv, str(t / "b.csv")],
+        }
+        if floors:
+            for io in ("numpy", "arrow"):
+                cmds[f"floor ({io})"] = [py, str(HERE / "floor_process.py"), str(urdf), csv, str(t / f"{io}.csv"), io]
+        best = dict.fromkeys(cmds, float("inf"))
         for _ in range(repeat + 1):  # (the first run of each writes the bytecode cache)
-            for name, cmd in (("deltarod", ours), ("numpy", base)):
+            for name, cmd in cmds.items():
                 best[name] = min(best[name], _best_process(cmd, env, 1))
         a = np.loadtxt(t / "a.csv", delimiter=",", skiprows=1)
         b = np.loadtxt(t / "b.csv", delimiter=",", skiprows=1)
-    return best["deltarod"], best["numpy"], float(np.abs(a - b).max())
+    return best, float(np.abs(a - b).max())
 
 
 #: Start-up processes, each the one before plus what it names (the bytecode cached, :func:`_env`).
@@ -203,14 +212,22 @@ def main() -> None:
     )
     print(f"target torques <= 3 µs/sample: {tau:.2f} ({'met' if tau <= 3 else 'NOT met'}); torques / rnea = {tau / rnea:.2f}")
     print(f"target all terms <= 10 µs/sample: {terms:.2f} ({'met' if terms <= 10 else 'NOT met'})")
-    ours, base, diff = processes(args.repeat)
+    best, diff = processes(args.repeat, floors=True)
+    ours, base = best["deltarod"], best["numpy"]
     ratio = ours / base
     print(
         f"whole process on the 60 s trajectory CSV (start-up, CSV in and out), best of {args.repeat}, bytecode cached (as "
         f"installed): deltarod torques {ours:.2f} s, numpy baseline {base:.2f} s; ratio {ratio:.2f} (target <= 0.5: "
         f"{'met' if ratio <= 0.5 else 'NOT met'}); their torques differ by {diff:.2g} N·m at most"
     )
-    cold, cold_base, _ = processes(args.repeat, cached=False)
+    for io in ("numpy", "arrow"):
+        floor = best[f"floor ({io})"]
+        print(
+            f"  the floor, with {io}'s CSV (floor_process.py: Python, numpy, Pinocchio, the CSV in and out and Pinocchio's "
+            f"rnea, nothing else): {floor:.2f} s, ratio {floor / base:.2f} to the numpy baseline"
+        )
+    cold_best, _ = processes(args.repeat, cached=False)
+    cold, cold_base = cold_best["deltarod"], cold_best["numpy"]
     print(
         f"  the same from a source checkout with PYTHONDONTWRITEBYTECODE=1 (deltarod's modules compiled by every run): "
         f"deltarod torques {cold:.2f} s, numpy baseline {cold_base:.2f} s; ratio {cold / cold_base:.2f}"

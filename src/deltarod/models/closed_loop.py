@@ -419,12 +419,14 @@ def batched_rnea(
         model.gravity = pin.Motion.Zero()
     pool = pin.ModelPool(model, threads)
     Q = np.asfortranarray(q.T)
+    # written in place, in Fortran order: the returned array is a C-ordered copy (a third of the call's time)
+    out = np.empty((model.nv, q.shape[0]), order="F")
     if v is None or a is None:
         Z = np.zeros((model.nv, q.shape[0]), order="F")
-        out = pin.rneaInParallel(threads, pool, Q, Z, Z)
+        pin.rneaInParallel(threads, pool, Q, Z, Z, out)
     else:
-        out = pin.rneaInParallel(threads, pool, Q, np.asfortranarray(v.T), np.asfortranarray(a.T))
-    return np.asarray(out).reshape(model.nv, -1).T  # a batch of one comes back 1-D
+        pin.rneaInParallel(threads, pool, Q, np.asfortranarray(v.T), np.asfortranarray(a.T), out)
+    return out.T
 
 
 def group_models(model: pin.Model, groups: dict[str, set[int]]) -> dict[str, pin.Model]:
