@@ -124,8 +124,14 @@ def least_squares(
     r = y - Yi @ xn
     dof = n - rank
     sigma2 = float(r @ r) / dof
-    G = np.linalg.inv(Yi.T @ Yi)
-    cov_b = sigma2 * G / np.outer(scale[ind], scale[ind])
+    # The covariance from the pivoted QR's triangular factor, not by inverting the Gram matrix (which squares the
+    # condition number, and on a badly conditioned Y came out not symmetric positive semi-definite, refused by the
+    # uncertainty study): Yi is Yn[:, piv[:rank]] with its columns sorted, so inv(Yi^T Yi) = Li Li^T with Li the
+    # rows of inv(R11) in that order; L is Li unscaled to the parameters' units, and L L^T is PSD by construction.
+    order = np.argsort(piv[:rank])
+    L = scipy.linalg.solve_triangular(R[:rank, :rank], np.eye(rank))[order] / scale[ind][:, None]
+    cov_b = sigma2 * (L @ L.T)
+    cov_b = 0.5 * (cov_b + cov_b.T)  # exactly symmetric, whatever the product's order of summation
     beta = np.zeros((rank, len(dep)))
     if dep:
         bn, *_ = np.linalg.lstsq(Yi, Yn[:, dep], rcond=None)
