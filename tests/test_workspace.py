@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -13,7 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from deltarod.cli import main
-from deltarod.core import params, trajectories
+from deltarod.core import files, params, trajectories
 from deltarod.core.errors import DeltarodError, UnreachableError
 from deltarod.robots.delta_rod import kinematics as K
 from deltarod.robots.delta_rod import workspace as W
@@ -200,6 +201,23 @@ def test_a_robot_with_no_axial_reach_is_told_so(paper):
     odd = paper.replace(l1=1.3, l2=0.1)  # the rod needs |P| >= 1.3 m, the legs reach |z| <= 1.277 m on the axis
     with pytest.raises(DeltarodError, match="reaches no point of its axis"):
         W.resolve("gate", odd)
+
+
+def test_an_unreachable_sample_of_a_file_is_named_by_its_file_line(paper, tmp_path):
+    """Comment and blank lines before the sample do not count: the error names the line its row is on, 8 (header 1,
+    comment 2, row 0 on 3, blank 4 and 5, comment 6, row 1 on 7, the unreachable row 2 on 8), not 4 (header + 2)."""
+    rows = files.format_csv(
+        files.TRAJECTORY_COLUMNS,
+        np.array([[0.0, 0, 0, -0.8] + [0.0] * 6, [0.1, 0, 0, -0.8] + [0.0] * 6, [0.2, 0, 0, -2.0] + [0.0] * 6]),
+    ).splitlines()
+    path = tmp_path / "far.csv"
+    path.write_text(
+        "\n".join([rows[0], "# moved out of reach at t = 0.2 s", rows[1], "", "  ", "# next", rows[2], rows[3]]) + "\n"
+    )
+    with pytest.raises(UnreachableError, match=rf"^{re.escape(str(path))} line 8: .*sample 2 \(t = 0\.2 s\)") as info:
+        W.resolve(str(path), paper)
+    assert info.value.index == 2 and info.value.part == "rod"
+    assert files.read_trajectory(path).line(2) == 8
 
 
 # ---------------------------------------------------------------------------------------- discs and the command

@@ -91,6 +91,18 @@ def read_csv(
     Errors name the file, the line (1-based, the header is line 1) and the column. (A file too long to hold is
     read in chunks by :func:`deltarod.core.stream.open_table`, with the same checks.)
     """
+    return read_csv_lines(path, required, time_column=time_column, choose=choose)[0]
+
+
+def read_csv_lines(
+    path: str | Path,
+    required: Sequence[str],
+    *,
+    time_column: str | None = "t",
+    choose: Callable[[list[str]], Sequence[str]] | None = None,
+) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """:func:`read_csv`'s columns and the file line of each row (N,) (1-based, the header is line 1; blank and
+    ``#`` comment lines are not rows), for messages about a row found wrong later."""
     path = Path(path)
     lines = read_text(path, "CSV file").splitlines()
     header, required = stream.header_columns(path, lines[0].split(",") if lines else None, required, choose)
@@ -100,14 +112,15 @@ def read_csv(
     cols = {name: data[:, header.index(name)].copy() for name in required}
     if time_column is not None and time_column in cols:
         stream.check_time(path, cols[time_column], line_of, time_column)
-    return cols
+    return cols, line_of
 
 
 def read_trajectory(path: str | Path):
-    """A platform trajectory from the specification's trajectory CSV."""
-    c = read_csv(path, TRAJECTORY_COLUMNS)
+    """A platform trajectory from the specification's trajectory CSV (with each sample's file line, ``lines``)."""
+    c, lines = read_csv_lines(path, TRAJECTORY_COLUMNS)
     stack = lambda *k: np.column_stack([c[x] for x in k])  # noqa: E731
-    return Trajectory(c["t"], stack("x", "y", "z"), stack("vx", "vy", "vz"), stack("ax", "ay", "az"), name=Path(path).stem)
+    p, v, a = stack("x", "y", "z"), stack("vx", "vy", "vz"), stack("ax", "ay", "az")
+    return Trajectory(c["t"], p, v, a, name=Path(path).stem, lines=lines)
 
 
 def write_trajectory(path: str | Path, traj) -> None:

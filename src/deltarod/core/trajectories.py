@@ -66,7 +66,9 @@ class Trajectory:
     """Platform centre P(t) and its derivatives: ``t`` (N,) s, ``p`` (N, 3) m, ``v`` (N, 3) m/s, ``a`` (N, 3) m/s².
 
     ``placement``: for a standard trajectory placed in a robot's workspace, where and why
-    (:class:`deltarod.robots.delta_rod.workspace.Placement`); None otherwise (the paper's way-points as they are, or a file)."""
+    (:class:`deltarod.robots.delta_rod.workspace.Placement`); None otherwise (the paper's way-points as they are, or a file).
+    ``lines``: for a trajectory read from a file, the file line of each sample (N,) (1-based, the header is line 1;
+    blank and comment lines are not samples); None otherwise."""
 
     t: np.ndarray
     p: np.ndarray
@@ -75,6 +77,7 @@ class Trajectory:
     name: str = "trajectory"
     segments: tuple[Segment, ...] = field(default=(), compare=False)
     placement: Any = field(default=None, compare=False)
+    lines: np.ndarray | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         t = np.asarray(self.t, dtype=float)
@@ -98,9 +101,18 @@ class Trajectory:
                 f"trajectory {self.name!r}: time is not strictly increasing at sample {i} (t = {float(t[i])!r} s)"
             )
         object.__setattr__(self, "t", t)
+        if self.lines is not None:
+            lines = np.asarray(self.lines, dtype=np.int64)
+            if lines.shape != (n,):
+                raise DeltarodError(f"trajectory {self.name!r}: lines must have shape ({n},), got {lines.shape}")
+            object.__setattr__(self, "lines", lines)
 
     def __len__(self) -> int:
         return self.t.shape[0]
+
+    def line(self, i: int) -> int | None:
+        """The file line of sample ``i`` (None for a trajectory not read from a file)."""
+        return None if self.lines is None else int(self.lines[i])
 
     def sample_text(self, i: int) -> str:
         """The motion at sample ``i`` in words (for messages): the platform's position, velocity, acceleration."""

@@ -275,9 +275,9 @@ def resolve(spec: str, params: Params | None = None, centre_z: float | None = No
     traj = files.read_trajectory(path)
     try:
         return _checked(traj, params)
-    except UnreachableError as exc:  # name the file and its line (the header is line 1)
+    except UnreachableError as exc:  # name the file and the sample's line (blank and comment lines skipped)
         raise UnreachableError(
-            f"{path} line {exc.index + 2}: {exc}", exc.index, exc.time, exc.leg, exc.distance, exc.part, exc.why
+            f"{path} line {traj.line(exc.index)}: {exc}", exc.index, exc.time, exc.leg, exc.distance, exc.part, exc.why
         ) from None
 
 
