@@ -14,6 +14,7 @@ from click.testing import CliRunner
 
 import browser
 from deltarod.analysis import filters, logs, measured
+from deltarod.analysis.robot_validation import TIE
 from deltarod.cli.measured import parse_kt, synthetic_log, validate_measured
 from deltarod.core import figures, files, params, trajectories
 from deltarod.core.errors import DeltarodError
@@ -355,6 +356,20 @@ def test_report_metrics_recomputed_from_its_csvs(report_dir):
     for png in (report_dir / "figures").glob("*.png"):
         assert f"figures/{png.name}" in md
     assert "Figure 12" in md and "Figure 13" in md and "Savitzky-Golay" in md and "uniform at 1000 Hz" in md
+
+
+def test_best_model_ties_to_the_exact_one():
+    """Mean RMS errors (N·m) within TIE (relative) of the smallest tie: a difference of 1e-12 relative, as round-off
+    gives the reference and the paper's model with all switches, picks the exact model whichever is the smaller;
+    without it among the tied, the first in the registry's order; apart by more than TIE, the smaller."""
+    below, above = 0.1 * (1 - 1e-12), 0.1 * (1 + 1e-12)
+    assert measured.best_model({"paper": 0.5, "reference": 0.1, "all four": below}) == "reference"
+    assert measured.best_model({"paper": 0.5, "reference": below, "all four": 0.1}) == "reference"
+    assert measured.best_model({"all four": 0.1, "reference": above, "paper": 0.5}) == "reference"
+    assert measured.best_model({"reference": 0.2, "all four": 0.1, "mujoco": below}) == "all four"
+    assert measured.best_model({"reference": 0.2, "mujoco": below, "all four": 0.1}) == "mujoco"
+    assert measured.best_model({"reference": 0.1 * (1 + 10 * TIE), "all four": 0.1}) == "all four"
+    assert measured.best_model({"paper": 0.0, "reference": 0.0}) == "reference"  # a perfect fit (0 N·m) too
 
 
 def test_report_html_renders_in_chromium(report_dir):

@@ -337,10 +337,8 @@ def test_a_log_validated_in_chunks_gives_the_whole_log_report(tmp_path, joint_lo
         sink = lambda name, header: stack.enter_context(stream.writer(out / name, header))  # noqa: E731
         c = MS.run(prm, "paper", with_rod, sink, without_rod_path=without, command="c", mujoco=False, rows=60)
     a, b = r.metrics, json.loads(json.dumps(c.metrics))
-    best = [np.mean(a["models"][d["best_model"]]["rms_error"]) for d in (a, b)]  # reference and all four tie to round-off
-    assert abs(best[0] - best[1]) <= 1e-12 * best[0]
-    a = json.loads(json.dumps(dict(a, best_model=b["best_model"])))
-    assert _differences(a, b) == []
+    assert a["best_model"] == b["best_model"] == "reference"  # all four ties with it to round-off: the exact one
+    assert _differences(json.loads(json.dumps(a)), b) == []
     m, t = r.measured, r.t
     expected = {
         "torques_measured.csv": np.column_stack([t, m.tau]),

@@ -32,6 +32,7 @@ from ..core.terms import TorqueTerms
 from ..core.trajectories import Trajectory
 from ..models import registry
 from . import compare, filters, logs, provenance
+from .robot_validation import TIE
 
 SCHEMA = "deltarod-measured/1"
 DEFAULT_WINDOW = 0.025
@@ -421,6 +422,16 @@ def _sha256(path: str) -> str | None:
     return h.hexdigest()
 
 
+def best_model(mean_rms: dict[str, float]) -> str:
+    """The label with the smallest mean RMS error (N·m) of ``mean_rms`` (labels in the registry's order, as
+    :func:`predictions` gives them). Models within :data:`~deltarod.analysis.robot_validation.TIE` (relative) of
+    the smallest tie -- the reference and the paper's model with all its switches agree to round-off, which must
+    not decide: among them the exact model (``registry.EXACT``), else the first in that order."""
+    low = min(mean_rms.values())
+    tied = [lab for lab, v in mean_rms.items() if v - low <= TIE * low]
+    return registry.EXACT if registry.EXACT in tied else tied[0]
+
+
 def metrics(r: MeasuredRun, command: str, nums: Numbers | None = None) -> dict:
     """Every number of the report, machine-readable (keys in docs/measured.md), from ``nums`` (default: the run's
     own arrays, :func:`numbers`)."""
@@ -440,7 +451,7 @@ def metrics(r: MeasuredRun, command: str, nums: Numbers | None = None) -> dict:
         "models": {lab: spectrum_summary(f, P) for lab, (f, P) in r.spectra.items()},
     }
     mean_rms = {lab: float(np.mean(v["rms_error"])) for lab, v in models.items()}
-    best = min(mean_rms, key=mean_rms.__getitem__)
+    best = best_model(mean_rms)
     rod_fx = {registry.EXACT: nums.rod_effect}
     if r.without_rod is not None:
         w = r.without_rod
