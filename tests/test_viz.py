@@ -33,8 +33,6 @@ from deltarod.core import trajectories
 from deltarod.models import reference
 
 CHROMIUM = Path("/usr/bin/chromium")
-# meshcat's server module, imported with meshcat, still imports pyzmq's old event loop
-pytestmark = pytest.mark.filterwarnings("ignore:zmq.eventloop.ioloop is deprecated:DeprecationWarning")
 FORCE_SCALE = 0.02
 
 
@@ -432,6 +430,22 @@ def test_cli_html_and_errors(tmp_path):
         assert res.exit_code == 2 and "needs the paper's model (deltarod.models.paper_model)" in res.output
     else:
         assert res.exit_code == 0, res.output
+
+
+def test_meshcats_import_warning_is_not_shown(tmp_path):
+    """meshcat imports zmq.eventloop.ioloop, which pyzmq deprecates with a DeprecationWarning at import: with
+    warnings on (-W default), ``deltarod viz`` refusing a request prints its one error line and nothing else, and
+    the server's child (its imports, run by path as the server runs it) prints nothing. Fresh processes: this one
+    has imported meshcat already, and the warning comes once, at the import. The probe sees the warning when
+    meshcat is imported bare."""
+    run = lambda *args: subprocess.run([sys.executable, "-W", "default", *args], capture_output=True, text=True, timeout=120)  # noqa: E731
+    bare = run("-c", "import meshcat")
+    assert "zmq.eventloop.ioloop is deprecated" in bare.stderr, bare.stderr
+    refused = run("-m", "deltarod", "viz", "--trajectory", "gate", "--speed", "1e-300", "--html", str(tmp_path / "v.html"))
+    assert refused.returncode == 2 and refused.stdout == ""
+    assert refused.stderr.splitlines() == [refused.stderr.strip()] and "deltarod: error: " in refused.stderr, refused.stderr
+    child = run("-c", f"import runpy; runpy.run_path({str(viz.BRIDGE)!r})")  # not as __main__: imports, no server
+    assert child.returncode == 0 and child.stdout == child.stderr == "", child.stderr
 
 
 def test_reading_the_servers_output_does_not_move_its_writes():

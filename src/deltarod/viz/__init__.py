@@ -50,6 +50,19 @@ The package, by what each module does: :mod:`~deltarod.viz.geometry` (the scene 
 from here.
 """
 
+# ruff: noqa: E402  (meshcat is imported first, with one warning of its import filtered, before the modules below)
+
+import warnings
+
+# meshcat 0.3 (meshcat/servers/zmqserver.py, imported by ``import meshcat``) imports zmq.eventloop.ioloop, which
+# pyzmq >= 17 deprecates with a DeprecationWarning at import: meshcat's, not the user's, yet shown by ``deltarod viz``
+# as a warning line whenever warnings are on (python -X dev, PYTHONWARNINGS=default, pytest). Filtered here, at
+# deltarod's first import of meshcat (the modules below find it imported), and in the server's child
+# (meshcat_bridge.py, which imports meshcat alone).
+with warnings.catch_warnings():
+    warnings.filterwarnings("ignore", message="zmq.eventloop.ioloop is deprecated", category=DeprecationWarning)
+    import meshcat  # noqa: F401
+
 from .drawing import ARROW_HEAD, animate, animation, decorate, draw, show_frame
 from .geometry import PREFIX, Scene, Visual, closure_points, link_transforms, robot_scene, scene, scene_from_urdf
 from .page import HtmlResult, empty_html, static_html

@@ -14,10 +14,17 @@ import ctypes
 import os
 import signal
 import sys
+import warnings
 
 import tornado.routing
 import tornado.web
-from meshcat.servers import zmqserver
+
+# zmqserver imports zmq.eventloop.ioloop, deprecated by pyzmq >= 17 with a DeprecationWarning at import: meshcat's,
+# and noise in this child's output, which a failed start quotes (filtered as in deltarod/viz/__init__.py, which this
+# program, importing meshcat alone, cannot import)
+with warnings.catch_warnings():
+    warnings.filterwarnings("ignore", message="zmq.eventloop.ioloop is deprecated", category=DeprecationWarning)
+    from meshcat.servers import zmqserver
 
 
 class Page(tornado.web.RequestHandler):
