@@ -229,6 +229,14 @@ def test_bad_logs_name_file_line_and_column(tmp_path):
     assert "line 1: column(s) tau1, tau2 without tau3" in _bad(tmp_path, lines)
 
 
+def test_a_bad_log_row_is_named_by_its_file_line_after_comment_and_blank_lines(tmp_path):
+    """Comment and blank lines are not rows: the row after them keeps its own file line in messages."""
+    lines = list(GOOD)
+    lines[6:] = [f"{k / 1000 + 0.05},0.3,0.3,0.3,-5,-5,-5" for k in range(5, 40)]
+    lines[2:2] = ["# a comment line", ""]  # two lines more before the gap: it moves from line 7 to line 9
+    assert re.search(r"line 9, column t: a gap in time of 0\.051 s", _bad(tmp_path, lines))
+
+
 def test_cli_errors_are_library_errors(tmp_path):
     path = tmp_path / "notorque.csv"
     path.write_text("\n".join(ln.rsplit(",", 3)[0] for ln in GOOD) + "\n")

@@ -51,7 +51,7 @@ from scipy.interpolate import CubicSpline
 
 from ..core import limits
 from ..core.errors import DeltarodError, UnreachableError, cut, shown
-from ..core.files import read_csv, read_text, write_csv
+from ..core.files import read_csv_lines, read_text, write_csv
 from ..core.params import Params
 from ..core.trajectories import Trajectory, at_times
 from ..models import reference
@@ -212,9 +212,8 @@ def read_log(
     h = log_header(path, lines[0], deg, torque_constants)
     names, scales = h.names, h.scales
     tmp = "\n".join([",".join(names)] + lines[1:])
-    cols = _read_renamed(path, tmp, names)
+    cols, line_of = _read_renamed(path, tmp, names)
     cols = {k: v * scales[names.index(k)] for k, v in cols.items()}
-    line_of = np.array([i + 1 for i, ln in enumerate(lines) if i > 0 and ln.strip()])
     t = cols["t"]
     bad_t = limits.time_problem(t)
     if bad_t is not None:
@@ -227,13 +226,14 @@ def read_log(
     return JointLog(t, theta, dtheta, tau, str(path), line_of)
 
 
-def _read_renamed(path: Path, text: str, names: list[str]) -> dict[str, np.ndarray]:
-    """read_csv on the text with normalised names, errors still naming ``path``."""
+def _read_renamed(path: Path, text: str, names: list[str]) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """:func:`~deltarod.core.files.read_csv_lines` on the text with normalised names (the file's own lines: blank and
+    comment lines are not rows), errors still naming ``path``."""
     with tempfile.NamedTemporaryFile("w", suffix=".csv", delete=False) as f:
         f.write(text)
         tmp = Path(f.name)
     try:
-        return read_csv(tmp, [n for n in names if n], time_column="t")
+        return read_csv_lines(tmp, [n for n in names if n], time_column="t")
     except DeltarodError as exc:
         raise DeltarodError(str(exc).replace(str(tmp), str(path))) from None
     finally:
