@@ -38,9 +38,10 @@ and ``OUT/summary.md``.
 
 The package, by what each module does: :mod:`~deltarod.analysis.studies.kinds` (the kinds, their axes and
 the :class:`Study`), :mod:`~deltarod.analysis.studies.cases` (a case, its computation and result, the code
-hash), :mod:`~deltarod.analysis.studies.executors` (process pool, Dask), :mod:`~deltarod.analysis.studies.store`
-(the stored cases, read back), :mod:`~deltarod.analysis.studies.table` (the tidy table),
-:mod:`~deltarod.analysis.studies.running` (computing a study). Its public names are imported from here.
+hash), :mod:`~deltarod.analysis.studies.executors` (process pool, Dask, and the one loop that runs a study's
+tasks there), :mod:`~deltarod.analysis.studies.store` (the stored cases, read back),
+:mod:`~deltarod.analysis.studies.table` (the tidy table), :mod:`~deltarod.analysis.studies.running` (computing a
+study). Its public names are imported from here.
 """
 
 from .cases import CASE_SCHEMA, NUMERIC_MODULES, RESULT_TERMS, RUNG_LABELS, RUNGS, STATUSES, Case, CaseResult, code_hash, run_case

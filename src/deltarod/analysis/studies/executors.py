@@ -1,13 +1,21 @@
-"""Where a study's cases run: a local process pool (one thread per process), or Dask's distributed scheduler."""
+"""Where a study's cases run: a local process pool (one thread per process), or Dask's distributed scheduler; and
+:func:`run_tasks`, the one loop that runs a study's tasks there and stores each result as it comes back."""
 
 from __future__ import annotations
 
 import concurrent.futures as cf
 import contextlib
+import itertools
 import multiprocessing as mp
 import os
-from collections.abc import Iterator, Mapping
+import sys
+from collections.abc import Callable, Iterable, Iterator, Mapping
+from concurrent.futures.process import BrokenProcessPool
 from multiprocessing import forkserver
+from pathlib import Path
+from typing import Any, TypeVar
+
+from tqdm import tqdm
 
 from ...core import optional
 from ...core.errors import DeltarodError, shown
@@ -19,8 +27,7 @@ def open_executor(kind: str = "process", workers: int | None = None, scheduler: 
     every core by default, or ``workers``), or ``dask`` (Dask's distributed scheduler at ``scheduler``, e.g.
     ``tcp://host:8786``; without an address a local Dask cluster of ``workers`` processes). Dask is optional:
     ``pip install 'deltarod[distributed]'``."""
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-        raise DeltarodError(f"workers must be a whole number >= 1, got {shown(workers)}")
+    _check_workers(workers)
     if kind == "process":
         if scheduler:
             raise DeltarodError("a scheduler address is for the dask executor, not the process pool")
@@ -48,6 +55,11 @@ def open_executor(kind: str = "process", workers: int | None = None, scheduler: 
         yield client.get_executor()
 
 
+def _check_workers(workers: int | None) -> None:
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise DeltarodError(f"workers must be a whole number >= 1, got {shown(workers)}")
+
+
 def _cores() -> int:
     try:
         return len(os.sched_getaffinity(0))
@@ -58,8 +70,7 @@ def _cores() -> int:
 def process_pool(workers: int | None = None) -> cf.ProcessPoolExecutor:
     """A local process pool of ``workers`` processes (default: every core). Workers start from a fork server
     that has imported deltarod once (not from a fork of a process that may hold OpenMP threads)."""
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-        raise DeltarodError(f"workers must be a whole number >= 1, got {shown(workers)}")
+    _check_workers(workers)
     with _environ(_ONE_THREAD):  # inherited by the fork server, hence by every worker
         ctx: mp.context.BaseContext
         try:
@@ -99,3 +110,77 @@ def _executor_size(ex: cf.Executor) -> int:
         with contextlib.suppress(Exception):
             return max(1, sum(client.nthreads().values()))
     return _cores()
+
+
+def run_size(executor: cf.Executor | None, workers: int | None = None) -> int:
+    """How many tasks run at once on ``executor``, or (None) on the local pool of ``workers`` processes (default
+    every core) that :func:`run_tasks` opens; ``workers`` is checked."""
+    if executor is not None:
+        return _executor_size(executor)
+    _check_workers(workers)
+    return workers or _cores()
+
+
+R = TypeVar("R")
+
+
+def run_tasks(
+    task: Callable[..., R],
+    args: Iterable[tuple[Any, ...]],
+    store: Callable[[R], int],
+    executor: cf.Executor | None = None,
+    *,
+    workers: int | None = None,
+    window: int | None = None,
+    desc: str,
+    total: int,
+    initial: int = 0,
+    unit: str = "case",
+    progress: bool = True,
+    finished: str,
+    stored_in: Path,
+) -> None:
+    """Run ``task(*a)`` for each ``a`` of ``args`` on ``executor`` (or on a local process pool of ``workers``
+    processes, shut down at the end), at most ``window`` tasks in flight at once (default: twice the executor's
+    workers; ``args`` is read only as tasks are submitted, so memory does not grow with the study), and call
+    ``store(result)`` on each result as it comes back, in any order; ``store`` returns how many ``unit`` the
+    result completes. A tqdm bar on stderr (``desc``, ``total``, starting at ``initial``; hidden unless
+    ``progress``) counts them. A worker process that dies is a one-line :class:`DeltarodError` saying that the
+    ``finished`` results (e.g. ``cases``) are stored in ``stored_in``, and to run again to resume. On any exit
+    the tasks not finished are cancelled."""
+    if window is not None and (isinstance(window, bool) or not isinstance(window, int) or window < 1):
+        raise DeltarodError(f"the tasks in flight must be a whole number >= 1, got {shown(window)}")
+    own = executor is None
+    ex = process_pool(workers) if executor is None else executor
+    running: set[cf.Future[R]] = set()
+    try:
+        with tqdm(
+            total=total,
+            initial=initial,
+            desc=desc,
+            unit=unit,
+            disable=not progress,
+            file=sys.stderr,
+            smoothing=0.05,
+            dynamic_ncols=True,
+        ) as bar:
+            queue = iter(args)
+            running.update(ex.submit(task, *a) for a in itertools.islice(queue, window or 2 * _executor_size(ex)))
+            while running:
+                done, running = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+                for fut in done:
+                    try:
+                        res = fut.result()
+                    except BrokenProcessPool as exc:  # imported: cf.process is there only once a process pool was made
+                        raise DeltarodError(
+                            f"a worker process died ({exc}); the finished {finished} are stored in {stored_in}: "
+                            "run the study again to resume"
+                        ) from None
+                    for a in itertools.islice(queue, 1):  # the next task first: the workers are not kept waiting
+                        running.add(ex.submit(task, *a))
+                    bar.update(store(res))
+    finally:
+        for f in running:
+            f.cancel()
+        if own:
+            ex.shutdown(wait=True, cancel_futures=True)

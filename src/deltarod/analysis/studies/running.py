@@ -1,21 +1,19 @@
-"""Running a study: its cases not stored yet computed on an executor, in batches, each stored as it comes back
-(an interrupted run loses none; a re-run skips them), then all read back."""
+"""Running a study: its cases not stored yet computed on an executor, in batches (a bounded number in flight:
+:func:`~deltarod.analysis.studies.executors.run_tasks`), each stored as it comes back (an interrupted run loses
+none; a re-run skips them), then all read back."""
 
 from __future__ import annotations
 
 import concurrent.futures as cf
-import sys
 import uuid
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
-from tqdm import tqdm
-
 from ...core import files
 from ...core.errors import DeltarodError, shown
 from .cases import _run_batch, code_hash
-from .executors import _executor_size, process_pool
+from .executors import run_size, run_tasks
 from .kinds import Study
 from .store import Collected, _store, collect, pending
 
@@ -52,49 +50,37 @@ def compute(
     reused = n_unique - len(todo)
     run_id = uuid.uuid4().hex[:12]
     code = code_hash()
-    foreign = 0
+    by_key = {c.key: c for c in todo}
+    foreign = 0  # cases computed by workers running other code than this process
+
+    def store(results: list[dict]) -> int:
+        """Store a finished task's cases; how many."""
+        nonlocal foreign
+        for res in results:
+            if res.get("code") != code:
+                foreign += 1
+            _store(out, by_key[res["key"]], res, run_id)
+        return len(results)
+
     if todo:
-        own = executor is None
-        ex = process_pool(workers) if executor is None else executor
-        size = _executor_size(ex)
+        size = run_size(executor, workers)
         if batch is None:
             batch = max(1, min(8, len(todo) // (4 * size)))
         if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
             raise DeltarodError(f"batch must be a whole number >= 1, got {shown(batch)}")
-        by_key = {c.key: c for c in todo}
-        chunks = [todo[i : i + batch] for i in range(0, len(todo), batch)]
-        bar = tqdm(
+        run_tasks(
+            _run_batch,
+            (([c.to_dict() for c in todo[i : i + batch]],) for i in range(0, len(todo), batch)),
+            store,
+            executor,
+            workers=workers,
+            desc=f"{study.kind} study",
             total=n_unique,
             initial=reused,
-            desc=f"{study.kind} study",
-            unit="case",
-            disable=not progress,
-            file=sys.stderr,
-            smoothing=0.05,
-            dynamic_ncols=True,
+            progress=progress,
+            finished="cases",
+            stored_in=out / "cases",
         )
-        futures: list[cf.Future] = []
-        try:
-            futures = [ex.submit(_run_batch, [c.to_dict() for c in chunk]) for chunk in chunks]
-            for fut in cf.as_completed(futures):
-                try:
-                    results = fut.result()
-                except cf.process.BrokenProcessPool as exc:
-                    raise DeltarodError(
-                        f"a worker process died ({exc}); the finished cases are stored in {out / 'cases'}: "
-                        "run the study again to resume"
-                    ) from None
-                for res in results:
-                    if res.get("code") != code:
-                        foreign += 1
-                    _store(out, by_key[res["key"]], res, run_id)
-                bar.update(len(results))
-        finally:
-            bar.close()
-            for f in futures:
-                f.cancel()
-            if own:
-                ex.shutdown(wait=True, cancel_futures=True)
     if foreign:
         warnings.warn(
             f"{foreign} case(s) were computed by workers running other deltarod code than this process; "

@@ -32,14 +32,12 @@ import hashlib
 import io
 import json
 import math
-import sys
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
 from ...core import files, limits, trajectories
 from ...core import params as params_mod
@@ -50,7 +48,7 @@ from ...models import paper_model, reference, reference_states
 from ..compare import ladder_rungs
 from .cases import code_hash, module_file
 from .draws import Correlated, Spread, from_identification, parse_spread, sample
-from .executors import _executor_size, process_pool
+from .executors import run_tasks
 from .kinds import _params, _standard_motion
 from .table import Table, read_table
 
@@ -403,50 +401,30 @@ def compute(
     reused = study.batches - len(todo)
     if not todo:
         return Computed(0, reused)
-    own = executor is None
-    ex = process_pool(workers) if executor is None else executor
-    window = in_flight or 2 * _executor_size(ex)
-    d = study.to_dict()
     done_cases = sum(
         min(study.cases, (b + 1) * study.batch) - b * study.batch for b in range(study.batches) if b not in set(todo)
     )
-    bar = tqdm(
+
+    def store(res: dict[str, Any]) -> int:
+        """Store a finished batch; its draws."""
+        _store(study, out, res)
+        return len(res["rows"]["draw"])
+
+    d = study.to_dict()
+    run_tasks(
+        run_batch,
+        ((d, b) for b in todo),
+        store,
+        executor,
+        workers=workers,
+        window=in_flight,
+        desc="uncertainty study",
         total=study.cases,
         initial=done_cases,
-        desc="uncertainty study",
-        unit="case",
-        disable=not progress,
-        file=sys.stderr,
-        dynamic_ncols=True,
+        progress=progress,
+        finished="batches",
+        stored_in=out / "parts",
     )
-    queue: Iterator[int] = iter(todo)
-    running: set[cf.Future] = set()
-    try:
-        for b in queue:
-            running.add(ex.submit(run_batch, d, b))
-            if len(running) >= window:
-                break
-        while running:
-            finished, running = cf.wait(running, return_when=cf.FIRST_COMPLETED)
-            for fut in finished:
-                try:
-                    res = fut.result()
-                except cf.process.BrokenProcessPool as exc:
-                    raise DeltarodError(
-                        f"a worker process died ({exc}); the finished batches are stored in {out / 'parts'}: "
-                        "run the study again to resume"
-                    ) from None
-                _store(study, out, res)
-                bar.update(len(res["rows"]["draw"]))
-                nxt = next(queue, None)
-                if nxt is not None:
-                    running.add(ex.submit(run_batch, d, nxt))
-    finally:
-        bar.close()
-        for f in running:
-            f.cancel()
-        if own:
-            ex.shutdown(wait=True, cancel_futures=True)
     return Computed(len(todo), reused)
 
 
