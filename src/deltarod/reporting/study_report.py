@@ -58,11 +58,9 @@ def run(
     progress: bool = True,
     figures: bool = True,
 ) -> StudyResult:
-    """Run ``study`` into directory ``out``: compute the cases not stored yet (on ``executor``, or on a local
-    process pool of ``workers`` processes, default every core), ``batch`` cases per task (default: enough tasks
-    to keep every worker busy, at most 8 cases each), storing each as it finishes
-    (:func:`deltarod.analysis.studies.compute`); then write the table, the figures and ``summary.md``. A tqdm
-    bar on stderr shows cases done and the rate unless ``progress`` is false."""
+    """Run ``study`` into directory ``out``: compute the cases not stored yet, storing each as it finishes
+    (:func:`deltarod.analysis.studies.compute`, which ``executor``, ``workers``, ``batch`` and ``progress`` are
+    passed to); then write the table, the figures (unless ``figures`` is false) and ``summary.md``."""
     t_start = time.perf_counter()
     out = Path(out)
     done = studies.compute(study, out, executor, workers=workers, batch=batch, progress=progress)
