@@ -20,7 +20,7 @@ from typing import Any, BinaryIO
 
 import numpy as np
 
-from . import optional, prefetch
+from . import optional
 from .errors import DeltarodError, InputFileError, cut, shown
 from .output import atomic_path
 
@@ -202,11 +202,6 @@ class CsvReader(Reader):
         self._fh.close()
 
     def chunks(self, rows: int = CHUNK_ROWS) -> Iterator[Chunk]:
-        """The rows a chunk at a time, the next one read and parsed in a background thread while this one is used
-        (:func:`~deltarod.core.prefetch.ahead`: the same chunks and errors, at the same place)."""
-        return prefetch.ahead(self._chunks(rows))
-
-    def _chunks(self, rows: int) -> Iterator[Chunk]:
         path, fh = self.path, self._fh
         idx = [self.header.index(c) for c in self.required]
         newlines, offset, start, last_t = 1, self._offset, 0, None  # newlines: the file's b"\n" read so far
