@@ -19,6 +19,7 @@ INSTALL = {
     "dask.distributed": "'deltarod[distributed]'",
     "pyarrow": "'deltarod[parquet]'",
     "pyarrow.parquet": "'deltarod[parquet]'",
+    "pyarrow.csv": "'deltarod[parquet]'",
     "pandas": "pandas",
     "psutil": "psutil",
     "casadi": "'deltarod[export]'",

@@ -27,6 +27,9 @@ from .output import atomic_path
 #: Rows per chunk of a streamed table: about 5 MB of a ten-column table, and a few tens of MB of what a model
 #: computes from it (its states, its terms).
 CHUNK_ROWS = 65_536
+#: The fewest rows parsed by pyarrow's reader, where it is installed (below, numpy's: pyarrow's import, 0.05-0.1 s,
+#: is then more than it saves, about 2 µs a row).
+ARROW_ROWS = 50_000
 #: The most bytes a CSV reader reads at once (about a chunk's bytes are read at a time, never more than this).
 READ_BYTES = 1 << 24
 
@@ -58,13 +61,43 @@ def header_columns(
     return header, list(required)
 
 
+def _arrow_rows(header: list[str], lines: Sequence[str]) -> np.ndarray | None:
+    """The numbers (n, len(header)) of ``lines`` by pyarrow's CSV reader (multithreaded, six times numpy's speed),
+    where pyarrow is installed and every line is a row of numbers; else None. It is strict where numpy's reader is
+    lenient (no quotes, no comment, no blank line, no missing value: any of them is None, and numpy's reader decides),
+    and every number it reads, numpy reads to the same double (both round correctly; tests/test_stream_parse.py)."""
+    pa = optional.available("pyarrow")
+    if pa is None:
+        return None
+    csv = optional.require("pyarrow.csv", "reading CSV with pyarrow")
+    try:
+        table = csv.read_csv(
+            pa.BufferReader("\n".join(lines).encode()),
+            read_options=csv.ReadOptions(column_names=[f"c{i}" for i in range(len(header))]),
+            parse_options=csv.ParseOptions(quote_char=False, ignore_empty_lines=False),
+            convert_options=csv.ConvertOptions(
+                column_types={f"c{i}": pa.float64() for i in range(len(header))},
+                null_values=[],
+                strings_can_be_null=False,
+                quoted_strings_can_be_null=False,
+            ),
+        )
+    except pa.ArrowException:
+        return None
+    if table.num_rows != len(lines) or any(col.null_count for col in table.columns):
+        return None
+    return np.column_stack([col.to_numpy() for col in table.columns])
+
+
 def parse_rows(path: Path, header: list[str], lines: Sequence[str], first_line: int) -> tuple[np.ndarray, np.ndarray]:
     """The numbers (n, len(header)) of the text ``lines`` (the file's lines from line ``first_line`` on; blank ones
     skipped, as a ``#`` comment's text) and each row's file line (n,). A row of the wrong length, a value that is
     not a number or not finite: one line naming the file, the line and the column."""
-    if lines:  # the common case first: no blank line, every row good (numpy's C reader; no Python loop over the lines)
+    if lines:  # the common case first: no blank line, every row good (a C reader; no Python loop over the lines)
         try:
-            every = np.loadtxt(lines, delimiter=",", ndmin=2, dtype=float)
+            every = _arrow_rows(header, lines) if len(lines) >= ARROW_ROWS else None
+            if every is None:
+                every = np.loadtxt(lines, delimiter=",", ndmin=2, dtype=float)
             if every.shape == (len(lines), len(header)) and bool(np.all(np.isfinite(every))):
                 return every, first_line + np.arange(len(lines), dtype=np.int64)
         except ValueError:
