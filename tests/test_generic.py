@@ -102,24 +102,39 @@ def test_a_6d_weld_and_a_3d_point_give_the_same_torques():
     n=st.integers(1, 24),
     rank=st.integers(0, 24),
     seed=st.integers(0, 2**32 - 1),
-    repeated=st.lists(st.integers(0, 23), max_size=4),
+    repeated=st.lists(st.tuples(st.integers(0, 23), st.sampled_from([-2.0, 0.5, 1.0])), max_size=4),
 )
 def test_the_closure_rows_kept_are_those_a_pivoted_qr_keeps(m, n, rank, seed, repeated):
-    """The Follower's independent closure rows (closed_loop.independent_rows, numpy only) are the rows LAPACK's
-    column-pivoted QR of J_pas^T (scipy.linalg.qr, pivoting=True) picks, on random matrices of every shape and rank,
-    with rows repeated or scaled copies of others (as redundant closure rows are): the same rank decisions as
-    before scipy was dropped from the models' import path."""
+    """The Follower's independent closure rows (closed_loop.independent_rows, numpy only) are chosen as LAPACK's
+    column-pivoted QR of J_pas^T (scipy.linalg.qr, pivoting=True) chooses them, on random matrices of every shape
+    and rank, with rows repeated or scaled copies of others (as redundant closure rows are): at each step a row of the
+    longest part orthogonal to those chosen (to 1e-9 relative), and the rows LAPACK picks wherever no two rows tie.
+    An exact copy (factor 1) ties: there LAPACK's pick follows its norms' round-off, which depends on the BLAS
+    kernel and the rows' places in memory (seen on AMD EPYC: the copy's twin), and deltarod's is the first of
+    equals."""
     rng = np.random.default_rng(seed)
     r = min(rank, m, n)
     A = rng.normal(size=(m, r)) @ rng.normal(size=(r, n)) * rng.uniform(0.1, 2.0, size=(m, 1))
-    for k in repeated:
-        if k < m:
-            A[k] = A[(k + 1) % m] * rng.choice([-2.0, 0.5, 1.0])
+    ties = False
+    for k, factor in repeated:
+        if k < m and m > 1:
+            A[k] = A[(k + 1) % m] * factor
+            ties |= factor == 1.0
     kept = CL.rank(A)
     rows = CL.independent_rows(A, kept)
-    piv = scipy.linalg.qr(A.T, pivoting=True, mode="economic")[2] if A.size else np.zeros(0, dtype=int)
-    assert rows.tolist() == sorted(piv[:kept].tolist())
     assert CL.rank(A[rows]) == kept  # the rows kept span what all of them span
+    chosen: list[int] = []  # greedy: each kept row is one of the longest orthogonal to the ones before it
+    for _ in range(kept):
+        Q = np.linalg.qr(A[chosen].T)[0] if chosen else np.zeros((n, 0))
+        rest = A - (A @ Q) @ Q.T
+        norms = np.linalg.norm(rest, axis=1)
+        norms[chosen] = -1.0
+        best = [i for i in rows if i not in chosen and norms[i] >= (1 - 1e-9) * norms.max()]
+        assert best, (chosen, rows)
+        chosen.append(best[0])
+    if not ties:
+        piv = scipy.linalg.qr(A.T, pivoting=True, mode="economic")[2] if A.size else np.zeros(0, dtype=int)
+        assert rows.tolist() == sorted(piv[:kept].tolist())
 
 
 @settings(max_examples=12, deadline=None, phases=(Phase.explicit, Phase.generate))  # each example ~0.5 s: no shrinking
