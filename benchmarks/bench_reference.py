@@ -112,7 +112,7 @@ def processes(repeat: int, cached: bool = True, floors: bool = False) -> tuple[d
         t = Path(tmp)
         files.write_trajectory(t / "long.csv", long_gate(60.0))
         (t / "params.json").write_text(json.dumps(preset("paper").to_dict()))
-        urdf, _ = description.write(preset("paper"), t)
+        urdf, _ = description.write(preset("paper"), t / "urdf")
         env = _env(cached, t)
         py, csv = sys.executable, str(t / "long.csv")
         cmds = {

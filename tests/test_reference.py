@@ -282,7 +282,7 @@ def test_blocks_give_the_one_block_results(refs):
     """A trajectory of several blocks (reference.BLOCK samples each) gives the states, torques and terms of the
     same computation in one block, bit for bit (every sample's arithmetic is the same)."""
     ref = refs["paper-identified"]
-    traj = _long(9.6)
+    traj = _long(26.4)  # three blocks and a part
     assert len(traj) > 2 * reference.BLOCK
     whole = reference._states(reference.reference_states.closed_form(ref.params, ref.layout, traj), ref.layout)
     st = ref.states(traj)
@@ -296,20 +296,20 @@ def test_blocks_give_the_one_block_results(refs):
 def test_an_error_in_a_block_names_the_whole_trajectory_sample(refs, monkeypatch):
     """A refusal met inside a block is reported as the whole trajectory's (its sample, not the block's)."""
     ref = refs["paper"]
-    traj = _long(9.6)
+    traj = _long(26.4)  # three blocks and a part
     real = reference.reference_states.closed_form
 
     def refusing(params, lay, tr, checked=False, out=None):
-        if tr.t[0] <= 9.0 <= tr.t[-1]:
-            k = int(np.argmin(np.abs(tr.t - 9.0)))
+        if tr.t[0] <= 20.0 <= tr.t[-1]:
+            k = int(np.argmin(np.abs(tr.t - 20.0)))
             raise UnreachableError(f"singular at sample {k}", k, float(tr.t[k]))
         return real(params, lay, tr, checked, out)
 
     monkeypatch.setattr(reference.reference_states, "closed_form", refusing)
     for call in (ref.torques, ref.terms, ref.states):
-        with pytest.raises(UnreachableError, match="sample 9000$") as info:
+        with pytest.raises(UnreachableError, match="sample 20000$") as info:
             call(traj)
-        assert info.value.index == 9000
+        assert info.value.index == 20000
 
 
 def test_the_vectorized_layout_takes_over_where_the_scalar_one_refuses(refs, monkeypatch):
@@ -367,13 +367,14 @@ def test_a_reference_with_another_model_reads_its_bodies_from_it(refs):
 def test_a_pose_out_of_reach_in_a_later_block_names_the_whole_trajectory_sample(refs):
     """The reach is checked block by block: a pose out of reach in the third block is reported as the whole
     trajectory's sample, as when the whole trajectory is checked at once."""
-    traj = _long(9.6)
+    traj = _long(26.4)  # three blocks and a part
     p = traj.p.copy()
-    p[9000] = (0.0, 0.0, -2.5)  # far below the legs and the rod
+    assert 2 * reference.BLOCK <= 20000 < 3 * reference.BLOCK
+    p[20000] = (0.0, 0.0, -2.5)  # far below the legs and the rod
     bad = Trajectory(traj.t, p, traj.v, traj.a, name="bad")
     with pytest.raises(UnreachableError) as whole:
         kinematics.check_reach(refs["paper"].params, bad.p, bad.t)
     for call in (refs["paper"].torques, refs["paper"].terms, refs["paper"].states):
         with pytest.raises(UnreachableError) as info:
             call(bad)
-        assert str(info.value) == str(whole.value) and info.value.index == 9000
+        assert str(info.value) == str(whole.value) and info.value.index == 20000

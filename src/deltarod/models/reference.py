@@ -12,6 +12,7 @@ pass (:mod:`deltarod.models.reference_terms`), checked against ``rnea`` on each 
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import functools
 import os
 from dataclasses import dataclass, field
@@ -30,9 +31,10 @@ from . import closed_loop, reference_states, reference_terms
 
 #: Samples per block of the closed-form states and the terms (:meth:`Reference.states`, :meth:`~Reference.terms`): a
 #: block's temporaries stay in the processor's cache and below the allocator's threshold for fresh pages (2.3 times
-#: faster than one block of 60 000 samples). The torques' batched rnea runs once over all the samples (one parallel
-#: region: on a shared machine each one waits for its slowest thread).
-BLOCK = 4096
+#: faster than one block of 60 000 samples), and the states' blocks run on the reference's threads (8192 on two
+#: threads: 1.0 µs a sample, against 1.4 for 4096 on one; AMD EPYC). The torques' batched rnea runs once over all the
+#: samples (one parallel region: on a shared machine each one waits for its slowest thread).
+BLOCK = 8192
 
 
 @dataclass(frozen=True)
@@ -76,7 +78,8 @@ class States:
 
 @dataclass(frozen=True)
 class Reference:
-    """The reference model for one parameter set. Build it with :func:`build`."""
+    """The reference model for one parameter set. Build it with :func:`build`. ``threads``: how many threads its
+    long trajectories are computed on (the states' blocks, Pinocchio's batched rnea); 1 in a study's workers."""
 
     params: Params
     description: description.Description
@@ -137,17 +140,21 @@ class Reference:
         if N <= BLOCK:
             return q, v, a, [(slice(0, N), reference_states.closed_form(self.params, lay, traj, out=(q, v, a)))]
         limits.check_motion(traj)  # (the steps between blocks too); each block checks its own reach
-        blocks = []
-        for k0 in range(0, N, BLOCK):
-            s = slice(k0, min(N, k0 + BLOCK))
+        spans = [slice(k0, min(N, k0 + BLOCK)) for k0 in range(0, N, BLOCK)]
+
+        def block(s: slice) -> reference_states.Motion:
             sub = Trajectory(traj.t[s], traj.p[s], traj.v[s], traj.a[s], name=traj.name)
+            return reference_states.closed_form(self.params, lay, sub, out=(q[:, s], v[:, s], a[:, s]))
+
+        # the blocks on self.threads threads: numpy lets go of the GIL in its loops, and each block writes its own
+        # columns of q, v, a (1.9 times faster on two cores); their results, and a block's error, taken in order
+        with cf.ThreadPoolExecutor(min(self.threads, len(spans))) as pool:
             try:
-                m = reference_states.closed_form(self.params, lay, sub, out=(q[:, s], v[:, s], a[:, s]))
+                motions = list(pool.map(block, spans))
             except DeltarodError:
                 reference_states.closed_form(self.params, lay, traj)  # raises, naming the whole one's sample
                 raise
-            blocks.append((s, m))
-        return q, v, a, blocks
+        return q, v, a, list(zip(spans, motions))
 
     # ------------------------------------------------------------------ dynamics
     def _rnea(self, model: pin.Model, st: States, gravity_only: bool = False, no_gravity: bool = False) -> np.ndarray:
