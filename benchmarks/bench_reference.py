@@ -7,23 +7,23 @@ whole ``deltarod torques`` process <= 0.5 of the numpy model's process. Every fi
 
 Run: python benchmarks/bench_reference.py [--repeat 7]
 
-Measured (Intel Xeon, 2 cores shared with other jobs, load average 0.7-1.0; best of 7): states 1.70, rnea 1.52,
-projection 0.15, torques 2.79, all terms 3.94 µs per sample (the terms by rnea group by group: 15.6). The process,
-bytecode cached as an installed package has it: deltarod torques 0.71-0.73 s, the numpy model 0.47 s (ratio 1.51-1.55;
-from a source checkout with PYTHONDONTWRITEBYTECODE=1, deltarod's modules compiled by every run: 0.82 s, ratio 1.79).
-Where it goes (deltarod / numpy, s): start-up 0.27 / 0.09 (python 0.02, numpy 0.07, pinocchio 0.07, click and
-deltarod 0.12), reading the CSV 0.09 / 0.06 (numpy's loadtxt is 0.06 of deltarod's too), computing 0.17 / 0.14,
-writing at 17 digits 0.10 / 0.14; sum 0.63 / 0.43 (the process's remaining 0.1 s: the first rnea's thread start, the
-output's commit with its checksums, exiting). The target 0.5 is out of reach against this baseline: with nothing
-of deltarod's own, python, numpy and pinocchio start in 0.16 s, numpy's parser takes 0.06 s, the states and rnea
-0.17 s, 17-digit formatting 0.09 s (CPython's, the fastest of the exact ways measured: one %-format over a chunk
-0.094 s for 60 001 x 4 values, ','.join(map(repr)) 0.105, str(list) 0.116, format/f-strings 0.113, np.savetxt
-0.139): a floor of about 0.48 s, ratio 1.0. Before (run alternately with the sources before this work, load 0.8,
-best of 7): deltarod torques 1.00 s against 0.80 s after, ``deltarod torques --help`` 0.50 against 0.32 s:
-scipy.linalg was imported through
-models.closed_loop (0.2 s), xml.sax through core.urdf_text (urllib.request, http, ssl: 0.01 s), and the installed
-packages' entry points read for a built-in model (0.005 s per 150 packages). deltarod's own start-up is now mostly
-the creation of its ~60 dataclasses and the import of importlib.metadata (0.02 s: the version, plug-ins).
+Measured (AMD EPYC, 2 cores, no other job, load average 1.0-1.2; best of 7): states 1.17, rnea 1.91, projection
+0.10, torques 2.72, all terms 3.12 µs per sample (the terms by rnea group by group: 17.4). Earlier, on an Intel Xeon
+of the same kind: states 1.70, rnea 1.52, torques 2.79, terms 3.94. On AMD, Pinocchio's batched rnea writes into a
+Fortran-ordered array of ours (its returned array is a C-ordered copy: 2.1 -> 1.9 µs) and the states' blocks of 8192
+run on two threads (numpy lets go of the GIL: 1.4 -> 1.0-1.2 µs).
+
+The whole process, bytecode cached as an installed package has it: deltarod torques 0.84 s, the numpy model 0.66 s,
+ratio 1.26 (from a source checkout with PYTHONDONTWRITEBYTECODE=1: 0.97 s, 1.47). Where it goes (deltarod / numpy,
+s): start-up 0.37 / 0.11 (python 0.03, numpy 0.08, pinocchio 0.07, click and deltarod 0.19), reading the CSV 0.04 /
+0.15 (pyarrow's reader for a chunk of 50 000 rows or more), computing 0.17 / 0.17, writing at 17 digits 0.15 /
+0.21. The target 0.5 is below the floor: floor_process.py, a process with nothing of deltarod's and the states,
+projection and checks for free (Python, numpy, Pinocchio, the URDF, the CSV in and out, Pinocchio's rnea), takes
+0.53 s with numpy's CSV and CPython's 17-digit formatting (ratio 0.80) and 0.40 s with pyarrow's reader and writer,
+whose shortest round-trip digits are not the specification's 17 (ratio 0.61). CPython's %-format over a chunk is the
+fastest exact 17-digit formatting measured (0.094 s for 60 001 x 4 values on the Xeon; ','.join(map(repr)) 0.105,
+str(list) 0.116, format/f-strings 0.113, np.savetxt 0.139). Reaching 0.5 would take a hand-written C reader, writer
+and rigid-body dynamics in place of numpy's, CPython's and Pinocchio's.
 """
 
 from __future__ import annotations

@@ -6,12 +6,13 @@ command's own (``resource.getrusage(RUSAGE_CHILDREN)`` in a wrapper process that
 
 Run: python benchmarks/bench_streaming.py [--hours 1] [--parquet]
 
-Measured (Intel Xeon, 2 cores shared with other jobs, load average 1.3-1.6): torques 28.2 s, peak 301 MB; torques and
-terms 96.4 s, peak 328 MB (a 374 MB log; outputs 274 MB and 1.9 GB). Run alternately with the sources before the
-start-up and CSV-reading work of issue 20 (load average 1.4): torques 26.0 and 26.0 s before, 25.2 and 26.3 s after,
-the outputs byte for byte the same: an hour's time is per sample, about 7 µs (profiled on 10 minutes: batched rnea
-1.9, closed-form states 1.4, 17-digit CSV formatting 1.6, numpy's CSV parser 1.1, the reach checks 0.4), not
-start-up. Under load (2-4) the same run took 31-45 s. Before streaming: 600 s at 1 kHz took 1.6 GB (torques).
+Measured (AMD EPYC, 2 cores, no other job, load average 1.1-1.2): torques 23.7 s, peak 436 MB; torques and terms
+94.0 s, peak 512 MB (a 374 MB log; outputs 274 MB and 1.9 GB). At this session's start on the same machine: torques
+33.3 s, peak 307 MB: the time went on numpy's CSV parser (2.5 µs a row), now pyarrow's for long chunks (0.4 µs a row;
+its import and buffers are the 130 MB more), and on the states, now on two threads. Profiled on 10 minutes: 17-digit
+CSV formatting 2.2 µs a sample, batched rnea 2.1, closed-form states 1.4 (one thread), pyarrow's parser 0.5, the reach
+checks 0.3. Earlier, on an Intel Xeon of the same kind with numpy's parser: torques 24.6-28.2 s, peak 301-312 MB.
+Before streaming: 600 s at 1 kHz took 1.6 GB (torques).
 """
 
 from __future__ import annotations
