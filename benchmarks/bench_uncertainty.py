@@ -5,10 +5,10 @@ process and of all its workers (their resident sizes summed, sampled every 0.2 s
 
 Run: python benchmarks/bench_uncertainty.py [--cases 100000] [--workers 2] [--executor process|dask|both]
 
-Measured (Intel Xeon, 2 cores, no other job, load average 0.9 at the start): 100 000 cases in 400 batches of 250,
-process pool 228.7 s (2.29 ms per case, 4.57 ms of worker time), peak 654 MB; local Dask, two workers, 261.4 s
-(2.61 ms), peak 869 MB; the table's parts 66 MB on disk. (Earlier, with other jobs on the machine, load average 4:
-422.6 s and 434.9 s.)
+Measured (AMD EPYC, 2 cores, no other job, load average 1.1 at the start): 100 000 cases in 400 batches of 250,
+process pool 304.3 s (3.04 ms per case, 6.09 ms of worker time), peak 735 MB; local Dask, two workers, 363.6 s
+(3.64 ms), peak 957 MB; the table's parts 66 MB on disk. Earlier, on an Intel Xeon of the same kind: 228.7 s and
+261.4 s (peaks 654 and 869 MB); with other jobs on the machine, load average 3-4: 422.6 to 501.9 s.
 """
 
 from __future__ import annotations
