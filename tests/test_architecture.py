@@ -133,7 +133,7 @@ def test_optional_dependencies_only_through_the_helper(graph):
                 arg = call.args[0] if call.args else None
                 assert isinstance(arg, ast.Constant) and isinstance(arg.value, str), f"{path}:{call.lineno}: a literal name"
                 asked.add(arg.value)
-    assert asked == {"mujoco", "dask.distributed", "pyarrow", "pyarrow.parquet", "pandas", "psutil", "casadi"}
+    assert asked == {"mujoco", "dask.distributed", "pyarrow", "pyarrow.parquet", "pyarrow.csv", "pandas", "psutil", "casadi"}
     assert asked <= set(optional.INSTALL)
     extras = _extras()
     for module, pip in optional.INSTALL.items():
