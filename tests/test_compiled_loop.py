@@ -169,3 +169,69 @@ def test_the_library_is_built_once_into_the_cache(tmp_path, monkeypatch):
     stamp = built[0].stat().st_mtime_ns
     monkeypatch.setattr(CLK, "_state", {})
     assert CLK.library() is not None and built[0].stat().st_mtime_ns == stamp  # loaded, not built again
+
+
+def _long_motion(ref, robot, seconds: float = 6.0):
+    """The gate back and forth for ``seconds`` at 1 kHz (several segments once SEGMENT_SAMPLES is lowered)."""
+    base = trajectories.STANDARD_WAYPOINTS["gate"]
+    pts, durs = [base[0]], []
+    for r in range(round(seconds / 0.6)):
+        pts += list(base[1:] if r % 2 == 0 else tuple(reversed(base))[1:])
+        durs += [0.1, 0.4, 0.1]
+    traj = trajectories.from_segments("long gate", pts, durs)
+    jm = ref.states(traj).joints
+    return traj, JointTrajectory(traj.t, jm.theta, jm.dtheta, jm.ddtheta, robot.joints, "long gate")
+
+
+@pytest.mark.parametrize("threads", [2, 3])
+def test_segments_on_threads_equal_one_walk(delta, monkeypatch, threads):
+    """A long motion walked in segments at once (their starts from the coarse walk, every junction checked) gives
+    one walk's states to round-off and the closed form's torques (1e-10 N·m)."""
+    ref, robot = delta
+    traj, motion = _long_motion(ref, robot)
+    q0, _ = robot.follower.newton(robot.configuration(motion.q[0]), motion.q[0])
+    args = (q0, motion.t, motion.q, motion.v, motion.a, generic.BRANCH_JUMP)
+    monkeypatch.setattr(CLK, "SEGMENT_SAMPLES", 1000)
+    calls: list[int] = []
+    real = robot.compiled._walk
+    monkeypatch.setattr(robot.compiled, "_walk", lambda *a: calls.append(len(a[1])) or real(*a))
+    seg = robot.compiled.follow(*args, threads=threads)
+    assert len(calls) == 1 + threads and calls[0] < len(motion) // 32  # the coarse walk, then the segments
+    one = real(*args)
+    assert seg.good == one.good == len(motion)
+    for name in ("Q", "V", "A", "G"):
+        assert np.abs(getattr(seg, name) - getattr(one, name)).max() < 1e-10, name
+    st = generic.States(seg.Q, seg.V, seg.A, seg.G)
+    assert np.abs(robot.torques(motion, st) - ref.torques(traj)).max() < 1e-10
+
+
+def test_a_junction_that_does_not_meet_falls_back_to_one_walk(delta, monkeypatch):
+    """Where the walk before a segment does not arrive at its start (JUNCTION), the motion is walked whole: the same
+    result as one thread, bit for bit."""
+    ref, robot = delta
+    _, motion = _long_motion(ref, robot)
+    q0, _ = robot.follower.newton(robot.configuration(motion.q[0]), motion.q[0])
+    args = (q0, motion.t, motion.q, motion.v, motion.a, generic.BRANCH_JUMP)
+    monkeypatch.setattr(CLK, "SEGMENT_SAMPLES", 1000)
+    monkeypatch.setattr(CLK, "JUNCTION", -1.0)  # no junction meets
+    seg, one = robot.compiled.follow(*args, threads=2), robot.compiled.follow(*args)
+    assert seg.good == one.good and all(np.array_equal(getattr(seg, k), getattr(one, k)) for k in ("Q", "V", "A", "G"))
+
+
+def test_a_failure_in_a_later_segment_is_at_the_same_sample(delta, monkeypatch):
+    """A check that fails in the second segment ends the trusted samples where one walk's end (a tiny branch jump
+    there: the walk stops at the segment's second sample, as one walk stops at its first moving sample)."""
+    ref, robot = delta
+    _, motion = _long_motion(ref, robot)
+    monkeypatch.setattr(CLK, "SEGMENT_SAMPLES", 1000)
+    q0, _ = robot.follower.newton(robot.configuration(motion.q[0]), motion.q[0])
+    N = len(motion)
+    start = (N // 2) // CLK.COARSE * CLK.COARSE
+    real = robot.compiled._walk
+
+    def strict_second(q, t, qa, va, aa, jump):
+        return real(q, t, qa, va, aa, 1e-12 if len(t) == N - start else jump)
+
+    monkeypatch.setattr(robot.compiled, "_walk", strict_second)
+    res = robot.compiled.follow(q0, motion.t, motion.q, motion.v, motion.a, generic.BRANCH_JUMP, threads=2)
+    assert res.good == start + 1

@@ -14,6 +14,7 @@ import yourdfpy
 from hypothesis import given
 from hypothesis import strategies as st
 
+import committed
 from deltarod import preset
 from deltarod.core import urdf_text
 from deltarod.core.errors import DeltarodError
@@ -26,8 +27,9 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_committed_urdf_is_current():
     """urdf/ holds the description of the `paper` set; regenerate with `deltarod urdf --out urdf`."""
     desc = description.build(preset("paper"))
-    assert (ROOT / "urdf" / description.URDF_NAME).read_text() == desc.urdf, "urdf/ is stale: run `deltarod urdf --out urdf`"
-    assert (ROOT / "urdf" / description.CLOSURES_NAME).read_text() == desc.sidecar(), "urdf/ closures are stale"
+    for name, text in ((description.URDF_NAME, desc.urdf), (description.CLOSURES_NAME, desc.sidecar())):
+        diff = committed.same_to_round_off((ROOT / "urdf" / name).read_text(), text)
+        assert diff is None, f"urdf/{name} is stale ({diff}): run `deltarod urdf --out urdf`"
 
 
 def test_committed_files_load_in_pinocchio_and_yourdfpy():

@@ -29,6 +29,7 @@ import yourdfpy
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
+import committed
 from deltarod.core import planar
 from deltarod.core.errors import DeltarodError, ParameterError, UnreachableError
 from deltarod.core.files import read_csv
@@ -121,7 +122,8 @@ def test_committed_files_are_current():
         (description.URDF_NAME, desc.urdf),
         (description.CLOSURES_NAME, desc.sidecar),
     ):
-        assert (FOLDER / name).read_text() == text, f"urdf/five_bar/{name} is stale: regenerate it (see this test's docstring)"
+        diff = committed.same_to_round_off((FOLDER / name).read_text(), text)
+        assert diff is None, f"urdf/five_bar/{name} is stale ({diff}): regenerate it (see this test's docstring)"
     assert fb.load(FOLDER / description.PARAMS_NAME) == fb.preset()
 
 

@@ -18,6 +18,7 @@ import yourdfpy
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
+import committed
 from deltarod.core.errors import ParameterError, UnreachableError
 from deltarod.core.joint_trajectories import JointTrajectory
 from deltarod.robots.four_bar_knee import description, kinematics, motion
@@ -154,9 +155,8 @@ def test_committed_files_are_current():
         (description.URDF_NAME, desc.urdf),
         (description.CLOSURES_NAME, desc.sidecar),
     ):
-        assert (FOLDER / name).read_text() == text, (
-            f"urdf/four_bar_knee/{name} is stale: regenerate it (see this test's docstring)"
-        )
+        diff = committed.same_to_round_off((FOLDER / name).read_text(), text)
+        assert diff is None, f"urdf/four_bar_knee/{name} is stale ({diff}): regenerate it (see this test's docstring)"
     assert kp.load(FOLDER / description.PARAMS_NAME) == kp.preset()
 
 

@@ -183,8 +183,11 @@ def test_bad_campaign_file(tmp_path):
     assert res.exit_code != 0 and "non-empty list 'runs'" in res.output
 
 
-#: Fields of metrics.json that say when, where and how a run was made, not what it computed.
-PROVENANCE = {"command", "date", "versions"}
+#: Fields of metrics.json that say when, where and how a run was made, not what it computed. ``inputs_hash`` is of
+#: the inputs' exact bits: the placed standard trajectories come from numpy's vectorized trigonometry, whose last bits
+#: depend on the processor's SIMD kernels (tests/committed.py), so the hash is reproduced on a machine like the one
+#: that made the campaign, not on every one; the inputs are checked through every number they give (RTOL).
+PROVENANCE = {"command", "date", "versions", "inputs_hash"}
 #: Reproduction tolerance for the committed campaign's numbers: they are recomputed on this machine with the
 #: same code path (no figure or animation); the libraries' round-off (BLAS, Pinocchio, MuJoCo versions) may
 #: move the last digits, never more than this. A change of the physics moves them by far more (1e-3 N·m for a

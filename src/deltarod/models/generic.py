@@ -213,7 +213,7 @@ class Robot:
             except CL.LoopError as exc:
                 raise self._refuse(motion, 0, str(exc)) from None
             if self.compiled is not None:
-                res = self.compiled.follow(q0, motion.t, motion.q, motion.v, motion.a, BRANCH_JUMP)
+                res = self.compiled.follow(q0, motion.t, motion.q, motion.v, motion.a, BRANCH_JUMP, self.threads)
                 start = res.good  # trusted up to there; sample by sample from there on
                 Q[:start], V[:start], A[:start], Gs[:start] = res.Q[:start], res.V[:start], res.A[:start], res.G[:start]
             else:
