@@ -11,6 +11,12 @@ Delta's gate (601 samples) closed form 3.9 µs/sample, generic 14.8 (states 12.0
 (60 001 samples) closed form 3.1, generic 11.8: ratio 3.8; agreement 1.1e-12 N·m. The same states by the numpy
 whole-motion path 67.1, by the Pinocchio walk 187.6 µs/sample. The five-bar and the knee 1.7 µs/sample (the
 Pinocchio walk: 118 and 117).
+
+Measured (AMD EPYC, 2 cores, the same software, load average 0.5-1.2; a noisy machine, the closed form 2.9-4.0 µs on
+60 s): the gate closed form 4.1-4.9, generic 17.5-20.1 (states 15.0-16.3): ratio 4.0-4.2; 60 s closed form 2.9-4.0,
+generic 12.7-14.2 (states 7.7-10.3, the walk in two segments at once; 12.1 walked whole): ratio 3.2-3.8, 5.0 before
+the segments; the numpy whole-motion path 80-90, the Pinocchio walk 318-345 µs/sample; the five-bar and the knee
+1.8-2.4.
 """
 
 from __future__ import annotations
