@@ -147,7 +147,7 @@ class Reference:
             return reference_states.closed_form(self.params, lay, sub, out=(q[:, s], v[:, s], a[:, s]))
 
         # the blocks on self.threads threads: numpy lets go of the GIL in its loops, and each block writes its own
-        # columns of q, v, a (1.9 times faster on two cores); their results, and a block's error, taken in order
+        # columns of q, v, a (1.3 to 1.9 times faster on two cores); their results, and a block's error, taken in order
         with cf.ThreadPoolExecutor(min(self.threads, len(spans))) as pool:
             try:
                 motions = list(pool.map(block, spans))
