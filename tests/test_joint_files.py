@@ -10,11 +10,13 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+import linkages as L
 from deltarod.analysis import joint_motion
 from deltarod.analysis.filters import SavitzkyGolay
 from deltarod.core import files
-from deltarod.core.errors import InputFileError
+from deltarod.core.errors import InputFileError, UnreachableError
 from deltarod.core.joint_trajectories import quintic_moves
+from deltarod.models import generic
 
 JOINTS = ("left_motor", "right_motor")
 
@@ -137,3 +139,26 @@ def test_the_differentiator_smears_only_near_the_joints_of_moves(tmp_path):
     assert np.abs(got.a - m.a)[~near].max() <= ACC_RTOL * apeak
     err = np.abs(got.a - m.a)[near].max()
     assert 1e-3 * apeak < err <= JOINT_ACC_RTOL * apeak  # the smear is there (the test would see a change), and bounded
+
+
+@pytest.mark.parametrize("rates", [True, False])
+def test_a_sample_a_robot_cannot_follow_is_named_by_its_file_line(tmp_path, rates):
+    """A motion read from a file keeps each sample's line (after comment and blank lines too): the refusal of a
+    sample beyond reach names the file and that line, with or without rates in the file."""
+    robot = generic.Robot(L.four_bar(ground=0.4, crank=0.3, coupler=0.35, rocker=0.3))
+    motion = quintic_moves("too-far", robot.joints, [[0.3], [2.8]], [0.4])
+    path = tmp_path / "too-far.csv"
+    files.write_joint_trajectory(path, motion)
+    lines = path.read_text().splitlines()
+    if not rates:
+        lines = [
+            ",".join(x for x, h in zip(ln.split(","), lines[0].split(",")) if not h.startswith(("v_", "a_"))) for ln in lines
+        ]
+    lines[1:1] = ["# a comment", ""]  # the samples start at line 4
+    path.write_text("\n".join(lines) + "\n")
+    read = joint_motion.from_file(path, robot.joints)
+    with pytest.raises(UnreachableError) as exc:
+        robot.states(read)
+    k = exc.value.index
+    assert 0 < k < len(read) - 1
+    assert f"({path} line {k + 4})" in str(exc.value)

@@ -47,17 +47,18 @@ def from_file(path: str | Path, joints: tuple[str, ...], filt: Filter = DIFFEREN
         bad = np.flatnonzero(np.abs(dt - step) > UNIFORM_RTOL * step)
         if bad.size:
             k = int(bad[0]) + 1
+            line = "" if cols.lines is None else f" line {int(cols.lines[k])}"
             raise InputFileError(
-                f"{cols.path}, sample {k} (t = {float(t[k])!r} s): time step {float(dt[k - 1])!r} s, expected "
+                f"{cols.path}{line}, sample {k} (t = {float(t[k])!r} s): time step {float(dt[k - 1])!r} s, expected "
                 f"{step:.6g} s (the median step): a file of positions only (q_ columns) needs uniformly spaced "
                 "times to estimate the rates",
                 cols.path,
             )
     try:
-        q, v, a = joint_motion(t, cols.q, filt)
+        estimated = joint_motion(t, cols.q, filt)
     except DeltarodError as exc:
         raise InputFileError(f"{cols.path}: cannot estimate the rates from the q_ columns: {exc}", cols.path) from None
-    return JointTrajectory(t, q, v, a, cols.joints, cols.name)
+    return cols.trajectory(estimated)
 
 
 def resolve(spec: str, robot: Robot) -> JointTrajectory:

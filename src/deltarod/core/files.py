@@ -151,12 +151,15 @@ class JointColumns:
     a: np.ndarray | None
     joints: tuple[str, ...]
     name: str
+    lines: np.ndarray | None = None
 
-    def trajectory(self) -> JointTrajectory:
-        """The motion as a :class:`JointTrajectory` (the file must give ``v_`` and ``a_``)."""
-        if self.v is None or self.a is None:
+    def trajectory(self, estimated: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> JointTrajectory:
+        """The motion as a :class:`JointTrajectory`, with the file's path and lines: as the file gives it, or
+        ``estimated`` (q, v, a) (N, n) each, from a filter of its ``q`` (a file with no rates)."""
+        q, v, a = (self.q, self.v, self.a) if estimated is None else estimated
+        if v is None or a is None:
             raise InputFileError(f"{self.path}: only q_ columns; the rates and accelerations must be estimated", self.path)
-        return JointTrajectory(self.t, self.q, self.v, self.a, self.joints, self.name)
+        return JointTrajectory(self.t, q, v, a, self.joints, self.name, source=self.path, lines=self.lines)
 
 
 def _joint_header(path: Path, joints: tuple[str, ...]) -> Callable[[list[str]], list[str]]:
@@ -204,7 +207,7 @@ def read_joint_trajectory(path: str | Path, joints: Sequence[str]) -> JointColum
     path, joints = Path(path), tuple(joints)
     if not joints:
         raise DeltarodError(f"{path}: the robot has no actuated joint to read a motion of")
-    c = read_csv(path, ["t"], choose=_joint_header(path, joints))
+    c, lines = read_csv_lines(path, ["t"], choose=_joint_header(path, joints))
     stack = lambda p: np.column_stack([c[p + j] for j in joints])  # noqa: E731
     rates = "v_" + joints[0] in c
     return JointColumns(
@@ -215,6 +218,7 @@ def read_joint_trajectory(path: str | Path, joints: Sequence[str]) -> JointColum
         stack("a_") if rates else None,
         joints,
         path.stem,
+        lines,
     )
 
 

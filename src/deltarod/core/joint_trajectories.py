@@ -8,6 +8,7 @@ differentiates energies with it). Files: :func:`deltarod.core.files.read_joint_t
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -38,7 +39,8 @@ class JointSegment:
 class JointTrajectory:
     """``t`` (N,) s and the actuated joints' ``q`` (N, n) rad or m, ``v`` (N, n) rad/s or m/s, ``a`` (N, n) rad/s² or
     m/s², in the order of ``joints`` (their names in the robot's description). ``segments``: the analytic moves it
-    was sampled from, if any."""
+    was sampled from, if any. ``source`` and ``lines``: for a motion read from a file, its path and each sample's
+    file line (N,) (1-based, the header is line 1), which messages about a sample name."""
 
     t: np.ndarray
     q: np.ndarray
@@ -47,6 +49,8 @@ class JointTrajectory:
     joints: tuple[str, ...]
     name: str = "motion"
     segments: tuple[JointSegment, ...] = field(default=(), compare=False)
+    source: str | None = field(default=None, compare=False)
+    lines: np.ndarray | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         t = np.asarray(self.t, dtype=float)
@@ -68,6 +72,11 @@ class JointTrajectory:
             raise DeltarodError(f"joint trajectory {self.name!r}: time is not strictly increasing at sample {i} (t = {t[i]!r} s)")
         object.__setattr__(self, "t", t)
         object.__setattr__(self, "joints", tuple(self.joints))
+        if self.lines is not None:
+            lines = np.asarray(self.lines, dtype=np.int64)
+            if lines.shape != (t.shape[0],):
+                raise DeltarodError(f"joint trajectory {self.name!r}: lines must have shape ({t.shape[0]},), got {lines.shape}")
+            object.__setattr__(self, "lines", lines)
 
     def __len__(self) -> int:
         return self.t.shape[0]
@@ -80,7 +89,13 @@ class JointTrajectory:
     def sample_text(self, i: int) -> str:
         """The motion at sample ``i`` in words, for messages."""
         q = ", ".join(f"{j} = {x:.6g}" for j, x in zip(self.joints, self.q[i]))
-        return f"t = {self.t[i]:.6g} s ({q}) of motion {self.name!r}"
+        where = f" ({self.source} line {int(self.lines[i])})" if self.source and self.lines is not None else ""
+        return f"t = {self.t[i]:.6g} s ({q}) of motion {self.name!r}{where}"
+
+    def reordered(self, joints: tuple[str, ...]) -> JointTrajectory:
+        """The same motion with its joints' columns in the order of ``joints`` (the same names)."""
+        k = [self.joints.index(j) for j in joints]
+        return dataclasses.replace(self, q=self.q[:, k], v=self.v[:, k], a=self.a[:, k], joints=tuple(joints), segments=())
 
     def at(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q, v, a) (M, n) at times ``t`` (M,): analytic with segments (each time in the segment of the nearest

@@ -154,8 +154,7 @@ class Robot:
                 + (f" (missing: {', '.join(missing)})" if missing else "")
                 + (f" (not actuated: {', '.join(extra)})" if extra else "")
             )
-        k = [motion.joints.index(j) for j in self.joints]
-        return JointTrajectory(motion.t, motion.q[:, k], motion.v[:, k], motion.a[:, k], self.joints, motion.name, ())
+        return motion.reordered(self.joints)
 
     def _refuse(self, motion: JointTrajectory, k: int, why: str) -> UnreachableError:
         return UnreachableError(
