@@ -419,7 +419,7 @@ def batched_rnea(
         model.gravity = pin.Motion.Zero()
     pool = pin.ModelPool(model, threads)
     Q = np.asfortranarray(q.T)
-    # written in place, in Fortran order: the returned array is a C-ordered copy (a third of the call's time)
+    # written in place, in Fortran order: the returned array is a C-ordered copy (a quarter of the call's time)
     out = np.empty((model.nv, q.shape[0]), order="F")
     if v is None or a is None:
         Z = np.zeros((model.nv, q.shape[0]), order="F")
