@@ -518,19 +518,28 @@ def test_a_commit_cut_short_is_finished_by_the_next_run(tmp_path, monkeypatch):
 
 
 def test_stale_temporaries_of_dead_processes_are_removed_live_ones_kept(tmp_path):
+    """In a folder of the user's, writing ``out.csv`` removes the temporaries a dead deltarod process left for
+    ``out.csv`` only: another output's stay until that output is written, a live process's stay, and a file of the
+    user's named like a temporary of another name is never touched."""
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
     pid = int(dead.stdout)
-    stale_file = tmp_path / f".out.csv.deltarod-tmp-{pid}-abc123"
-    stale_dir = tmp_path / f".rep.deltarod-tmp-{pid}-def456"
-    live = tmp_path / f".out.csv.deltarod-tmp-{os.getppid()}-ghi789"  # the parent of this process is alive
+    stale_file = tmp_path / f".out.csv.deltarod-tmp-{pid}-abc12345"
+    stale_dir = tmp_path / f".rep.deltarod-tmp-{pid}-def45678"
+    live = tmp_path / f".out.csv.deltarod-tmp-{os.getppid()}-ghi78901"  # the parent of this process is alive
     stale_file.write_text("half")
     stale_dir.mkdir()
     (stale_dir / "x").write_text("x")
     live.write_text("being written")
-    lookalike = tmp_path / ".notes.tmp"
-    lookalike.write_text("mine")
+    lookalikes = [tmp_path / ".notes.tmp", tmp_path / f".notes.deltarod-tmp-{pid}-abcdefgh"]
+    for f in lookalikes:
+        f.write_text("mine")
     files.write_text_atomic(tmp_path / "out.csv", "1\n")
-    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([MANIFEST, "out.csv", live.name, lookalike.name])
+    mine = [f.name for f in lookalikes]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([MANIFEST, "out.csv", live.name, stale_dir.name, *mine])
+    with files.atomic_dir(tmp_path / "rep") as d:
+        (d / "r.md").write_text("r")
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([MANIFEST, "out.csv", "rep", live.name, *mine])
+    assert all(f.read_text() == "mine" for f in lookalikes)
 
 
 def test_signals_are_held_back_during_a_commit():

@@ -186,11 +186,11 @@ def _check_dir(d: Path) -> _DirScan | None:
         raise OutputConflict(f"refusing to write the folder {d}: a file of that name exists", d)
     if not d.exists():
         _creatable(d)
-        remove_stale_temporaries(Path(os.path.abspath(d)).parent)
+        remove_stale_temporaries(Path(os.path.abspath(d)).parent, d.name)
         return None
     if not os.access(d, os.W_OK | os.X_OK):
         raise DeltarodError(f"cannot write into {d}: the folder is not writable")
-    remove_stale_temporaries(Path(os.path.abspath(d)).parent)
+    remove_stale_temporaries(Path(os.path.abspath(d)).parent, d.name)
     scan = _scan_dir(d)
     if scan.foreign and not _policy.get().into_existing:
         raise OutputConflict(
@@ -216,7 +216,7 @@ def _check_file(f: Path) -> dict | None:
         raise DeltarodError(f"cannot write {f}: {parent} is a file, not a folder")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise DeltarodError(f"cannot write {f}: the folder {parent} is not writable")
-    remove_stale_temporaries(parent)
+    remove_stale_temporaries(parent, f.name)  # (only this file's: the folder is the user's)
     doc = read_manifest(parent)
     if f.exists() or f.is_symlink():
         records = _recorded(doc, f.name)

@@ -25,7 +25,7 @@ MANIFEST = ".deltarod-output.json"
 FORMAT = "deltarod-output/1"
 OWN = "."  # the set of a directory's own output
 TMP_MARK = ".deltarod-tmp-"
-_TMP_RE = re.compile(r"^\..*\.deltarod-tmp-(\d+)-[A-Za-z0-9_]+$")
+_TMP_RE = re.compile(r"^\.(.*)\.deltarod-tmp-(\d+)-[a-z0-9_]{8}$")  # (tempfile's 8 random characters)
 
 
 class OutputConflict(DeltarodError):
@@ -58,9 +58,10 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
-def remove_stale_temporaries(directory: str | Path) -> list[Path]:
+def remove_stale_temporaries(directory: str | Path, name: str | None = None) -> list[Path]:
     """Remove the temporaries (files or directories) that deltarod processes no longer running left in
-    ``directory`` (a killed run's); return what was removed."""
+    ``directory`` (a killed run's): all of them, or (in a folder of the user's) only those of the output ``name``;
+    return what was removed."""
     removed: list[Path] = []
     try:
         entries = list(os.scandir(directory))
@@ -68,7 +69,7 @@ def remove_stale_temporaries(directory: str | Path) -> list[Path]:
         return removed
     for e in entries:
         m = _TMP_RE.match(e.name)
-        if m is None or _pid_alive(int(m.group(1))):
+        if m is None or (name is not None and m.group(1) != name[:80]) or _pid_alive(int(m.group(2))):
             continue
         p = Path(e.path)
         try:
