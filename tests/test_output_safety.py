@@ -623,3 +623,34 @@ def test_the_next_run_removes_what_a_killed_run_left(tmp_path):
         assert {k: v for k, v in safety.snapshot(work).items() if k in before} == before  # the output is whole,
         assert invoke(*argv[:-1], work / argv[-1]).exit_code == 0
         assert safety.temporaries(work) == []  # and the next run removes the temporary
+
+
+# ------------------------------------------------------------------------------------ a command's own inputs
+def test_an_output_that_is_the_commands_own_input_is_refused(tmp_path):
+    """deltarod wrote the trajectory, so the output rule alone would let ``torques --out`` replace it: the command's
+    own input is refused by name, through a link too, and the file is left as it was."""
+    g = tmp_path / "g.csv"
+    assert invoke("trajectory", "gate", "--out", g).exit_code == 0
+    before = safety.snapshot(tmp_path)
+    one_error_line(invoke("torques", "--trajectory", g, "--out", g), f"refusing to write {g}", f"input --trajectory {g}")
+    (tmp_path / "link.csv").symlink_to(g)
+    one_error_line(invoke("torques", "--trajectory", tmp_path / "link.csv", "--out", g), "input --trajectory")
+    (tmp_path / "link.csv").unlink()
+    assert safety.snapshot(tmp_path) == before
+    assert invoke("torques", "--trajectory", g, "--out", tmp_path / "tau.csv").exit_code == 0
+
+
+def test_an_output_folder_whose_earlier_set_holds_an_input_is_refused(tmp_path):
+    """A parameter file deltarod wrote into a folder (an identification's, say) given as the input of a command
+    whose --out is that folder: replacing the folder's earlier set would delete it, so the run is refused and the
+    folder left byte for byte; the same input into another folder is fine."""
+    z = tmp_path / "z"
+    with files.atomic_dir(z) as d:
+        (d / "identified.yaml").write_text(params.dumps(params.preset("paper")))
+        (d / "report.md").write_text("an earlier report\n")
+    before = safety.snapshot(tmp_path)
+    res = invoke("validate", "--trajectory", "static:0,0,-0.8", "--params", z / "identified.yaml", "--out", z)
+    one_error_line(res, f"refusing to write into {z}", f"--params {z / 'identified.yaml'}")
+    assert safety.snapshot(tmp_path) == before
+    res = invoke("validate", "--trajectory", "static:0,0,-0.8", "--params", z / "identified.yaml", "--out", tmp_path / "r")
+    assert res.exit_code == 0, res.output

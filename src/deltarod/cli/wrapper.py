@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import copy
 import functools
+import os
 import shlex
 import sys
 import warnings
@@ -46,8 +47,24 @@ def _command_line(ctx: click.Context) -> str:
     return ctx.command_path
 
 
+def _inputs(ctx: click.Context, kwargs: dict) -> list[tuple[str, str]]:
+    """The command's input files: ``(option, path)`` for each value of an option but the outputs that names an
+    existing file."""
+    found = []
+    for p in ctx.command.params:
+        value = kwargs.get(p.name)
+        if p.name in OUTPUT_OPTIONS or value is None:
+            continue
+        for v in value if isinstance(value, (tuple, list)) else (value,):
+            if isinstance(v, (str, os.PathLike)) and str(v) and os.path.isfile(v):
+                found.append((p.opts[0] if p.opts else p.name or "", str(v)))
+    return found
+
+
 def _check_outputs(ctx: click.Context, kwargs: dict) -> None:
-    """Refuse, before any work, an output that would delete or overwrite a file deltarod did not write."""
+    """Refuse, before any work, an output that would delete or overwrite a file deltarod did not write, or replace one
+    of the command's own inputs."""
+    inputs = _inputs(ctx, kwargs)
     for p in ctx.command.params:
         value = kwargs.get(p.name)
         if p.name in OUTPUT_OPTIONS and isinstance(p.type, click.Path) and value is not None:
@@ -57,6 +74,7 @@ def _check_outputs(ctx: click.Context, kwargs: dict) -> None:
                     + ("" if p.type.file_okay else " (. for the current folder)")
                 )
             (output.check_file if p.type.file_okay else output.check_dir)(value)
+            output.check_inputs(value, not p.type.file_okay, inputs)
 
 
 def friendly(func):

@@ -20,7 +20,9 @@ it is listed *and* its bytes are still those deltarod wrote: a file a user edite
 
 Temporaries are named ``.<name>.deltarod-tmp-<pid>-<random>``; a failure or an interrupt (see
 :func:`deltarod.core.signals.raising`) removes them, and a later write into the same directory removes those of
-dead processes (a killed run's). Commits run with SIGINT, SIGTERM and SIGHUP held back
+dead processes (a killed run's): in a folder of the user's, a write removes its own output's only. An output that
+would replace the command's own input (the same file, or a folder whose earlier set holds it) is refused
+(:func:`check_inputs`). Commits run with SIGINT, SIGTERM and SIGHUP held back
 (:func:`deltarod.core.signals.deferred`): they are a few renames, and an interrupt is honoured right after.
 
 The package, by what each module does: :mod:`~deltarod.core.output.manifest` (the list of the files deltarod
@@ -29,7 +31,7 @@ whether a path may be written), :mod:`~deltarod.core.output.commit` (outputs wri
 Its public names are imported from here.
 """
 
-from .checks import Policy, check_dir, check_file, policy
+from .checks import Policy, check_dir, check_file, check_inputs, policy
 from .commit import atomic_dir, atomic_path, claim_dir, output_set, write_cached
 from .manifest import FORMAT, MANIFEST, OWN, TMP_MARK, OutputConflict, is_temporary, read_manifest, remove_stale_temporaries
 
@@ -44,6 +46,7 @@ __all__ = [
     "atomic_path",
     "check_dir",
     "check_file",
+    "check_inputs",
     "claim_dir",
     "is_temporary",
     "output_set",

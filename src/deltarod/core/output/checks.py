@@ -199,6 +199,29 @@ def _check_dir(d: Path) -> _DirScan | None:
     return scan
 
 
+def check_inputs(output_path: str | Path, folder: bool, inputs: list[tuple[str, str | Path]]) -> None:
+    """Refuse an output that would replace one of the command's own inputs (``(option, path)`` each), though
+    deltarod wrote it: an output file that is an input, or an output folder whose earlier output set, which this one
+    replaces, holds an input."""
+    out = Path(os.path.realpath(output_path))
+    for option, given in inputs:
+        f = Path(os.path.realpath(given))
+        if not folder and f == out:
+            raise OutputConflict(
+                f"refusing to write {output_path}: it is the input {option} {given}; choose another file name", output_path
+            )
+        if folder and out.is_dir() and f.is_relative_to(out):
+            doc = read_manifest(out)
+            rel = f.relative_to(out).as_posix()
+            own = doc["sets"].get(OWN, {"files": {}})["files"] if doc else {}
+            if rel in own and _same(f, [own[rel]]):
+                raise OutputConflict(
+                    f"refusing to write into {output_path}: its earlier output, which this run replaces, holds the input "
+                    f"{option} {given}; choose another folder or move the input out",
+                    output_path,
+                )
+
+
 def check_file(path: str | Path) -> None:
     """Refuse now (before any work) an output file deltarod could not write: see :func:`atomic_path`."""
     _check_file(_path(path, "file"))
