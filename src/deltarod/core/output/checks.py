@@ -7,7 +7,7 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import os
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -199,7 +199,7 @@ def _check_dir(d: Path) -> _DirScan | None:
     return scan
 
 
-def check_inputs(output_path: str | Path, folder: bool, inputs: list[tuple[str, str | Path]]) -> None:
+def check_inputs(output_path: str | Path, folder: bool, inputs: Sequence[tuple[str, str | Path]]) -> None:
     """Refuse an output that would replace one of the command's own inputs (``(option, path)`` each), though
     deltarod wrote it: an output file that is an input, or an output folder whose earlier output set, which this one
     replaces, holds an input."""
