@@ -9,6 +9,7 @@ the failures are injected in the writing phase, where the rule matters.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import errno
 import json
 import os
 import signal
@@ -24,7 +25,7 @@ from click.testing import CliRunner
 import safety
 from deltarod.analysis import studies
 from deltarod.cli import main
-from deltarod.core import figures, files, output, params, signals, trajectories
+from deltarod.core import figures, files, output, params, signals, stream, trajectories
 from deltarod.core.errors import DeltarodError
 from deltarod.core.output import MANIFEST, OutputConflict
 from deltarod.reporting import campaign, report, study_report
@@ -654,3 +655,19 @@ def test_an_output_folder_whose_earlier_set_holds_an_input_is_refused(tmp_path):
     assert safety.snapshot(tmp_path) == before
     res = invoke("validate", "--trajectory", "static:0,0,-0.8", "--params", z / "identified.yaml", "--out", tmp_path / "r")
     assert res.exit_code == 0, res.output
+
+
+def test_a_full_disk_names_the_output_and_leaves_the_earlier_one(tmp_path, monkeypatch):
+    """A write the disk refuses (ENOSPC: the error names no file) is one line naming the output being written; the
+    earlier output is byte for byte as it was and no temporary is left."""
+    tau = tmp_path / "tau.csv"
+    assert invoke("torques", "--trajectory", "gate", "--out", tau).exit_code == 0
+    before = safety.snapshot(tmp_path)
+
+    def full(self, data):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(stream._CsvWriter, "_write", full)
+    res = invoke("torques", "--trajectory", "line", "--out", tau)
+    one_error_line(res, f"cannot write {tau}: No space left on device", "earlier output is as it was")
+    assert safety.snapshot(tmp_path) == before

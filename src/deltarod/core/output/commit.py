@@ -320,6 +320,10 @@ def _joined(make: Callable[[], _Target]) -> Iterator[_Target]:
     target = make()
     try:
         yield target
+    except OSError as exc:
+        target.abort()
+        _full(exc, target.final)
+        raise
     except BaseException:
         target.abort()
         raise
@@ -327,9 +331,25 @@ def _joined(make: Callable[[], _Target]) -> Iterator[_Target]:
     if own:
         try:
             s.commit()
+        except OSError as exc:
+            s.abort()
+            _full(exc, target.final)
+            raise
         except BaseException:
             s.abort()
             raise
+
+
+#: The errors of a write that the disk or the file system refuses (the output is named: the error itself names no file).
+_WRITE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, errno.EIO})
+
+
+def _full(exc: OSError, final: Path) -> None:
+    """Raise a write error the disk refused as one line naming the output ``final`` (other errors go on as they are)."""
+    if exc.errno in _WRITE_ERRNOS and not exc.filename:
+        raise DeltarodError(
+            f"cannot write {final}: {exc.strerror or exc}; nothing was put in place (the earlier output is as it was)"
+        ) from None
 
 
 @contextlib.contextmanager
