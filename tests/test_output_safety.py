@@ -293,7 +293,7 @@ def test_torques_with_terms_writes_both_files_or_neither(tmp_path):
     # and when the second file fails while being written (after the first one was): neither is put in place
     assert invoke("torques", "--trajectory", "gate", "--terms", tmp_path / "ok.csv", "--out", tmp_path / "tau.csv").exit_code == 0
     before = safety.snapshot(tmp_path)
-    with pytest.raises(OSError):
+    with pytest.raises(DeltarodError, match=r"cannot write .*tau\.csv: No space left on device"):
         with files.output_set():
             files.write_text_atomic(tmp_path / "ok.csv", "t\n1\n")
             with files.atomic_path(tmp_path / "tau.csv") as tmp:
@@ -320,7 +320,7 @@ def test_study_outputs_are_one_set_and_its_cases_a_cache(tmp_path, monkeypatch):
         raise OSError(28, "No space left on device")
 
     monkeypatch.setattr(study_report, "write_summary", broken)
-    with pytest.raises(OSError), cf.ThreadPoolExecutor(1) as ex:
+    with pytest.raises(DeltarodError, match=f"cannot write {out}: No space left on device"), cf.ThreadPoolExecutor(1) as ex:
         study_report.run(st, out, ex, progress=False)
     safety.assert_unchanged(before, tmp_path)  # every case was stored already: nothing at all changed
 
