@@ -23,6 +23,7 @@ from deltarod.core.errors import DeltarodError, NonFiniteError, SizeError, Unrea
 from deltarod.core.trajectories import Trajectory
 from deltarod.models import paper_model, reference
 from deltarod.robots.delta_rod import kinematics
+from poses import SINGULAR_A, SINGULAR_POSE, SINGULAR_V
 
 PAPER = params.preset("paper")
 HAS_MUJOCO = importlib.util.find_spec("mujoco") is not None
@@ -369,3 +370,58 @@ def test_yaml_aliases_are_refused_before_they_expand(tmp_path):
     small.write_text("base: paper\nalpha_deg: &angles [0, 120, 240]\n")  # an alias-free anchor is fine
     assert params.load(small).alpha_deg == (0.0, 120.0, 240.0)
     assert params.parse_yaml("a: &x [1, 2]\nb: *x\n", "s") == {"a": [1, 2], "b": [1, 2]}
+
+
+# ------------------------------------------------------------------------------------------ near a singular leg
+def test_the_elbow_bounds_are_inclusive_name_leg_and_sample_and_leave_nan_to_its_own_error():
+    """:func:`kinematics.check_elbows` by hand: an elbow ``a`` m from its motor at exactly ten times the platform's
+    speed bound (a dtheta = 1000 m/s; on a robot with a = 2 m, where the centripetal a dtheta² = 5e5 m/s² stays below
+    its bound) or acceleration bound (a sqrt(ddtheta² + dtheta⁴) = 1e6 m/s²) passes; one part in 1e12 more is refused,
+    naming the leg and the sample; NaN is not refused here (require_finite names it)."""
+    big = PAPER.replace(a=2.0)
+    at_speed = np.zeros((3, 3))
+    at_speed[1, 2] = -limits.MAX_ELBOW_SPEED / big.a
+    kinematics.check_elbows(big, at_speed, np.zeros((3, 3)))
+    want = r"leg 3 would turn its motor at -500\.000000000\d* rad/s, its elbow moving at 1000\.000000001\d* m/s"
+    with pytest.raises(UnreachableError, match=want) as info:
+        kinematics.check_elbows(big, at_speed * (1 + 1e-12), np.zeros((3, 3)), np.array([0.0, 0.5, 1.0]))
+    assert (info.value.index, info.value.leg, info.value.time) == (1, 3, 0.5)
+    a = PAPER.a
+    at_acc = np.zeros((3, 3))
+    at_acc[2, 0] = limits.MAX_ELBOW_ACCELERATION / a
+    kinematics.check_elbows(PAPER, np.zeros((3, 3)), at_acc)
+    with pytest.raises(UnreachableError, match=r"leg 1 .* its elbow accelerating at .* m/s² \(more than 1e\+06 m/s²\)"):
+        kinematics.check_elbows(PAPER, np.zeros((3, 3)), at_acc * (1 + 1e-12))
+    # centripetal alone: a dtheta² over the bound while a dtheta stays below its own
+    spin = np.full((1, 3), math.sqrt(1.01 * limits.MAX_ELBOW_ACCELERATION / a))
+    assert (a * spin < limits.MAX_ELBOW_SPEED).all()
+    with pytest.raises(UnreachableError, match="accelerating"):
+        kinematics.check_elbows(PAPER, spin, np.zeros((1, 3)))
+    kinematics.check_elbows(PAPER, np.full((1, 3), np.nan), np.full((1, 3), np.nan))
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_a_pose_too_near_a_singular_leg_is_refused_by_every_model_alike(engine):
+    """At a reachable pose within about 1e-8 of a singular leg, a motion of 0.37 m/s would turn motor 3 at 5.6e7
+    rad/s: every model refuses it at the same sample, leg and words (the reference wrote 7e21 N·m, the paper model
+    failed naming nothing). The same pose with a motion a billion times slower (elbow accelerations, as dtheta² over
+    the leg's transmission, 1e6 times smaller) is computed, finite."""
+    ref = reference.build(PAPER)
+    ok = one_sample((0.0, 0.0, -0.8))
+    p = np.array([ok.p[0], SINGULAR_POSE, ok.p[0]])
+    v = np.array([ok.v[0], SINGULAR_V, ok.v[0]])
+    acc = np.array([ok.a[0], SINGULAR_A, ok.a[0]])
+    tr = Trajectory(np.array([0.0, 0.001, 0.002]), p, v, acc, name="near")
+    with pytest.raises(UnreachableError) as info:
+        _engine_torques(engine, ref, tr)
+    with pytest.raises(UnreachableError) as joints:
+        kinematics.trajectory_joints(PAPER, tr)
+    assert (info.value.index, info.value.leg) == (1, 3) and str(info.value) == str(joints.value)
+    assert "leg 3 would turn its motor at -563936" in str(info.value) and "at sample 1 (t = 0.001 s)" in str(info.value)
+    slow = Trajectory(tr.t, p, v * 1e-9, acc * 1e-15, name="slow")
+    if engine.startswith("paper"):  # the pose is within round-off of leg 3's reach, where eqs. 6-14 have no solution
+        with pytest.raises(DeltarodError, match=r"cannot evaluate sample 1 \(t = 0\.001 s\): leg 3 is within round-off"):
+            _engine_torques(engine, ref, slow)
+        return
+    tau = _engine_torques(engine, ref, slow)
+    assert np.isfinite(tau).all()

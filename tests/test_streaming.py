@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import re
 import subprocess
 import sys
 import textwrap
@@ -30,6 +31,7 @@ from deltarod.core.errors import DeltarodError, InputFileError, UnreachableError
 from deltarod.core.trajectories import Trajectory
 from deltarod.models import reference
 from deltarod.reporting import measured_report
+from poses import SINGULAR_A, SINGULAR_POSE, SINGULAR_V
 
 ROOT = Path(__file__).resolve().parents[1]
 ROWS = 1000  # rows per chunk in these tests: a 6 s trajectory at 1 kHz is seven chunks
@@ -241,8 +243,29 @@ def test_a_model_error_in_a_later_chunk_names_the_whole_file_sample(tmp_path, tr
     fast = tmp_path / "fast.csv"
     files.write_csv(fast, files.TRAJECTORY_COLUMNS, np.column_stack([c[n] for n in files.TRAJECTORY_COLUMNS]))
     for model in ("reference", "paper"):
-        with pytest.raises(DeltarodError, match=r"platform speed 150 m/s at sample 3456 \(t = 3\.456 s\)"):
+        with pytest.raises(
+            DeltarodError, match=rf"^{re.escape(str(fast))} line 3458: .*platform speed 150 m/s at sample 3456 \(t = 3\.456 s\)"
+        ):
             streaming.write_torques(model, preset("paper"), streaming.trajectory_file(fast, rows=ROWS), tmp_path / "t.csv")
+
+
+def test_a_refusal_in_a_later_chunk_names_the_file_line_after_comment_lines(tmp_path, traj_file):
+    """Comment and blank lines move the file's lines away from the samples: the line named is the file's own (here
+    a pose too near a singular leg for its motion, refused by the joint motion of every model)."""
+    c = files.read_csv(traj_file, files.TRAJECTORY_COLUMNS)
+    n = 2 * ROWS + 17
+    c["x"][n], c["y"][n], c["z"][n] = SINGULAR_POSE
+    c["vx"][n], c["vy"][n], c["vz"][n] = SINGULAR_V
+    c["ax"][n], c["ay"][n], c["az"][n] = SINGULAR_A
+    rows = [",".join(repr(float(c[k][i])) for k in files.TRAJECTORY_COLUMNS) for i in range(len(c["t"]))]
+    text = ",".join(files.TRAJECTORY_COLUMNS) + "\n# a comment\n\n" + "\n".join(rows) + "\n"
+    path = tmp_path / "near.csv"
+    path.write_text(text)
+    for model in ("reference", "paper"):
+        with pytest.raises(UnreachableError, match=rf"^{re.escape(str(path))} line {n + 4}: leg 3 would turn its motor") as info:
+            streaming.write_torques(model, preset("paper"), streaming.trajectory_file(path, rows=ROWS), tmp_path / "t.csv")
+        assert info.value.index == n and info.value.leg == 3
+        assert not (tmp_path / "t.csv").exists()
 
 
 def test_time_steps_across_chunk_boundaries_are_checked(tmp_path, traj_file):

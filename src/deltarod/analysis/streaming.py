@@ -42,6 +42,18 @@ class Piece:
     traj: Trajectory
     keep: slice
     first: int
+    where: str = ""
+    lines: np.ndarray | None = None
+
+    def error(self, exc: DeltarodError) -> DeltarodError:
+        """``exc``, met on this piece, with its sample counted in the whole motion and (read from a file) prefixed with
+        the file's line (``where``: e.g. ``PATH line``) when it names a sample."""
+        e = shifted(exc, self.first)
+        index = getattr(exc, "index", None)
+        if self.lines is None or not isinstance(index, int) or not 0 <= index < len(self.lines):
+            return e
+        e.args = (f"{self.where} {int(self.lines[index])}: {e}",)
+        return e
 
 
 @dataclass(frozen=True)
@@ -90,7 +102,7 @@ def trajectory_file(path: str | Path, params: Params | None = None, rows: int = 
                     raise UnreachableError(
                         f"{path} {reader.where} {int(lines[exc.index])}: {e}", e.index, e.time, e.leg, e.distance, e.part, e.why
                     ) from None
-            yield Piece(traj, slice(before, None), first)
+            yield Piece(traj, slice(before, None), first, f"{path} {reader.where}", lines)
 
     return Source(path.stem, pieces, lambda: reader.rows, True)
 
@@ -123,7 +135,7 @@ def each(source: Source, compute: Callable[[Trajectory], list[Table]], outputs: 
             try:
                 tables = compute(pc.traj)
             except DeltarodError as exc:
-                raise shifted(exc, pc.first) from None
+                raise pc.error(exc) from None
             if not writers:  # opened on the first chunk, with the headers it gives
                 writers = [stack.enter_context(stream.writer(path, header)) for path, (header, _) in zip(outputs, tables)]
             for w, (_, table) in zip(writers, tables):

@@ -96,6 +96,16 @@ class NonFiniteError(DeltarodError):
         self.time = time
 
 
+class MotionError(DeltarodError):
+    """A motion deltarod does not compute with (time stamps, speeds or accelerations beyond the bounds of
+    :mod:`deltarod.core.limits`): ``index`` and ``time`` (s, or None) of the first bad sample."""
+
+    def __init__(self, message: str, index: int, time: float | None = None):
+        super().__init__(message)
+        self.index = index
+        self.time = time
+
+
 class SizeError(DeltarodError):
     """A request that would need more than its budget: ``needed`` and ``limit`` in the request's own unit
     (samples, frames, cases); ``parameter`` names the library argument that raises the limit."""

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from .errors import DeltarodError, SizeError, UnreachableError, number, shown
+from .errors import DeltarodError, MotionError, SizeError, UnreachableError, number, shown
 
 # ------------------------------------------------------------------------------------------ parameters
 #: Lengths (R, r, a, b, h, l1, l2), m: from a micrometre (below it a rigid-body model means nothing) to 100 m
@@ -35,6 +35,12 @@ MIN_LEG_SEPARATION_DEG = 1.0
 MAX_SPEED = 100.0
 #: Platform acceleration, m/s²: 1e5 (10 000 g), some 500 times the fastest Delta robots (about 150 m/s²).
 MAX_ACCELERATION = 1e5
+#: The elbows (the upper arms' tips), m/s and m/s²: ten times the platform's bounds. Away from a singular leg an elbow
+#: moves at about the platform's speed (the legs' transmission is of order 1); near one (the upper arm in line with its
+#: bars) a motion within the platform's bounds turns the motor without bound, and its torques (as dtheta²) mean
+#: nothing: such a pose is refused for that motion (:func:`deltarod.robots.delta_rod.kinematics.check_elbows`).
+MAX_ELBOW_SPEED = 10 * MAX_SPEED
+MAX_ELBOW_ACCELERATION = 10 * MAX_ACCELERATION
 #: Time stamps, s: within ±1e10 s (317 years; Unix-epoch stamps in s are about 1.7e9).
 MAX_TIME = 1e10
 #: Shortest time step, s: a nanosecond (no servo samples at a GHz; below it differences lose their digits).
@@ -128,7 +134,7 @@ def check_motion(traj) -> None:
     bad_t = time_problem(t)
     if bad_t is not None:
         i, why = bad_t
-        raise DeltarodError(f"trajectory {name!r}: at sample {i}, {why}: not a time deltarod computes with")
+        raise MotionError(f"trajectory {name!r}: at sample {i}, {why}: not a time deltarod computes with", i, None)
     for what, arr, limit, unit in (("speed", traj.v, MAX_SPEED, "m/s"), ("acceleration", traj.a, MAX_ACCELERATION, "m/s²")):
         with np.errstate(over="ignore", invalid="ignore"):  # a huge or non-finite value fails the test: measured below
             if np.all(np.einsum("ij,ij->i", arr, arr) <= limit * limit):
@@ -137,9 +143,11 @@ def check_motion(traj) -> None:
         bad = ~(size <= limit)
         if bad.any():
             i = _first(bad)
-            raise DeltarodError(
+            raise MotionError(
                 f"trajectory {name!r}: platform {what} {float(size[i]):.6g} {unit} at sample {i} (t = {number(t[i])} s) "
-                f"is more than {number(limit)} {unit}, beyond what any motor drives (docs/robustness.md)"
+                f"is more than {number(limit)} {unit}, beyond what any motor drives (docs/robustness.md)",
+                i,
+                float(t[i]),
             )
     above = ~(traj.p[:, 2] < 0)
     if above.any():

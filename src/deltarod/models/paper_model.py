@@ -354,6 +354,23 @@ def _explain(params: Params, traj: Trajectory) -> None:
             n,
             float(traj.t[n]),
         )
+    # the closed form met a sample at round-off from a leg's reach or singular pose, which the careful kinematics
+    # takes: found sample by sample (an error path; the reference computes such a sample)
+    kc = kinematics.leg_constants(params)
+    for n, (x, y, z, vx, vy, vz, ax, ay, az) in enumerate(np.column_stack(_columns(traj)).tolist()):
+        pp, pv, pa, vv = x * x + y * y + z * z, x * vx + y * vy + z * vz, x * ax + y * ay + z * az, vx * vx + vy * vy + vz * vz
+        for i in range(3):
+            try:
+                kinematics.leg_motion(kc, kinematics.SCALAR, i, x, y, z, vx, vy, vz, ax, ay, az, pp, pv, pa, vv)
+            except (kinematics.NoSolution, ValueError, ZeroDivisionError):
+                raise ModelError(
+                    f"the paper model cannot evaluate sample {n} (t = {traj.t[n]:.6g} s): leg {i + 1} is within round-off "
+                    "of the edge of its reach or of its singular pose, where the paper's closed form (eqs. 6-14) has no "
+                    "solution (the reference computes it)",
+                    "paper",
+                    n,
+                    float(traj.t[n]),
+                ) from None
     raise ModelError("the paper model cannot evaluate this trajectory", "paper")  # pragma: no cover
 
 

@@ -20,7 +20,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ...core import limits
-from ...core.errors import DeltarodError, UnreachableError, require_finite
+from ...core.errors import DeltarodError, UnreachableError, number, require_finite, shown
 from ...core.params import Params
 
 EZ = np.array([0.0, 0.0, 1.0])
@@ -185,7 +185,44 @@ def joint_motion(params: Params, p: np.ndarray, v: np.ndarray, a: np.ndarray, t:
     ddtheta = (
         np.einsum("nik,nik->ni", w, w) + np.einsum("nik,nk->ni", g.s, a) - np.einsum("nik,nik->ni", g.s, g.ddB) * dtheta**2
     ) / g.st
+    check_elbows(params, dtheta, ddtheta, t)
     return JointMotion(theta, dtheta, ddtheta, J, g)
+
+
+def _elbows_too_fast(a: float, dth, ddth, xp) -> bool:
+    """Whether an elbow (the upper arm's tip, ``a`` m from its motor) moves faster than
+    :data:`~deltarod.core.limits.MAX_ELBOW_SPEED` or accelerates (tangentially ``a ddtheta``, towards the motor
+    ``a dtheta²``) beyond :data:`~deltarod.core.limits.MAX_ELBOW_ACCELERATION` at some sample (NaN does not: it is an
+    error of its own)."""
+    return xp.any((a * abs(dth) > limits.MAX_ELBOW_SPEED) | (a * a * (ddth * ddth + dth * dth * dth * dth) > _MAX_ACC2))
+
+
+_MAX_ACC2 = limits.MAX_ELBOW_ACCELERATION**2
+
+
+def check_elbows(params: Params, dtheta: np.ndarray, ddtheta: np.ndarray, t: np.ndarray | None = None) -> None:
+    """Refuse a motion that drives an elbow beyond :data:`~deltarod.core.limits.MAX_ELBOW_SPEED` or
+    :data:`~deltarod.core.limits.MAX_ELBOW_ACCELERATION`, naming the first sample and leg: near a singular leg (its
+    upper arm nearly in line with its bars) a platform moving within its bounds turns the motor without bound
+    (``dtheta = s·v / (s·dB/dtheta)``), and the torques (as dtheta²) mean nothing. ``dtheta``, ``ddtheta`` (N, 3)."""
+    a = params.a
+    speed = a * np.abs(dtheta)
+    acc = a * np.sqrt(ddtheta * ddtheta + dtheta**4)
+    bad = (speed > limits.MAX_ELBOW_SPEED) | (acc > limits.MAX_ELBOW_ACCELERATION)
+    if not bad.any():
+        return
+    n, leg = (int(x) for x in np.argwhere(bad)[0])
+    vmax, amax = number(limits.MAX_ELBOW_SPEED), number(limits.MAX_ELBOW_ACCELERATION)
+    what = (
+        f"its elbow moving at {shown(float(speed[n, leg]))} m/s (more than {vmax} m/s)"
+        if speed[n, leg] > limits.MAX_ELBOW_SPEED
+        else f"its elbow accelerating at {shown(float(acc[n, leg]))} m/s² (more than {amax} m/s²)"
+    )
+    why = (
+        f"leg {leg + 1} would turn its motor at {shown(float(dtheta[n, leg]))} rad/s, {what}, ten times the platform's "
+        "bounds: the pose is too near the leg's singular pose (upper arm in line with its bars) for this motion"
+    )
+    raise UnreachableError(f"{why} at sample {n}{_where(t, n)}", n, None if t is None else float(t[n]), leg + 1, why=why)
 
 
 def platform_motion(
@@ -229,6 +266,10 @@ class _ScalarMath:
     def all(c) -> bool:
         return bool(c)
 
+    @staticmethod
+    def any(c) -> bool:
+        return bool(c)
+
 
 class _ArrayMath:
     """Array namespace: N samples as (N,) numpy arrays."""
@@ -239,6 +280,10 @@ class _ArrayMath:
     def all(c) -> bool:
         return bool(np.all(c))
 
+    @staticmethod
+    def any(c) -> bool:
+        return bool(np.any(c))
+
 
 #: The math of :func:`leg_motion` on Python floats (one sample).
 SCALAR = _ScalarMath
@@ -248,7 +293,8 @@ ARRAY = _ArrayMath
 
 class NoSolution(Exception):
     """Raised by :func:`leg_motion` where a sample is out of the leg's reach or the leg is singular; it carries
-    nothing: the caller words the error with :func:`trajectory_joints` (sample, time, leg, how far)."""
+    nothing: the caller words the error with :func:`trajectory_joints` (sample, time, leg, how far). Also raised where
+    an elbow would move beyond the bounds of any motion (:func:`check_elbows`)."""
 
 
 @dataclass(frozen=True)
@@ -327,6 +373,8 @@ def leg_motion(k: LegConstants, xp, i: int | None, x, y, z, vx, vy, vz, ax, ay, 
     w2 = vv - 2.0 * dth * dBv + k.a2 * dth * dth  # |ds/dt|^2
     sddB = -a * (c * pu - sn * z - a)
     ddth = (w2 + pa + kk * ua + a * sn * az - sddB * dth * dth) / st
+    if _elbows_too_fast(a, dth, ddth, xp):
+        raise NoSolution
     return LegMotion(th, c, sn, st, dth, ddth, (x + kk * ux, y + kk * uy, z + a * sn), kk, uv, ua)
 
 
