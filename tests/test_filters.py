@@ -83,3 +83,62 @@ def test_quantised_encoders_are_the_butterworth_filter_of_the_rounded_angles():
         assert np.array_equal(g, w)
     with pytest.raises(DeltarodError, match=r"^quantization: cutoff must be between 0 and the Nyquist"):
         I.quantize(tr.t, th, counts, 1e6)
+
+
+# ------------------------------------------------------------------------------------------ the sampling of time stamps
+#: Time offsets (0 to 2e9 s: Unix-epoch stamps are about 1.7e9 s) and rates (100 Hz to 10 kHz) of the sampling's
+#: properties. At 2e9 s a double is resolved to u = 2.4e-7 s (np.spacing), 0.24 % of a 10 kHz step.
+OFFSETS = st.floats(0.0, 2e9)
+RATES = st.floats(100.0, 1e4)
+
+
+@given(offset=OFFSETS, rate=RATES, n=st.integers(3, 3000))
+def test_a_time_offset_changes_neither_the_uniformity_nor_the_step(offset, rate, n):
+    """A grid ``offset + i / rate`` is uniform at any offset, as it is from 0, and its step is the one from 0 to
+    within the stamps' resolution over the span: each stamp is the double nearest its time (within u/2, u =
+    np.spacing of the last), so the span is within u and the step, span/(n - 1), within u/(n - 1); 1e-14 of the step
+    more for the mean's round-off (its sum of exact differences errs by about log2(n) eps of the span)."""
+    t0 = np.arange(n) / rate
+    t = offset + t0
+    a, b = filters.sampling(t0), filters.sampling(t)
+    assert a.uniform and b.uniform
+    u = float(np.spacing(t[-1]))
+    assert abs(b.step - a.step) <= u / (n - 1) + 1e-14 * a.step
+    assert abs(a.step * rate - 1) < 1e-12
+    # the steps the stamps show do jitter at a large offset (by up to 2u): the decision is not a test of equal steps
+    assert b.largest - b.smallest <= 2 * u + 1e-15 * a.step
+
+
+@given(
+    offset=OFFSETS,
+    rate=RATES,
+    n=st.integers(20, 3000),
+    where=st.floats(0.05, 0.95),
+    how=st.sampled_from(["a missing sample", "one stamp 2 % of a step late"]),
+)
+def test_a_truly_non_uniform_grid_is_non_uniform_at_any_offset(offset, rate, n, where, how):
+    """A missing sample (one step twice as long) or one stamp late by 2 % of a step is non-uniform at any offset, as
+    from 0: the stamps' allowance, 4u, is at most 0.95 % of a step here (u <= 2.4e-7 s, steps >= 1e-4 s), and the late
+    stamp makes two steps differ by 4 % of one, less 2u <= 0.5 % for the stamps' rounding. The step is then the
+    median, the same to within u (one step's rounding)."""
+    t0 = np.arange(n) / rate
+    i = min(max(1, int(where * n)), n - 2)
+    t0 = np.delete(t0, i) if how == "a missing sample" else t0 + np.where(np.arange(n) == i, 0.02 / rate, 0.0)
+    t = offset + t0
+    a, b = filters.sampling(t0), filters.sampling(t)
+    assert not a.uniform and not b.uniform, how
+    assert abs(b.step - a.step) <= float(np.spacing(t[-1])) + 1e-15 * a.step
+
+
+def test_the_stamps_allowance_is_their_resolution_and_no_more():
+    """At 1.7e9 s a 1 kHz grid's steps read 0.99993 or 1.00017 ms (2.4e-7 s apart): uniform, at its mean step, while
+    the same jitter from 0 (steps 1e-3 and 1e-3 + 2.4e-7 s, 2.4e-4 of a step) is more than 1e-6 of the step plus the
+    stamps' 4 units (4.4e-16 s near 0.1 s): non-uniform there, as before."""
+    t = 1.7e9 + np.arange(601) / 1000.0
+    s = filters.sampling(t)
+    assert s.uniform and s.smallest < 0.99994e-3 and s.largest > 1.00016e-3
+    assert abs(s.step - 1e-3) <= np.spacing(t[-1]) / 0.6 * 1e-3 and s.rate_hz == pytest.approx(1000, rel=1e-6)
+    jittered = np.arange(601) / 1000.0 + np.where(np.arange(601) % 2 == 1, 2.4e-7, 0.0)
+    assert not filters.sampling(jittered).uniform
+    one = filters.sampling(np.array([5.0]))
+    assert one.uniform and math.isnan(one.step)

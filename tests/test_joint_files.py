@@ -141,6 +141,25 @@ def test_the_differentiator_smears_only_near_the_joints_of_moves(tmp_path):
     assert 1e-3 * apeak < err <= JOINT_ACC_RTOL * apeak  # the smear is there (the test would see a change), and bounded
 
 
+def test_a_positions_only_file_stamped_in_unix_time_is_differentiated_as_from_0(tmp_path):
+    """A file of positions only stamped from 1.7e9 s: its steps read 0.99993 or 1.00017 ms (a double resolves 1.7e9 s
+    to u = 2.4e-7 s), uniform to within the stamps' resolution, so it is accepted (it was refused as unevenly spaced)
+    and differentiated at its mean step, within u / 0.3 s = 8e-7 (delta) of the step from 0 (the span is within u):
+    the rates change by delta and the accelerations by 2 delta relative, 1e-12 more for round-off."""
+    m = _motion()
+    cols = files.joint_trajectory_columns(m.joints, rates=False)
+    paths = {name: tmp_path / f"{name}.csv" for name in ("from0", "epoch")}
+    files.write_csv(paths["from0"], cols, np.column_stack([m.t, m.q]))
+    files.write_csv(paths["epoch"], cols, np.column_stack([m.t + 1.7e9, m.q]))
+    a, b = (joint_motion.from_file(paths[n], m.joints) for n in ("from0", "epoch"))
+    steps = np.diff(b.t)
+    assert steps.min() < 0.99994e-3 < 1.00016e-3 < steps.max()  # what the stamps show
+    delta = float(np.spacing(b.t[-1])) / (a.t[-1] - a.t[0])
+    assert np.array_equal(a.q, b.q)
+    assert np.abs(a.v - b.v).max() <= (delta + 1e-12) * np.abs(a.v).max()
+    assert np.abs(a.a - b.a).max() <= (2 * delta + 1e-12) * np.abs(a.a).max()
+
+
 @pytest.mark.parametrize("rates", [True, False])
 def test_a_sample_a_robot_cannot_follow_is_named_by_its_file_line(tmp_path, rates):
     """A motion read from a file keeps each sample's line (after comment and blank lines too): the refusal of a

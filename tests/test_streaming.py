@@ -33,6 +33,7 @@ from deltarod.reporting import measured_report
 
 ROOT = Path(__file__).resolve().parents[1]
 ROWS = 1000  # rows per chunk in these tests: a 6 s trajectory at 1 kHz is seven chunks
+LOG_COLUMNS = ("t", "theta1", "theta2", "theta3", "tau1", "tau2", "tau3")
 
 
 def long_gate(seconds: float) -> Trajectory:
@@ -210,6 +211,39 @@ def test_the_cli_streams_a_file_and_reads_parquet(tmp_path, traj_file):
     assert np.array_equal(np.column_stack([got[f"tau{i}"] for i in (1, 2, 3)]), tau)
 
 
+#: A Unix-epoch time stamp, s (resolved by a double to 2.4e-7 s: the steps of a 1 kHz file read 0.99993 or 1.00017 ms).
+EPOCH = 1.7e9
+
+
+def _shifted(path: Path, out: Path, columns, offset: float = EPOCH) -> Path:
+    """The CSV at ``path`` with ``offset`` s added to its time column (17 digits, as deltarod writes)."""
+    c = files.read_csv(path, columns)
+    c["t"] = c["t"] + offset
+    files.write_csv(out, list(columns), np.column_stack([c[n] for n in columns]))
+    return out
+
+
+def test_torques_of_a_trajectory_stamped_in_unix_time_are_those_from_0(tmp_path, traj_file):
+    """The torques along the 6 s file stamped from 1.7e9 s, in chunks of 1000 rows: the trajectory gives its own v and
+    a, so time enters only through the checks (strictly increasing, steps of at least 1 ns, across chunk boundaries
+    too), which pass; every model's torques are the file's from 0 bit for bit, at the file's own time stamps; and
+    `deltarod torques --trajectory` takes the file."""
+    prm, epoch = preset("paper"), _shifted(traj_file, tmp_path / "epoch.csv", files.TRAJECTORY_COLUMNS)
+    for model in ("reference", "paper", "traditional"):
+        got = {}
+        for name, src in (("from0", traj_file), ("epoch", epoch)):
+            out = tmp_path / f"{name}-{model}.csv"
+            streaming.write_torques(model, prm, streaming.trajectory_file(src, prm, rows=ROWS), out)
+            got[name] = files.read_csv(out, files.TORQUE_COLUMNS)
+        assert np.array_equal(got["epoch"]["t"], files.read_csv(epoch, ["t"])["t"])
+        for i in (1, 2, 3):
+            assert np.array_equal(got["epoch"][f"tau{i}"], got["from0"][f"tau{i}"]), (model, i)
+    r = CliRunner().invoke(main, ["torques", "--trajectory", str(epoch), "--out", str(tmp_path / "cli.csv")])
+    assert r.exit_code == 0, r.output
+    cli, lib = (files.read_csv(tmp_path / f, files.TORQUE_COLUMNS) for f in ("cli.csv", "epoch-reference.csv"))
+    assert all(np.array_equal(cli[k], lib[k]) for k in files.TORQUE_COLUMNS)
+
+
 def _with_unreachable(path: Path, tmp: Path, k: int) -> Path:
     c = files.read_csv(path, files.TRAJECTORY_COLUMNS)
     c["x"][k] = 0.9  # far out of every leg's reach
@@ -359,6 +393,24 @@ def test_a_log_validated_in_chunks_gives_the_whole_log_report(tmp_path, joint_lo
     for lab, (f, P) in r.spectra.items():
         f2, P2 = c.spectra[lab]
         assert np.array_equal(f, f2) and np.abs(P - P2).max() <= 1e-12 * np.abs(P).max(), lab
+
+
+def test_a_log_stamped_in_unix_time_is_still_validated_in_chunks(tmp_path, joint_logs):
+    """The 1.2 s log stamped from 1.7e9 s (its steps read 0.99993 or 1.00017 ms): uniform to within its stamps'
+    resolution, so it is validated in chunks of 60 samples (not refused as needing resampling, which is read whole),
+    with every metric of the whole log's run to 1e-12, the sampling uniform and not resampled. Identification from it
+    in chunks of 80 is the whole log's too."""
+    prm, log = preset("paper"), _shifted(joint_logs[0], tmp_path / "epoch.csv", LOG_COLUMNS)
+    scan = MS.scan(MS.LogFile(log))
+    assert scan.uniform and scan.sampling.smallest < 0.99994e-3 < 1.00016e-3 < scan.sampling.largest
+    whole = M.run(prm, "paper", logs.read_log(log), command="c", mujoco=False)
+    with contextlib.ExitStack() as stack:
+        sink = lambda name, header: stack.enter_context(stream.writer(tmp_path / name, header))  # noqa: E731
+        c = MS.run(prm, "paper", log, sink, command="c", mujoco=False, rows=60)
+    assert _differences(json.loads(json.dumps(whole.metrics)), json.loads(json.dumps(c.metrics))) == []
+    assert c.metrics["sampling"]["uniform"] and not c.metrics["sampling"]["resampled"]
+    a = I.identify(I.read_measurement(log, prm), prm)
+    _same_identification(a, IC.identify(IC.source(log, prm, 0.025, 5, False, None, rows=80), prm))
 
 
 def test_validate_measured_streams_a_parquet_log(tmp_path, joint_logs):

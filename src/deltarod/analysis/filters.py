@@ -7,6 +7,13 @@ differentiation of samples (N, k) on a uniform grid of times ``t`` (N,) s, and t
   a Butterworth low-pass of order ``order`` at ``cutoff_hz`` run forward and backward, then second-order central
   differences.
 
+:func:`sampling` decides whether time stamps are such a grid, and its step, for every reader of measured times (joint
+logs, whole or in chunks, and joint trajectory files of positions only): the steps may differ by 1e-6 of their mean
+plus the resolution of the time stamps themselves, a few units in the last place of the largest ``|t|``
+(``np.spacing``: 2.4e-7 s at a Unix-epoch time of 1.7e9 s, where a 1 kHz log's steps read 0.99993 or 1.00017 ms).
+A uniform grid's step is the mean of its steps, ``(t[-1] - t[0]) / (N - 1)`` to round-off, so that a time offset
+changes it by at most ``spacing(|t|) / (t[-1] - t[0])`` relative (4e-7 on a 0.6 s log at 1.7e9 s).
+
 :func:`joint_motion` is the measurement pipeline's middle step: the angles as measured (the platform's pose is
 computed from them), their rates and accelerations from the filter; the platform motion then follows by
 :func:`deltarod.robots.delta_rod.kinematics.platform_motion`.
@@ -32,6 +39,51 @@ class Filter(Protocol):
     derivative (per s) and its second (per s²), for samples ``x`` (N, k) at uniformly spaced times ``t`` (N,) s."""
 
     def apply(self, t: np.ndarray, x: np.ndarray) -> Triple: ...
+
+
+#: Steps of a uniform grid may differ by this share of their mean (a grid written at 17 digits passes; a missing
+#: sample or a jittered clock does not) ...
+STEP_RTOL = 1e-6
+#: ... plus this many units in the last place of the largest ``|t|``: each time stamp is the double nearest its
+#: time, within half a unit, so a step is within one unit of its true value and two steps within two; four allow a
+#: logger that rounds twice (its own sum, then the stamp). Four units of 2e9 s are 9.5e-7 s, 0.95 % of a 10 kHz
+#: step; a missing sample (a step twice as long) is seen as long as a unit is below a sixth of the step.
+STAMP_ULPS = 4
+
+
+@dataclass(frozen=True)
+class Sampling:
+    """How time stamps ``t`` (N,) s are sampled: ``uniform`` (their steps' spread within ``tolerance`` s), the
+    ``step`` s a filter runs at (a uniform grid's mean step; else the median step, the grid it is resampled onto), and
+    the steps' ``median``, ``smallest`` and ``largest`` s (NaN without a step)."""
+
+    uniform: bool
+    step: float
+    median: float
+    smallest: float
+    largest: float
+    tolerance: float
+
+    @property
+    def rate_hz(self) -> float:
+        return 1.0 / self.step
+
+
+def sampling(t: np.ndarray) -> Sampling:
+    """The :class:`Sampling` of strictly increasing time stamps ``t`` (N,) s: uniform when the spread of the steps
+    is at most :data:`STEP_RTOL` of their mean plus :data:`STAMP_ULPS` units in the last place of the largest
+    ``|t|``: the steps are then equal to within what the stamps resolve, and a time offset changes neither the
+    decision nor (beyond that resolution) the step."""
+    t = np.asarray(t, dtype=float)
+    if t.size < 2:
+        nan = float("nan")
+        return Sampling(True, nan, nan, nan, nan, 0.0)
+    dt = np.diff(t)
+    mean, median = float(np.mean(dt)), float(np.median(dt))
+    ulp = float(np.spacing(max(abs(float(t[0])), abs(float(t[-1])))))
+    tol = STEP_RTOL * mean + STAMP_ULPS * ulp
+    uniform = bool(np.ptp(dt) <= tol)
+    return Sampling(uniform, mean if uniform else median, median, float(dt.min()), float(dt.max()), tol)
 
 
 def window_samples(dt: float, window: float = 0.025, order: int = 5) -> int:

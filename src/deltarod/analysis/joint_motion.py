@@ -23,28 +23,27 @@ from ..core import files
 from ..core.errors import DeltarodError, InputFileError, shown
 from ..core.joint_trajectories import JointTrajectory, quintic_moves
 from ..models.generic import Robot
-from .filters import Filter, SavitzkyGolay, joint_motion
+from .filters import Filter, SavitzkyGolay, joint_motion, sampling
 
 #: The differentiator of a file with positions only: Savitzky-Golay, order 5, 0.025 s (see the module's docstring).
 DIFFERENTIATOR = SavitzkyGolay(window_s=0.025, order=5)
-#: How far the time steps of a positions-only file may differ from their median (relative): the filter assumes a
-#: uniform grid (1e-6: a grid written at 17 digits, or in ms at 6 decimals, passes; a missing sample does not).
-UNIFORM_RTOL = 1e-6
 
 
 def from_file(path: str | Path, joints: tuple[str, ...], filt: Filter = DIFFERENTIATOR) -> JointTrajectory:
     """The motion of the actuated ``joints`` (the robot's, in its order) in the joint trajectory CSV ``path``:
     as given when the file has ``v_`` and ``a_`` columns; with only ``q_`` columns, the rates and accelerations
-    from ``filt`` (default :data:`DIFFERENTIATOR`), which needs uniformly spaced times and enough samples for its
-    window (one-line errors naming the file and the sample otherwise)."""
+    from ``filt`` (default :data:`DIFFERENTIATOR`), which needs uniformly spaced times (to within the resolution of
+    the time stamps, :func:`deltarod.analysis.filters.sampling`) and enough samples for its window (one-line errors
+    naming the file and the sample otherwise)."""
     cols = files.read_joint_trajectory(path, joints)
     if cols.v is not None:
         return cols.trajectory()
     t = cols.t
-    if len(t) > 2:
-        dt = np.diff(t)
-        step = float(np.median(dt))
-        bad = np.flatnonzero(np.abs(dt - step) > UNIFORM_RTOL * step)
+    s = sampling(t)
+    if len(t) > 2 and not s.uniform:
+        dt, step = np.diff(t), s.median
+        # the steps' spread is above the tolerance, so some step is more than half of it from the median
+        bad = np.flatnonzero(np.abs(dt - step) > s.tolerance / 2)
         if bad.size:
             k = int(bad[0]) + 1
             line = "" if cols.lines is None else f" line {int(cols.lines[k])}"

@@ -4,7 +4,8 @@ joints (zero-phase smoothing and differentiation), and synthetic logs for tests 
 Log format (CSV, one header line, columns found by name):
   ``t`` (s), ``theta1..3`` (rad), optionally ``dtheta1..3`` (rad/s), ``tau1..3`` (N·m) or ``current1..3`` (A,
   with a torque constant per motor). A unit may follow a name in brackets: ``theta1[deg]``, ``dtheta1[deg/s]``,
-  ``t[ms]``; ``--deg`` reads unbracketed angles and rates in degrees. Sampling may be non-uniform (reported).
+  ``t[ms]``; ``--deg`` reads unbracketed angles and rates in degrees. Sampling may be non-uniform (reported;
+  uniform means to within the resolution of the time stamps, :func:`deltarod.analysis.filters.sampling`).
 
 Smoothing and differentiation (the default, chosen for servo logs; :mod:`deltarod.analysis.filters` has the filters): a
 Savitzky-Golay filter of polynomial order
@@ -99,13 +100,17 @@ class JointLog:
         return None if self.lines is None else int(self.lines[i])
 
     @property
+    def sampling(self) -> filters.Sampling:
+        """Whether the log is uniform, and its step (:func:`deltarod.analysis.filters.sampling`)."""
+        return filters.sampling(self.t)
+
+    @property
     def uniform(self) -> bool:
-        dt = np.diff(self.t)
-        return bool(dt.size == 0 or np.ptp(dt) <= 1e-6 * dt.mean())
+        return self.sampling.uniform
 
     @property
     def rate_hz(self) -> float:
-        return float(1.0 / np.median(np.diff(self.t)))
+        return self.sampling.rate_hz
 
 
 @dataclass(frozen=True)
@@ -305,9 +310,10 @@ def recover(params: Params, log: JointLog, filt: filters.Filter = filters.Savitz
     evaluated on it)."""
     check_reach(params, log)
     t, theta, tau = log.t, log.theta, log.tau
-    resampled = not log.uniform
+    s = log.sampling
+    resampled = not s.uniform
     if resampled:
-        dt = float(np.median(np.diff(t)))
+        dt = s.step  # the median step
         grid = t[0] + dt * np.arange(int(math.floor((t[-1] - t[0]) / dt)) + 1)
         theta = CubicSpline(t, theta, axis=0)(grid)
         tau = None if tau is None else CubicSpline(t, tau, axis=0)(grid)

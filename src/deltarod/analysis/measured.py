@@ -136,10 +136,7 @@ def sampling_info(
     samples: int,
     start: float,
     end: float,
-    step_median: float,
-    step_min: float,
-    step_max: float,
-    uniform: bool,
+    steps: filters.Sampling,
     resampled: bool,
     dt: float,
     grid: int,
@@ -148,17 +145,17 @@ def sampling_info(
     evaluated_end: float,
     k: int,
 ) -> dict:
-    """The metrics' ``sampling``: the log's samples, span and steps (s), the grid it was evaluated on, the samples
-    evaluated and the ``k`` trimmed at each end."""
+    """The metrics' ``sampling``: the log's samples, span and ``steps`` (s; its rate is a uniform log's mean step's,
+    else the median's), the grid it was evaluated on, the samples evaluated and the ``k`` trimmed at each end."""
     return {
         "samples_in_log": int(samples),
         "log_start_s": start,
         "log_end_s": end,
-        "rate_hz": float(1.0 / step_median),
-        "step_median_s": step_median,
-        "step_min_s": step_min,
-        "step_max_s": step_max,
-        "uniform": bool(uniform),
+        "rate_hz": float(steps.rate_hz),
+        "step_median_s": steps.median,
+        "step_min_s": steps.smallest,
+        "step_max_s": steps.largest,
+        "uniform": bool(steps.uniform),
         "resampled": bool(resampled),
         "resampling": (
             "cubic-spline interpolation of the angles and torques onto a uniform grid at the median step"
@@ -210,8 +207,8 @@ def prepare(params: Params, log: logs.JointLog, window: float = DEFAULT_WINDOW, 
         )
     if log.t.shape[0] < 3:
         raise DeltarodError(f"{log.source}: {log.t.shape[0]} samples: too short a log to validate")
-    steps = np.diff(log.t)
-    dt0 = float(np.median(steps))
+    steps = log.sampling
+    dt0 = steps.step
     sg = filters.SavitzkyGolay(window, order)
     n = sg.samples(dt0)
     if log.t.shape[0] < 2 * n:
@@ -228,8 +225,8 @@ def prepare(params: Params, log: logs.JointLog, window: float = DEFAULT_WINDOW, 
     smooth = sg.apply(t, full.theta)[0]
     resid = (full.theta - smooth)[k : len(t) - k]
     sampling = sampling_info(
-        log.t.shape[0], float(log.t[0]), float(log.t[-1]), dt0, float(steps.min()), float(steps.max()), log.uniform,
-        full.resampled, dt, len(t), len(rec.traj), float(rec.traj.t[0]), float(rec.traj.t[-1]), k,
+        log.t.shape[0], float(log.t[0]), float(log.t[-1]), steps, full.resampled, dt, len(t), len(rec.traj),
+        float(rec.traj.t[0]), float(rec.traj.t[-1]), k,
     )  # fmt: skip
     filt = filter_info(window, order, n, dt, np.std(resid, axis=0))
     return Measured(log, rec, rec.tau, sampling, filt)  # type: ignore[arg-type]

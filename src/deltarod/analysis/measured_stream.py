@@ -225,12 +225,17 @@ class LogFile:
 
 @dataclass(frozen=True)
 class Scan:
-    """Pass 0: the log's time stamps ``t`` (N,) and file ``lines``, whether it is uniform, and whether it has torques."""
+    """Pass 0: the log's time stamps ``t`` (N,) and file ``lines``, their ``sampling`` (uniform or not, the step), and
+    whether the log has torques."""
 
     t: np.ndarray
     lines: np.ndarray
-    uniform: bool
+    sampling: filters.Sampling
     has_tau: bool
+
+    @property
+    def uniform(self) -> bool:
+        return self.sampling.uniform
 
 
 def scan(log: LogFile, gap_factor: float = 5.0) -> Scan:
@@ -260,9 +265,7 @@ def scan(log: LogFile, gap_factor: float = 5.0) -> Scan:
     logs.check_gaps(log.path, t, lines, gap_factor)
     if torque_error is not None:
         raise torque_error
-    dt = np.diff(t)
-    uniform = bool(dt.size == 0 or np.ptp(dt) <= 1e-6 * dt.mean())
-    return Scan(t, lines, uniform, "tau1" in log.header.has or "current1" in log.header.has)
+    return Scan(t, lines, filters.sampling(t), "tau1" in log.header.has or "current1" in log.header.has)
 
 
 def _joined_short(chunks: Iterator[Rows], n: int) -> Iterator[Rows]:
@@ -359,15 +362,13 @@ def _prepare(params: Params, log: LogFile, window: float, order: int) -> tuple[S
         )
     if N < 3:
         raise DeltarodError(f"{log.path}: {N} samples: too short a log to validate")
-    steps = np.diff(sc.t)
     sg = filters.SavitzkyGolay(window, order)
-    n = sg.samples(float(np.median(steps)))
+    dt = sc.sampling.step  # a uniform log's mean step, as the whole log's filter (SavitzkyGolay.apply) takes it
+    n = sg.samples(dt)
     if N < 2 * n:
         raise DeltarodError(
             f"{log.path}: {N} samples: a {window:g} s smoothing window takes {n} samples and the log needs at least twice as many"
         )
-    dt = float(np.mean(steps))
-    n = sg.samples(dt)
     k = (n - 1) // 2
     if log.rows < 2 * n:
         raise DeltarodError(f"chunks of {log.rows} samples are too short for a filter of {n} samples")
@@ -468,11 +469,9 @@ def _assemble(log: LogFile, sc: Scan, k: int, dt: float, filt: dict, figs: list,
     """The decimated measurement and predictions (for the figures) and the spectra."""
     t, theta, dth, ddth, tau, p, v, a = (np.concatenate([f[j] for f in figs]) for j in range(8))
     N = sc.t.shape[0]
-    steps = np.diff(sc.t)
     sampling = M.sampling_info(
-        N, float(sc.t[0]), float(sc.t[-1]), float(np.median(steps)), float(steps.min()), float(steps.max()), sc.uniform,
-        False, dt, N, N - 2 * k, float(sc.t[k]), float(sc.t[N - k - 1]), k,
-    )  # fmt: skip
+        N, float(sc.t[0]), float(sc.t[-1]), sc.sampling, False, dt, N, N - 2 * k, float(sc.t[k]), float(sc.t[N - k - 1]), k
+    )
     rec = logs.Recovered(Trajectory(t, p, v, a, name=log.path.stem), theta, dth, ddth, tau, False)
     measured = M.Measured(logs.JointLog(t, theta, None, tau, str(log.path)), rec, tau, sampling, filt)
     preds = {}

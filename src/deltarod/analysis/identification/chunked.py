@@ -107,14 +107,13 @@ def joint_log(
     if not sc.uniform:
         raise MS.NotUniform(f"{path}: not uniformly sampled (it is resampled onto a grid, whole)")
     N = sc.t.shape[0]
-    steps = np.diff(sc.t)
-    dt = float(np.mean(steps))
+    dt = sc.sampling.step  # uniform: the mean step
     sg = filters.SavitzkyGolay(window, order)
     n = sg.samples(dt)
     if N < n:
         raise DeltarodError(f"the log is too short ({N} samples) for a {window:g} s smoothing window")
     kf = (n - 1) // 2  # the filter's half-window (its context)
-    k = sg.samples(float(np.median(steps))) // 2  # the samples dropped at each end
+    k = sg.samples(dt) // 2  # the samples dropped at each end (as the whole log's reader)
     name = Path(path).stem
 
     def chunks() -> Iterator[Measurement]:

@@ -197,7 +197,7 @@ def _from_log(path, params, window, order, deg, torque_constants) -> Measurement
     sg = filters.SavitzkyGolay(window, order)
     rec = logs.recover(params if params is not None else preset("paper"), log, sg)
     assert rec.tau is not None  # recover carries the log's torques, checked above
-    k = sg.samples(float(np.median(np.diff(rec.traj.t)))) // 2
+    k = sg.samples(filters.sampling(rec.traj.t).step) // 2
     cut = slice(k, len(rec.traj.t) - k)
     return Measurement(
         rec.traj.t[cut],
