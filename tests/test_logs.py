@@ -4,6 +4,7 @@ accuracy, with and without noise, resampling, time offsets), and the validation 
 from __future__ import annotations
 
 import json
+import math
 import re
 import sys
 
@@ -29,6 +30,8 @@ PRESETS = ("paper", "paper-identified")
 HALF = 0.0125  # half the default window, s
 NOISE = dict(torque_noise=0.02, angle_noise=1e-5, counts_per_rev=2**20)
 SEEDS = range(6)
+#: A Unix-epoch time stamp, s: a double resolves it to U = 2^-22 s = 2.4e-7 s (np.spacing), 2.4e-4 of a 1 kHz step.
+EPOCH = 1.7e9
 
 # The documented bounds (logs.py's docstring, docs/measured.md; measured values in the comments).
 NOISE_FREE = {  # fraction of the peak, "far" = farther than half a window from a joint of two segments
@@ -154,6 +157,9 @@ def test_non_uniform_sampling_is_resampled_and_reported(tmp_path, refs):
     assert m.sampling["resampled"] and not m.sampling["uniform"]
     text = measured_report.sampling_text({"sampling": m.sampling})
     assert "NON-UNIFORM" in text and "resampled" in text
+    # stamped from 1.7e9 s, the jitter (up to 0.3 ms) is far beyond the stamps' resolution (2.4e-7 s): non-uniform still
+    late = logs.JointLog(log.t + EPOCH, log.theta, None, log.tau, "jittered, epoch")
+    assert not late.uniform and not measured.prepare(prm, late).sampling["uniform"]
 
 
 def test_a_time_offset_changes_nothing(refs):
@@ -170,6 +176,73 @@ def test_a_time_offset_changes_nothing(refs):
     mb = measured.run(prm, "paper-identified", b, mujoco=False).metrics["models"]
     for lab in ma:
         assert np.allclose(ma[lab]["rms_error"], mb[lab]["rms_error"], rtol=1e-9, atol=1e-12), lab
+
+
+def _dynamic_torque(prm: params.Params, motion_csv) -> np.ndarray:
+    """The reference's torque (N, 3) N·m along a recovered motion (``motion_recovered.csv``) less its torque in the
+    same poses at rest: the part that changes with the rates and accelerations."""
+    m = np.loadtxt(motion_csv, delimiter=",", skiprows=1, ndmin=2)
+    t, p, v, a = m[:, 0], m[:, 1:4], m[:, 4:7], m[:, 7:10]
+    ref = reference.build(prm)
+    return ref.torques(trajectories.Trajectory(t, p, v, a)) - ref.torques(trajectories.Trajectory(t, p, 0 * v, 0 * a))
+
+
+def test_a_unix_epoch_log_gives_the_results_of_the_same_log_from_0(tmp_path):
+    """`validate --measured` and `identify --measured` on a 0.6 s log stamped from 1.7e9 s give the numbers of the
+    same log from 0, to the stamps' resolution. Its steps read 0.99993 or 1.00017 ms, uniform to within the stamps'
+    resolution: the log is uniform (not resampled at its median step, 1000.07 Hz, as it was) at its mean step.
+
+    Tolerances. The span is within U of 0.6 s (each end within U/2), so the step, span / 600, is within
+    delta = U / 0.6 s = 4.0e-7 of the log's from 0. The angles and torques are the same numbers; the filter's
+    rates scale as 1/step and its accelerations as 1/step²: they change by delta and 2 delta relative. Every model's
+    torque is linear in the accelerations and at most quadratic in the rates, so it changes by at most 2 delta of its
+    dynamic part, D (its peak: the reference's torque less its torque at rest in the same poses, 5.7 N·m on this
+    log): each model's RMS, peak and mean error change by at most 2 delta D (4.6e-6 N·m; 1.6e-6 measured, and
+    8e-4 N·m before). An identified parameter moves by its standard deviation times the change of the fitted torques
+    over the residual's deviation sigma: at most 2 delta ||dynamic torque||_2 / sigma of its deviation (first order;
+    1.2e-3 here, 8e-5 measured, and 0.046 before); sigma itself by that change over the square root of the fit's
+    degrees of freedom (2.9e-5 relative; 1.4e-4 before)."""
+    from deltarod.cli import main
+
+    prm, tr = params.preset("paper"), trajectories.standard("gate")
+    runs = {}
+    for name, offset in (("from0", 0.0), ("epoch", EPOCH)):
+        log = tmp_path / f"{name}.csv"
+        logs.write_log(log, logs.synthetic(prm, tr, **NOISE, seed=3, time_offset=offset))
+        res = CliRunner().invoke(CLI, ["validate-measured", "--measured", str(log), "--out", str(tmp_path / name)])
+        assert res.exit_code == 0, (res.output, res.exception)
+        ident = ["identify", "--measured", str(log), "--model", "reference", "--clamp", "--out", str(tmp_path / f"id-{name}")]
+        res2 = CliRunner().invoke(main, ident)
+        assert res2.exit_code == 0, (res2.output, res2.exception)
+        runs[name] = (
+            res.output,
+            json.loads((tmp_path / name / "metrics.json").read_text()),
+            json.loads((tmp_path / f"id-{name}" / "identification.json").read_text()),
+        )
+    (text0, a, ia), (text, b, ib) = runs["from0"], runs["epoch"]
+    # the report names the times with the digits they need, and the log as uniform
+    assert "601 samples over 0.6 s, from t = 1700000000 s to 1700000000.6 s, uniform at 1000 Hz" in text
+    assert "577 samples evaluated, from 1700000000.012 to 1700000000.588 s" in text and "NON-UNIFORM" not in text
+    assert "from t = 0 s to 0.6 s, uniform at 1000 Hz" in text0
+    for m in (a, b):
+        assert m["sampling"]["uniform"] and not m["sampling"]["resampled"]
+    U = float(np.spacing(EPOCH + 0.6))
+    delta = U / 0.6
+    assert abs(b["sampling"]["grid_step_s"] / a["sampling"]["grid_step_s"] - 1) <= delta
+    assert b["sampling"]["step_min_s"] < 0.99994e-3 < 1.00016e-3 < b["sampling"]["step_max_s"]  # the stamps' jitter
+    assert a["measured"] == b["measured"]  # the same samples evaluated
+    dyn = _dynamic_torque(prm, tmp_path / "from0" / "motion_recovered.csv")
+    tol = 2 * delta * np.abs(dyn).max()
+    assert len(a["models"]) >= 8
+    for lab in a["models"]:
+        for key in ("rms_error", "max_error", "mean_error"):
+            d = np.abs(np.subtract(a["models"][lab][key], b["models"][lab][key])).max()
+            assert d <= tol, (lab, key, d, tol)
+    step, change = ia["steps"][0], 2 * delta * np.linalg.norm(dyn)  # the bound on the fitted torques' change, N·m
+    sigma, dof = step["sigma"], step["rows"] - step["rank"]
+    assert abs(ib["steps"][0]["sigma"] - sigma) <= change / math.sqrt(dof)  # sigma = |residual| / sqrt(dof)
+    for e, f in zip(ia["estimates"], ib["estimates"], strict=True):
+        assert abs(e["estimate"] - f["estimate"]) <= e["std"] * change / sigma, e
 
 
 def test_units_degrees_milliseconds_and_currents(tmp_path):

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 from collections.abc import Callable
 from pathlib import Path
 
@@ -203,6 +204,14 @@ def _legs(x: list[float], fmt=_fmt) -> list[str]:
     return [fmt(v) for v in x]
 
 
+def time_text(t: float, step: float) -> str:
+    """A time stamp ``t`` s to a tenth of the log's ``step`` s, in fixed point: ``1700000000.012`` (a Unix-epoch
+    time), not ``1.7e+09``; ``0.012``, ``0.6`` on a log from 0."""
+    decimals = max(0, math.ceil(-math.log10(step / 10))) if step > 0 and math.isfinite(step) else 6
+    text = f"{t:.{decimals}f}"
+    return text.rstrip("0").rstrip(".") if "." in text else text
+
+
 def sampling_text(m: dict) -> str:
     s = m["sampling"]
     how = (
@@ -211,9 +220,11 @@ def sampling_text(m: dict) -> str:
         else f"NON-UNIFORM (steps {s['step_min_s']:.4g} to {s['step_max_s']:.4g} s, median {s['step_median_s']:.4g} s): "
         f"resampled by {s['resampling']}, {s['grid_rate_hz']:.6g} Hz"
     )
+    at = lambda key: time_text(s[key], s["grid_step_s"])  # noqa: E731
+    span = time_text(s["log_end_s"] - s["log_start_s"], s["grid_step_s"])
     return (
-        f"{s['samples_in_log']} samples from t = {s['log_start_s']:.6g} s to {s['log_end_s']:.6g} s, {how}; "
-        f"{s['evaluated_samples']} samples evaluated, from {s['evaluated_start_s']:.6g} to {s['evaluated_end_s']:.6g} s "
+        f"{s['samples_in_log']} samples over {span} s, from t = {at('log_start_s')} s to {at('log_end_s')} s, {how}; "
+        f"{s['evaluated_samples']} samples evaluated, from {at('evaluated_start_s')} to {at('evaluated_end_s')} s "
         f"({s['trimmed_each_end']} left out at each end, where the filter is one-sided)."
     )
 
