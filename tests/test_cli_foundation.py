@@ -7,6 +7,7 @@ import pathlib
 import subprocess
 import sys
 
+import click
 import numpy as np
 import pytest
 from click.testing import CliRunner
@@ -116,6 +117,16 @@ def test_help_and_version():
     assert run("--help").exit_code == 0
     r = run("--version")
     assert r.exit_code == 0 and importlib.metadata.version("deltarod") in r.stdout
+
+
+def test_every_commands_help_reads_without_click_placeholders():
+    """Each command's --help: no range printed for an unbounded number (click wrote ``[x<=None]``)."""
+    names = list(main.list_commands(click.Context(main)))
+    assert len(names) > 15
+    for name in names:
+        r = run(name, "--help")
+        assert r.exit_code == 0, (name, r.output)
+        assert "None]" not in r.output and "<=None" not in r.output, name
 
 
 # ---------------------------------------------------------------------------- failures

@@ -671,3 +671,9 @@ def test_a_full_disk_names_the_output_and_leaves_the_earlier_one(tmp_path, monke
     res = invoke("torques", "--trajectory", "line", "--out", tau)
     one_error_line(res, f"cannot write {tau}: No space left on device", "earlier output is as it was")
     assert safety.snapshot(tmp_path) == before
+
+
+def test_an_output_file_named_as_a_folder_is_refused(tmp_path):
+    """``--out newdir/`` for a command that writes a file: refused before any work (it wrote a file called newdir)."""
+    one_error_line(invoke("torques", "--trajectory", "gate", "--out", f"{tmp_path}/newdir/"), "names a folder (it ends with /)")
+    assert list(tmp_path.iterdir()) == []

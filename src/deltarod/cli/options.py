@@ -103,6 +103,10 @@ class Finite(click.FloatRange):
 
     name = "finite number"
 
+    def _describe_range(self) -> str:
+        """The range for help texts: none when unbounded (click would print ``x<=None``)."""
+        return "" if self.min is None and self.max is None else super()._describe_range()
+
     def convert(self, value, param, ctx):
         rv = super().convert(value, param, ctx)
         if not math.isfinite(rv):

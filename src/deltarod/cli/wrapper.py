@@ -73,6 +73,8 @@ def _check_outputs(ctx: click.Context, kwargs: dict) -> None:
                     f"{p.opts[0]} is empty: give a {'file' if p.type.file_okay else 'folder'} name"
                     + ("" if p.type.file_okay else " (. for the current folder)")
                 )
+            if p.type.file_okay and str(value).endswith(("/", os.sep)):
+                raise DeltarodError(f"{p.opts[0]} {value} names a folder (it ends with /): give a file name")
             (output.check_file if p.type.file_okay else output.check_dir)(value)
             output.check_inputs(value, not p.type.file_okay, inputs)
 
