@@ -15,13 +15,11 @@ file's line, as for a file read whole (:func:`deltarod.robots.delta_rod.workspac
 from __future__ import annotations
 
 import contextlib
-import sys
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from ..core import files, stream
 from ..core.errors import DeltarodError, UnreachableError, shifted
@@ -29,9 +27,7 @@ from ..core.params import Params
 from ..core.trajectories import Trajectory
 from ..models import paper_model, registry
 from ..robots.delta_rod import kinematics
-
-#: Streamed inputs at least this many chunks long show a progress bar (on a terminal).
-PROGRESS_CHUNKS = 4
+from . import progress as bars
 
 
 @dataclass(frozen=True)
@@ -47,8 +43,8 @@ class Piece:
 @dataclass(frozen=True)
 class Source:
     """A motion as chunks: ``pieces()`` yields them in order, once; ``name``; ``rows``: its number of samples
-    when known (a file's is estimated from its first chunk), for progress bars; ``chunked``: read from a file in
-    chunks (else one piece holding it all)."""
+    when known (a CSV file's is estimated once its first chunk is read), for progress bars; ``chunked``: read from a
+    file in chunks (else one piece holding it all, and no bar)."""
 
     name: str
     pieces: Callable[[], Iterator[Piece]]
@@ -95,31 +91,23 @@ def trajectory_file(path: str | Path, params: Params | None = None, rows: int = 
     return Source(path.stem, pieces, lambda: reader.rows, True)
 
 
-def _bar(source: Source, what: str):
-    rows = source.rows()
-    long = source.chunked and rows is not None and rows >= PROGRESS_CHUNKS * stream.CHUNK_ROWS
-    return tqdm(
-        total=rows, desc=what, unit="sample", unit_scale=True, disable=None if long else True, file=sys.stderr, leave=False
-    )
-
-
 Table = tuple[list[str], np.ndarray]
 
 
-def each(source: Source, compute: Callable[[Trajectory], list[Table]], outputs: list[str | Path], what: str) -> int:
+def each(
+    source: Source, compute: Callable[[Trajectory], list[Table]], outputs: list[str | Path], what: str, progress: bool = True
+) -> int:
     """Compute every piece of ``source`` (``compute(traj)`` -> one (header, (n, K) table) per output) and write each
     table's own rows (the overlap dropped) to its output file (CSV or Parquet by its suffix; all of them or none,
     :func:`~deltarod.core.output.output_set`); returns the number of samples. An error met in a piece names its
-    sample in the whole motion."""
+    sample in the whole motion. A file read in chunks shows a progress bar labelled with its name and ``what``
+    (:class:`deltarod.analysis.progress.Bar`; none when ``progress`` is false)."""
     n = 0
-    bar = _bar(source, what)
     with contextlib.ExitStack() as stack:
         stack.enter_context(files.output_set())
-        stack.callback(bar.close)
+        bar = stack.enter_context(bars.Bar(f"{source.name}: {what}", source.rows, progress and source.chunked))
         writers: list[stream.Writer] = []
         for pc in source.pieces():
-            if bar.total is None:
-                bar.total = source.rows()
             try:
                 tables = compute(pc.traj)
             except DeltarodError as exc:
@@ -143,10 +131,16 @@ def gathered(source: Source) -> Trajectory:
 
 # ------------------------------------------------------------------------------------------ what is computed
 def write_torques(
-    model: str, params: Params, source: Source, out: str | Path, terms_out: str | Path | None = None, fix: str | None = None
+    model: str,
+    params: Params,
+    source: Source,
+    out: str | Path,
+    terms_out: str | Path | None = None,
+    fix: str | None = None,
+    progress: bool = True,
 ) -> int:
     """The ``model``'s torques (t, tau1..3) along ``source`` into ``out``, and its terms into ``terms_out`` (both
-    files or neither); returns the number of samples."""
+    files or neither); returns the number of samples. ``progress``: a bar for a long file (:func:`each`)."""
     m = registry.get(model)
     if fix and not m.switches:
         raise DeltarodError(f"--fix applies to --model {', '.join(x.name for x in registry.for_delta() if x.switches)} only")
@@ -161,17 +155,18 @@ def write_torques(
         tables = [(tau_header, np.column_stack([tr.t, terms.total]))]
         return tables + ([(terms.header, terms.table())] if terms_out is not None else [])
 
-    return each(source, compute, [out] + ([terms_out] if terms_out is not None else []), f"torques ({m.name})")
+    return each(source, compute, [out] + ([terms_out] if terms_out is not None else []), f"torques ({m.name})", progress)
 
 
-def write_joints(params: Params, source: Source, out: str | Path) -> int:
-    """The joint motion (t, theta1..3, dtheta1..3, ddtheta1..3) along ``source`` into ``out``."""
+def write_joints(params: Params, source: Source, out: str | Path, progress: bool = True) -> int:
+    """The joint motion (t, theta1..3, dtheta1..3, ddtheta1..3) along ``source`` into ``out``; ``progress``: a bar
+    for a long file (:func:`each`)."""
 
     def compute(tr: Trajectory) -> list[Table]:
         jm = kinematics.trajectory_joints(params, tr)
         return [(list(files.JOINT_COLUMNS), np.column_stack([tr.t, jm.theta, jm.dtheta, jm.ddtheta]))]
 
-    return each(source, compute, [out], "joints")
+    return each(source, compute, [out], "joints", progress)
 
 
 #: The columns of the rod's state file (``deltarod rod``).
@@ -182,9 +177,9 @@ ROD_COLUMNS = (
 )
 
 
-def write_rod(params: Params, source: Source, out: str | Path, fix: str | None = None) -> int:
+def write_rod(params: Params, source: Source, out: str | Path, fix: str | None = None, progress: bool = True) -> int:
     """The rod's axis variables in systems 1 and 2, their rates and accelerations, xi and F (eqs. 3-33) along
-    ``source`` into ``out`` (:data:`ROD_COLUMNS`)."""
+    ``source`` into ``out`` (:data:`ROD_COLUMNS`); ``progress``: a bar for a long file (:func:`each`)."""
     switches = paper_model.parse_fix(fix or "")
 
     def compute(tr: Trajectory) -> list[Table]:
@@ -192,4 +187,4 @@ def write_rod(params: Params, source: Source, out: str | Path, fix: str | None =
         cols = [tr.t, rs.phi1, rs.dphi1, rs.ddphi1, rs.phi2, rs.dphi2, rs.ddphi2, rs.xi, rs.F]
         return [(ROD_COLUMNS, np.column_stack(cols))]
 
-    return each(source, compute, [out], "rod")
+    return each(source, compute, [out], "rod", progress)

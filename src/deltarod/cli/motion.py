@@ -20,6 +20,7 @@ from .options import (
     load_tool,
     load_trajectory,
     placement_options,
+    quiet_option,
     refuse_robot_options,
     robot_options,
     tool_option,
@@ -93,12 +94,13 @@ def trajectory(
 @click.option("--trajectory", "traj", required=True, help=TRAJ_HELP)
 @click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP)
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Output joint file" + FILE_HELP + ".")
+@quiet_option
 @placement_options
 @friendly
-def joints(traj: str, params_spec: str, out: str, centre_z: float | None, scale: float | None) -> None:
+def joints(traj: str, params_spec: str, out: str, quiet: bool, centre_z: float | None, scale: float | None) -> None:
     """Write the joint trajectory (angles, rates, accelerations) of a platform trajectory."""
     prm = P.resolve(params_spec)
-    n = streaming.write_joints(prm, trajectory_source(traj, prm, centre_z, scale), out)
+    n = streaming.write_joints(prm, trajectory_source(traj, prm, centre_z, scale), out, progress=not quiet)
     click.echo(f"wrote {out} ({n} samples)")
 
 
@@ -126,6 +128,7 @@ def joints(traj: str, params_spec: str, out: str, centre_z: float | None, scale:
 @click.option(
     "--forces", "forces_out", default=None, type=click.Path(dir_okay=False), help="with --robot: also the closure forces CSV."
 )
+@quiet_option
 @placement_options
 @tool_option
 @click.pass_context
@@ -142,6 +145,7 @@ def torques(
     out: str,
     terms_out: str | None,
     forces_out: str | None,
+    quiet: bool,
     centre_z: float | None,
     scale: float | None,
     tool_turn: float | None,
@@ -181,7 +185,7 @@ def torques(
             f"wrote {out}" + (f" and {terms_out}" if terms_out else "") + f" ({len(tr)} samples, four axes, model {model})"
         )
         return
-    n = streaming.write_torques(model, prm, trajectory_source(traj, prm, centre_z, scale), out, terms_out, fix)
+    n = streaming.write_torques(model, prm, trajectory_source(traj, prm, centre_z, scale), out, terms_out, fix, not quiet)
     click.echo(f"wrote {out}" + (f" and {terms_out}" if terms_out else "") + f" ({n} samples, model {model})")
 
 
@@ -190,12 +194,13 @@ def torques(
 @click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP)
 @click.option("--fix", default=None, help="ladder switches (rod-inertia, rod-metric change xi) or 'all'.")
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Output file" + FILE_HELP + ".")
+@quiet_option
 @placement_options
 @friendly
-def rod(traj: str, params_spec: str, fix: str | None, out: str, centre_z: float | None, scale: float | None) -> None:
+def rod(traj: str, params_spec: str, fix: str | None, out: str, quiet: bool, centre_z: float | None, scale: float | None) -> None:
     """The rod's axis variables in coordinate systems 1 and 2, their rates and accelerations, xi and F (eqs. 3-33).
 
     System 1's rates are NaN where it is singular (the rod vertical, on the z axis)."""
     prm = P.resolve(params_spec)
-    n = streaming.write_rod(prm, trajectory_source(traj, prm, centre_z, scale), out, fix)
+    n = streaming.write_rod(prm, trajectory_source(traj, prm, centre_z, scale), out, fix, progress=not quiet)
     click.echo(f"wrote {out} ({n} samples)")

@@ -171,6 +171,11 @@ def max_samples_option(default: int, unit: str):
     )
 
 
+def quiet_option(func):
+    """``--quiet``: no progress bar (one spelling on every command that shows one)."""
+    return click.option("--quiet", is_flag=True, help="No progress bar.")(func)
+
+
 #: Help of the placement options (the same on every command that takes a trajectory).
 CENTRE_Z_HELP = (
     "Place a standard trajectory (gate, line, line-axis) with its centre (the paper's (0, 0, -0.8) m) at "

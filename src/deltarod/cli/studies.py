@@ -16,7 +16,7 @@ from ..core.errors import DeltarodError
 from ..core.limits import MAX_CASES
 from ..reporting import robot_report, study_report, uncertainty_report
 from . import any_robot
-from .options import PARAMS_HELP, Finite, ModelChoice, ModelOption, max_samples_option, placement_options
+from .options import PARAMS_HELP, Finite, ModelChoice, ModelOption, max_samples_option, placement_options, quiet_option
 
 RANGE_HELP = "START:STOP:COUNT (m, inclusive) or one value"
 
@@ -54,7 +54,7 @@ def _common(func):
         help="Worker processes (default: every core); ignored with --scheduler.",
     )
     @click.option("--batch", type=click.IntRange(min=1), default=None, help="Cases per task (default: automatic, at most 8).")
-    @click.option("--quiet", is_flag=True, help="No progress bar.")
+    @quiet_option
     @max_samples_option(MAX_CASES, "cases (points of the study's grid)")
     @functools.wraps(func)
     def wrapper(*args, **kwargs):

@@ -200,8 +200,8 @@ class Chunk:
 
 class Reader:
     """An open table (:func:`open_table`): ``header`` and ``required`` columns known, rows read by :meth:`chunks`.
-    ``rows`` is the number of data rows when the format says it (Parquet), else an estimate from the size of the
-    file and of its first lines (for progress bars), or None."""
+    ``rows`` is the number of data rows when the format says it (Parquet), else (CSV) an estimate from the size of
+    the file and the mean length of the lines read, once the first chunk is read (for progress bars), or None."""
 
     def __init__(self, path: Path, required: list[str], header: list[str], time_column: str | None, what: str) -> None:
         self.path, self.required, self.header, self.time_column, self.what = path, required, header, time_column, what
@@ -263,8 +263,8 @@ class CsvReader(Reader):
                     if self.time_column in cols:
                         check_time(path, cols[self.time_column], lines, self.time_column, last_t)
                         last_t = float(cols[self.time_column][-1])
-                    if start == 0:
-                        self.rows = max(len(lines), int(len(lines) * self._size / max(offset, 1)))
+                    if start == 0:  # the file's size over the mean length of the lines read so far, less the header
+                        self.rows = max(len(lines), round(self._size * newlines / max(offset, 1)) - 1)
                     yield Chunk(start, cols, lines)
                     start += len(lines)
         finally:
