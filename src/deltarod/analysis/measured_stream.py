@@ -5,7 +5,9 @@ numbers accumulated as they go; memory is bounded by the chunk, not by the log.
 It is the computation of :mod:`deltarod.analysis.measured`, in passes over the file: (0) the time stamps (the
 sampling: its median step, gaps, time problems; the only thing kept whole, 8 bytes a sample), (1) the angles (the
 robot's reach, and the filter's residual, whose spread is the angle-noise estimate), (2) everything (the filtered
-rates and accelerations, the platform's motion, every model, the numbers, the CSV files). The Savitzky-Golay filter
+rates and accelerations, the platform's motion, every model, the numbers, the CSV files); each pass over a long log
+shows a progress bar of its own on a terminal (``time stamps``, ``angles``, ``models``;
+:mod:`deltarod.analysis.progress`). The Savitzky-Golay filter
 needs ``k = (n - 1) / 2`` neighbours on each side: each chunk is filtered with ``k`` samples of its neighbours on
 either side, so that every sample is filtered over the same window as in the whole log (bit for bit: the filter is
 a fixed convolution inside the log, its polynomial fit at the log's two ends). The models are samplewise. The sums
@@ -35,6 +37,7 @@ from ..core.trajectories import Trajectory
 from ..models import registry
 from . import compare, filters, logs
 from . import measured as M
+from . import progress as bars
 
 #: At most this many samples of a long log are drawn in the report's figures (every ``step``-th one).
 FIGURE_SAMPLES = 20_000
@@ -195,10 +198,14 @@ class Rows:
 
 class LogFile:
     """A joint log (:mod:`deltarod.analysis.logs`' format, CSV or Parquet) read in chunks of ``rows`` samples (its
-    header checked when opened)."""
+    header checked when opened); each pass over a long one shows a progress bar (:meth:`bar`) unless ``progress``
+    is false."""
 
-    def __init__(self, path: str | Path, deg: bool = False, torque_constants=None, rows: int = stream.CHUNK_ROWS) -> None:
-        self.path, self.rows = Path(path), rows
+    def __init__(
+        self, path: str | Path, deg: bool = False, torque_constants=None, rows: int = stream.CHUNK_ROWS, progress: bool = True
+    ) -> None:
+        self.path, self.rows, self.progress = Path(path), rows, progress
+        self._reader: stream.Reader | None = None  # the reader of the last pass begun
         if self.path.is_file() and self.path.stat().st_size == 0:
             raise DeltarodError(f"{self.path}: empty log; expected a header with t,theta1,theta2,theta3")
         reader = stream.open_table(self.path, [], time_column=None, what="log")
@@ -210,12 +217,21 @@ class LogFile:
         """The log's chunks (torques not yet computed) and their scaled columns; ``what="angles"``: t and theta only."""
         h = self.header
         idx = {n: i for i, n in enumerate(h.names)}
-        reader = stream.open_table(self.path, self.columns, time_column=self.columns[idx["t"]], what="log")
+        reader = self._reader = stream.open_table(self.path, self.columns, time_column=self.columns[idx["t"]], what="log")
         for c in reader.chunks(self.rows):
             keep = lambda n: what == "all" or n == "t" or n.startswith("theta")  # noqa: E731
             cols = {n: c.columns[self.columns[i]] * h.scales[i] for n, i in idx.items() if keep(n)}
             theta = np.column_stack([cols[f"theta{i}"] for i in (1, 2, 3)])
             yield Rows(c.start, c.lines, cols["t"], theta, None), cols
+
+    def estimate(self) -> int | None:
+        """The log's number of samples as the reader of the pass begun last knows it (a CSV log's, estimated once its
+        first chunk is read), or None."""
+        return None if self._reader is None else self._reader.rows
+
+    def bar(self, what: str, samples: int | None = None) -> bars.Bar:
+        """A progress bar over a pass (``what`` it computes) of ``samples`` samples (None: :meth:`estimate`)."""
+        return bars.Bar(f"{self.path.stem}: {what}", self.estimate if samples is None else lambda: samples, self.progress)
 
     def rows_with_torques(self, what: str = "all") -> Iterator[Rows]:
         for r, cols in self.chunks(what):
@@ -239,23 +255,25 @@ def scan(log: LogFile, gap_factor: float = 5.0) -> Scan:
     ts, ls = [], []
     prev: float | None = None
     torque_error: DeltarodError | None = None
-    for r, cols in log.chunks():
-        tt = r.t if prev is None else np.concatenate([[prev], r.t])
-        bad = limits.time_problem(tt)
-        if bad is not None:
-            k, why = bad
-            line = int(r.lines[k - (0 if prev is None else 1)])
-            raise InputFileError(
-                f"{log.path} line {line}, column t: {why}: not a time stamp deltarod computes with", str(log.path), line, "t"
-            )
-        if torque_error is None:
-            try:
-                logs.log_torques(log.path, log.header, cols, r.lines)
-            except DeltarodError as exc:  # raised after the gaps are checked, as the whole log's reader does
-                torque_error = exc
-        prev = float(r.t[-1])
-        ts.append(r.t)
-        ls.append(r.lines)
+    with log.bar("time stamps") as bar:
+        for r, cols in log.chunks():
+            tt = r.t if prev is None else np.concatenate([[prev], r.t])
+            bad = limits.time_problem(tt)
+            if bad is not None:
+                k, why = bad
+                line = int(r.lines[k - (0 if prev is None else 1)])
+                raise InputFileError(
+                    f"{log.path} line {line}, column t: {why}: not a time stamp deltarod computes with", str(log.path), line, "t"
+                )
+            if torque_error is None:
+                try:
+                    logs.log_torques(log.path, log.header, cols, r.lines)
+                except DeltarodError as exc:  # raised after the gaps are checked, as the whole log's reader does
+                    torque_error = exc
+            prev = float(r.t[-1])
+            ts.append(r.t)
+            ls.append(r.lines)
+            bar.update(len(r.t))
     t, lines = np.concatenate(ts), np.concatenate(ls)
     logs.check_gaps(log.path, t, lines, gap_factor)
     if torque_error is not None:
@@ -372,16 +390,18 @@ def _prepare(params: Params, log: LogFile, window: float, order: int) -> tuple[S
     if log.rows < 2 * n:
         raise DeltarodError(f"chunks of {log.rows} samples are too short for a filter of {n} samples")
     resid = Moments()
-    for rows, own in windows(log, k, "angles"):
-        part = logs.JointLog(rows.t[own], rows.theta[own], None, None, str(log.path), rows.lines[own])
-        try:
-            logs.check_reach(params, part)
-        except DeltarodError as exc:
-            raise shifted(exc, rows.start + own.start) from None
-        smooth = filters.savgol(rows.theta, dt, window, order)[0][own]
-        i = rows.start + own.start + np.arange(own.stop - own.start)
-        inside = (i >= k) & (i < N - k)
-        resid.add((rows.theta[own] - smooth)[inside])
+    with log.bar("angles", N) as bar:
+        for rows, own in windows(log, k, "angles"):
+            part = logs.JointLog(rows.t[own], rows.theta[own], None, None, str(log.path), rows.lines[own])
+            try:
+                logs.check_reach(params, part)
+            except DeltarodError as exc:
+                raise shifted(exc, rows.start + own.start) from None
+            smooth = filters.savgol(rows.theta, dt, window, order)[0][own]
+            i = rows.start + own.start + np.arange(own.stop - own.start)
+            inside = (i >= k) & (i < N - k)
+            resid.add((rows.theta[own] - smooth)[inside])
+            bar.update(own.stop - own.start)
     filt = M.filter_info(window, order, n, dt, np.sqrt(resid.saa / resid.n))
     return sc, dt, k, filt
 
@@ -407,50 +427,53 @@ def _pass(
     w_motion = sink(f"motion_recovered{suffix}.csv", list(files.TRAJECTORY_COLUMNS))
     w_joints = sink("joints_recovered.csv", list(files.JOINT_COLUMNS)) if not suffix else None
     w_terms = {} if suffix else {lab: sink(f"terms_{lab}.csv", _terms_header()) for lab in ("reference", "paper")}
-    for rows, own in windows(log, k):
-        _, rate, accel = filters.savgol(rows.theta, dt, window, order)
-        lo, hi = max(own.start, k - rows.start), min(own.stop, N - k - rows.start)
-        if hi <= lo:
-            continue
-        sel = slice(lo, hi)
-        t, theta, dth, ddth, tau = rows.t[sel], rows.theta[sel], rate[sel], accel[sel], rows.tau[sel]  # type: ignore[index]
-        try:
-            p, v, a = M.logs.platform_motion(params, theta, dth, ddth, t)
-        except DeltarodError as exc:
-            raise shifted(exc, rows.start + lo) from None
-        traj = Trajectory(t, p, v, a, name=log.path.stem)
-        try:
-            preds, status = models(traj)
-        except DeltarodError as exc:
-            raise shifted(exc, rows.start + lo - k) from None
-        measured.add(tau)
-        near += M.near_rest(dth, noise)
-        w_meas.write(np.column_stack([t, tau]))
-        w_motion.write(np.column_stack([t, p, v, a]))
-        if w_joints is not None:
-            w_joints.write(np.column_stack([t, theta, dth, ddth]))
-        pick = ((rows.start + np.arange(lo, hi)) - k) % step == 0
-        figs.append((t[pick], theta[pick], dth[pick], ddth[pick], tau[pick], p[pick], v[pick], a[pick]))
-        for lab, pr in preds.items():
-            mo = out.get(lab)
-            if mo is None:
-                mo = out[lab] = _Model(lab, pr.slug, pr.kind, pr.fix, welch=Welch(seg, 1.0 / dt))
-                mo.writer = sink(f"torques_{pr.slug}{suffix}.csv", list(files.TORQUE_COLUMNS))
-            mo.err.add(pr.tau - tau)
-            mo.corr.add(pr.tau, tau)
-            if not suffix:
-                mo.welch.add(tau - pr.tau)  # type: ignore[union-attr]
-            mo.writer.write(np.column_stack([t, pr.tau]))  # type: ignore[union-attr]
-            mo.tau.append(pr.tau[pick])
-            if pr.terms is not None and not suffix:
-                mo.terms.append(
-                    TorqueTerms(t[pick], {n: pr.terms[n][pick] for n in pr.terms.names}, pr.terms.names, pr.terms.actuators)
-                )
-        if terms is not None:
-            ref, paper = preds[registry.EXACT].terms, preds["paper"].terms
-            terms.add(ref, paper)
-            w_terms["reference"].write(ref.table())
-            w_terms["paper"].write(paper.table())
+    with log.bar("models", N) as bar:
+        for rows, own in windows(log, k):
+            _, rate, accel = filters.savgol(rows.theta, dt, window, order)
+            lo, hi = max(own.start, k - rows.start), min(own.stop, N - k - rows.start)
+            if hi <= lo:  # all of it in the half-windows trimmed at the log's ends
+                bar.update(own.stop - own.start)
+                continue
+            sel = slice(lo, hi)
+            t, theta, dth, ddth, tau = rows.t[sel], rows.theta[sel], rate[sel], accel[sel], rows.tau[sel]  # type: ignore[index]
+            try:
+                p, v, a = M.logs.platform_motion(params, theta, dth, ddth, t)
+            except DeltarodError as exc:
+                raise shifted(exc, rows.start + lo) from None
+            traj = Trajectory(t, p, v, a, name=log.path.stem)
+            try:
+                preds, status = models(traj)
+            except DeltarodError as exc:
+                raise shifted(exc, rows.start + lo - k) from None
+            measured.add(tau)
+            near += M.near_rest(dth, noise)
+            w_meas.write(np.column_stack([t, tau]))
+            w_motion.write(np.column_stack([t, p, v, a]))
+            if w_joints is not None:
+                w_joints.write(np.column_stack([t, theta, dth, ddth]))
+            pick = ((rows.start + np.arange(lo, hi)) - k) % step == 0
+            figs.append((t[pick], theta[pick], dth[pick], ddth[pick], tau[pick], p[pick], v[pick], a[pick]))
+            for lab, pr in preds.items():
+                mo = out.get(lab)
+                if mo is None:
+                    mo = out[lab] = _Model(lab, pr.slug, pr.kind, pr.fix, welch=Welch(seg, 1.0 / dt))
+                    mo.writer = sink(f"torques_{pr.slug}{suffix}.csv", list(files.TORQUE_COLUMNS))
+                mo.err.add(pr.tau - tau)
+                mo.corr.add(pr.tau, tau)
+                if not suffix:
+                    mo.welch.add(tau - pr.tau)  # type: ignore[union-attr]
+                mo.writer.write(np.column_stack([t, pr.tau]))  # type: ignore[union-attr]
+                mo.tau.append(pr.tau[pick])
+                if pr.terms is not None and not suffix:
+                    mo.terms.append(
+                        TorqueTerms(t[pick], {n: pr.terms[n][pick] for n in pr.terms.names}, pr.terms.names, pr.terms.actuators)
+                    )
+            if terms is not None:
+                ref, paper = preds[registry.EXACT].terms, preds["paper"].terms
+                terms.add(ref, paper)
+                w_terms["reference"].write(ref.table())
+                w_terms["paper"].write(paper.table())
+            bar.update(own.stop - own.start)
     t_first, t_last = float(sc.t[k]), float(sc.t[N - k - 1])
     return out, measured, terms, near, t_first, t_last, status, figs
 
@@ -500,11 +523,13 @@ def run(
     deg: bool = False,
     torque_constants: tuple[float, float, float] | None = None,
     rows: int = stream.CHUNK_ROWS,
+    progress: bool = True,
 ) -> M.MeasuredRun:
     """:func:`deltarod.analysis.measured.run` on a log read in chunks of ``rows`` samples: the per-sample CSV files
     written through ``sink(name, header)`` as they are computed, the numbers accumulated; the run returned holds the
-    decimated series for the figures. Raises :class:`NotUniform` for a log that needs resampling."""
-    log = LogFile(path, deg, torque_constants, rows)
+    decimated series for the figures. Raises :class:`NotUniform` for a log that needs resampling. Each pass over a
+    long log shows a progress bar on a terminal (:meth:`LogFile.bar`) unless ``progress`` is false."""
+    log = LogFile(path, deg, torque_constants, rows, progress)
     sc, dt, k, filt = _prepare(params, log, window, order)
     if not sc.uniform:
         raise NotUniform(f"{log.path}: not uniformly sampled (it is resampled onto a grid, whole)")
@@ -516,7 +541,7 @@ def run(
     N = sc.t.shape[0]
     wr, w_peak, w_rms, w_models = None, None, None, None
     if without_rod_path is not None:
-        log2 = LogFile(without_rod_path, deg, torque_constants, rows)
+        log2 = LogFile(without_rod_path, deg, torque_constants, rows, progress)
         sc2, dt2, k2, filt2 = _prepare(params, log2, window, order)
         if not sc2.uniform:
             raise NotUniform(f"{log2.path}: not uniformly sampled (it is resampled onto a grid, whole)")

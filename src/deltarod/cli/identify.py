@@ -31,6 +31,7 @@ from .options import (
     load_trajectory,
     max_samples_option,
     placement_options,
+    quiet_option,
     renamed_option,
 )
 
@@ -292,6 +293,7 @@ def measure(traj, params_spec, no_rod, noise, seed, quantization, cutoff, out, c
 @click.option("--deg", is_flag=True, help="For joint logs: unbracketed angles and rates are in degrees.")
 @click.option("--kt", default=None, help="For joint logs with currents: torque constants K1,K2,K3 (N·m/A).")
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="Output directory.")
+@quiet_option
 @placement_options
 def identify(
     measured,
@@ -309,6 +311,7 @@ def identify(
     deg,
     kt,
     out,
+    quiet,
     centre_z,
     scale,
 ) -> None:
@@ -332,7 +335,7 @@ def identify(
     inputs = [f for f in (measured, without, verify_spec if verify_file else None) if f is not None]
     ver: I.Verification | None = None
     if any(MS.streamed(f) for f in inputs):  # a long measurement: every one read in chunks
-        src = lambda f: _chunks(f, base, window, order, deg, parse_kt(kt), read)  # noqa: E731
+        src = lambda f: _chunks(f, base, window, order, deg, parse_kt(kt), read, not quiet)  # noqa: E731
         m0s = src(without) if without else None
         ident = C.identify(src(measured), base, fixset, without_rod=m0s, rod=not no_rod, rod_space=rod_space)
         vs = src(verify_spec) if verify_file else (C.whole(virtual) if virtual is not None else None)
@@ -358,10 +361,11 @@ def identify(
         raise DeltarodError(f"no parameter file written (the report is): {error}; --clamp writes it with 0 instead")
 
 
-def _chunks(path: str, base, window: float, order: int, deg: bool, kt, read) -> C.Source:
-    """A measurement or joint log read in chunks (one that needs resampling: whole, as one chunk)."""
+def _chunks(path: str, base, window: float, order: int, deg: bool, kt, read, progress: bool) -> C.Source:
+    """A measurement or joint log read in chunks (one that needs resampling: whole, as one chunk); ``progress``: a bar
+    over each pass of a long one."""
     try:
-        return C.source(path, base, window, order, deg, kt)
+        return C.source(path, base, window, order, deg, kt, progress=progress)
     except MS.NotUniform:
         return C.whole(read(path))
 

@@ -16,7 +16,16 @@ from ..core import stream
 from ..core.errors import DeltarodError, shown
 from ..core.limits import MAX_SAMPLES, MAX_TORQUE
 from ..reporting import measured_report
-from .options import PARAMS_HELP, SEED, load_trajectory, max_samples_option, per_motor, placement_options, renamed_option
+from .options import (
+    PARAMS_HELP,
+    SEED,
+    load_trajectory,
+    max_samples_option,
+    per_motor,
+    placement_options,
+    quiet_option,
+    renamed_option,
+)
 
 LOG_HELP = (
     "joint log CSV: t, theta1..3, optionally dtheta1..3, and tau1..3 (N·m) or current1..3 (A, with --kt); "
@@ -44,8 +53,10 @@ def run_validate_measured(
     out: str = "measured-report",
     command: str | None = None,
     echo=click.echo,
+    progress: bool = True,
 ) -> dict:
-    """What ``validate-measured`` (and ``validate --measured``) do; returns the metrics."""
+    """What ``validate-measured`` (and ``validate --measured``) do; returns the metrics. ``progress``: a bar over
+    each pass of a long log read in chunks (:func:`deltarod.analysis.measured_stream.run`)."""
     if not (window > 0 and math.isfinite(window)):
         raise DeltarodError(f"--window must be a positive time in s, got {shown(window)}")
     if not 2 <= order <= 12:
@@ -58,7 +69,18 @@ def run_validate_measured(
         try:
             r = measured_report.write_streamed(
                 lambda sink: MS.run(
-                    prm, params_spec, measured, sink, window, order, measured_without_rod, command, True, deg, constants
+                    prm,
+                    params_spec,
+                    measured,
+                    sink,
+                    window,
+                    order,
+                    measured_without_rod,
+                    command,
+                    True,
+                    deg,
+                    constants,
+                    progress=progress,
                 ),
                 out,
             )
@@ -91,11 +113,12 @@ def run_validate_measured(
 @click.option("--window", default=0.025, show_default=True, type=float, help="Savitzky-Golay window, s.")
 @click.option("--order", default=5, show_default=True, type=int, help="Savitzky-Golay polynomial order.")
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="output directory")
-def validate_measured(measured, measured_without_rod, params_spec, deg, kt, window, order, out):
+@quiet_option
+def validate_measured(measured, measured_without_rod, params_spec, deg, kt, window, order, out, quiet):
     """Validation against a measured joint log: every model's torques along the recovered motion against the measured ones.
 
     An alias of `deltarod validate --measured LOG` (the same options and report)."""
-    run_validate_measured(measured, measured_without_rod, params_spec, deg, kt, window, order, out)
+    run_validate_measured(measured, measured_without_rod, params_spec, deg, kt, window, order, out, progress=not quiet)
 
 
 @click.command("synthetic-log")

@@ -20,6 +20,7 @@ from .options import (
     load_tool,
     load_trajectory,
     placement_options,
+    quiet_option,
     tool_option,
 )
 from .wrapper import fail, friendly
@@ -69,7 +70,7 @@ from .wrapper import fail, friendly
 @click.option("--order", default=5, show_default=True, type=click.IntRange(2, 12), help="with --measured: Savitzky-Golay order.")
 @click.option("--fix", default=None, help="with --robot: the model's switches to exact physics, comma-separated, or 'all'.")
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="Output directory.")
-@click.option("--quiet", is_flag=True, help="No progress bar.")
+@quiet_option
 @placement_options
 @tool_option
 @friendly
@@ -134,7 +135,9 @@ def validate(
                 "--measured validates every registered model already; --model applies to --trajectory and --campaign"
             )
 
-        run_validate_measured(measured, measured_without_rod, params_spec, deg, kt, window, order, out, command)
+        run_validate_measured(
+            measured, measured_without_rod, params_spec, deg, kt, window, order, out, command, progress=not quiet
+        )
         return
     if campaign_file is not None:
         if trajs:

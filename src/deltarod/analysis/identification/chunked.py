@@ -5,7 +5,9 @@ stacked system (:class:`~deltarod.analysis.identification.fitting.Compressed`), 
 (:func:`~deltarod.analysis.identification.fitting.least_squares` with ``rows``): the same steps, base parameters,
 estimates and standard deviations as :func:`~deltarod.analysis.identification.steps.identify` on the whole
 measurement, to round-off amplified by the fit's conditioning (tests/test_streaming.py). Memory is bounded by the
-chunk; the report's figures get every k-th sample (:data:`FIGURE_SAMPLES` at most).
+chunk; the report's figures get every k-th sample (:data:`FIGURE_SAMPLES` at most). Each pass over a long file shows
+a progress bar on a terminal (:mod:`deltarod.analysis.progress`): a joint log's time stamps, then each step's
+regressor and the verification.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from ...core.params import Params
 from ...models import paper_model
 from .. import filters, logs
 from .. import measured_stream as MS
+from .. import progress as bars
 from .fitting import Compressed, joint_covariance, least_squares
 from .measurements import MEASUREMENT_COLUMNS, Measurement
 from .regressors import Regressor, regressor
@@ -36,29 +39,35 @@ FIGURE_SAMPLES = 20_000
 class Source:
     """A measurement as chunks: ``chunks()`` yields :class:`Measurement` objects of consecutive samples (each at least
     two), ``name`` the measurement's, ``samples`` its number of samples (an estimate for a file: for the figures'
-    every k-th sample), ``info`` as a whole measurement's."""
+    every k-th sample), ``info`` as a whole measurement's; ``rows()`` the samples the chunks hold, for a progress
+    bar (a CSV file's estimated once its first chunk is read, :attr:`deltarod.core.stream.Reader.rows`), and
+    ``progress`` whether a long one shows it."""
 
     name: str
     chunks: Callable[[], Iterator[Measurement]]
     samples: int
     info: dict
+    rows: Callable[[], int | None] = bars.unknown
+    progress: bool = False
 
 
 def whole(m: Measurement) -> Source:
-    """A measurement held in memory, as one chunk."""
+    """A measurement held in memory, as one chunk (no progress bar)."""
     return Source(m.name, lambda: iter([m]), len(m), m.info)
 
 
-def measurement_file(path: str | Path, rows: int = stream.CHUNK_ROWS) -> Source:
-    """A measurement file (:data:`MEASUREMENT_COLUMNS`, CSV or Parquet) read in chunks; its columns checked now."""
+def measurement_file(path: str | Path, rows: int = stream.CHUNK_ROWS, progress: bool = True) -> Source:
+    """A measurement file (:data:`MEASUREMENT_COLUMNS`, CSV or Parquet) read in chunks; its columns checked now.
+    ``progress``: a bar over each pass of a long one."""
     path = Path(path)
     reader = stream.open_table(path, MEASUREMENT_COLUMNS)
     total = reader.rows if reader.rows is not None else max(1, path.stat().st_size // 200)
     reader.close()
+    read = [reader]  # the reader of the pass begun last (its estimate of the rows, for the bar)
 
     def chunks() -> Iterator[Measurement]:
-        parts = stream.open_table(path, MEASUREMENT_COLUMNS).chunks(rows)
-        for c in _at_least_two(parts):
+        read[0] = stream.open_table(path, MEASUREMENT_COLUMNS)
+        for c in _at_least_two(read[0].chunks(rows)):
             th, dth, ddth, tau = (
                 np.column_stack([c.columns[f"{k}{i}"] for i in (1, 2, 3)]) for k in ("theta", "dtheta", "ddtheta", "tau")
             )
@@ -67,7 +76,7 @@ def measurement_file(path: str | Path, rows: int = stream.CHUNK_ROWS) -> Source:
             except DeltarodError as exc:
                 raise DeltarodError(f"{path}: {shifted(exc, c.start)}") from None
 
-    return Source(path.stem, chunks, total, {})
+    return Source(path.stem, chunks, total, {}, lambda: read[0].rows, progress)
 
 
 def _at_least_two(parts: Iterable[stream.Chunk]) -> Iterator[stream.Chunk]:
@@ -93,12 +102,14 @@ def joint_log(
     deg: bool = False,
     torque_constants: tuple[float, float, float] | None = None,
     rows: int = stream.CHUNK_ROWS,
+    progress: bool = True,
 ) -> Source:
     """A joint log read in chunks as :func:`~deltarod.analysis.identification.measurements.read_measurement` reads one
     whole: the robot's reach checked, the rates and accelerations from the Savitzky-Golay filter (each chunk with
-    half a window of its neighbours), the first and last half-window dropped. Raises
-    :class:`~deltarod.analysis.measured_stream.NotUniform` for a log that needs resampling (read it whole)."""
-    log = MS.LogFile(path, deg, torque_constants, rows)
+    half a window of its neighbours), the first and last half-window dropped. Its time stamps are read now (a pass
+    over the log). Raises :class:`~deltarod.analysis.measured_stream.NotUniform` for a log that needs resampling
+    (read it whole). ``progress``: a bar over each pass of a long log."""
+    log = MS.LogFile(path, deg, torque_constants, rows, progress)
     sc = MS.scan(log)
     if not sc.has_tau:
         raise DeltarodError(
@@ -131,17 +142,24 @@ def joint_log(
                 yield Measurement(r.t[s], r.theta[s], rate[s], accel[s], r.tau[s], name=name)  # type: ignore[index]
 
     info = {"from_log": True, "window_s": window, "order": order, "trimmed_samples_per_end": k, "resampled": False}
-    return Source(name, chunks, N - 2 * k, info)
+    return Source(name, chunks, N - 2 * k, info, lambda: N - 2 * k, progress)
 
 
 def source(
-    path: str | Path, params: Params, window: float, order: int, deg: bool, torque_constants, rows: int = stream.CHUNK_ROWS
+    path: str | Path,
+    params: Params,
+    window: float,
+    order: int,
+    deg: bool,
+    torque_constants,
+    rows: int = stream.CHUNK_ROWS,
+    progress: bool = True,
 ) -> Source:
     """A measurement file or a joint log (told apart as :func:`read_measurement` does: a file with ``ddtheta``
-    columns is a measurement), in chunks."""
+    columns is a measurement), in chunks; ``progress``: a bar over each pass of a long one."""
     if MS.LogFile(path).header.has & {"ddtheta1", "ddtheta2", "ddtheta3"}:
-        return measurement_file(path, rows)
-    return joint_log(path, params, window, order, deg, torque_constants, rows)
+        return measurement_file(path, rows, progress)
+    return joint_log(path, params, window, order, deg, torque_constants, rows, progress)
 
 
 # ------------------------------------------------------------------------------------------------- the fit
@@ -168,16 +186,23 @@ class _Kept:
         return Regressor(np.concatenate(self.t), tuple(names), np.concatenate(self.columns), fix), np.concatenate(self.tau)
 
 
-def _system(src: Source, base: Params, fix, names, kept: _Kept, build: Callable) -> Compressed:
-    """Pass over ``src``: each chunk's rows ``build(m, traj, Y)`` (r, q) compressed."""
+def _bar(src: Source, what: str) -> bars.Bar:
+    """The progress bar of a pass over ``src`` (``what`` it computes)."""
+    return bars.Bar(f"{src.name}: {what}", src.rows, src.progress)
+
+
+def _system(src: Source, base: Params, fix, names, kept: _Kept, build: Callable, what: str) -> Compressed:
+    """Pass over ``src``: each chunk's rows ``build(m, traj, Y)`` (r, q) compressed; ``what``: the bar's label."""
     c = Compressed()
     first = 0
-    for m in src.chunks():
-        traj = m.trajectory(base)
-        Y = regressor(base, traj, fix, names)
-        c.add(build(m, traj, Y))
-        kept.add(Y, m.tau, first)
-        first += len(m)
+    with _bar(src, what) as bar:
+        for m in src.chunks():
+            traj = m.trajectory(base)
+            Y = regressor(base, traj, fix, names)
+            c.add(build(m, traj, Y))
+            kept.add(Y, m.tau, first)
+            first += len(m)
+            bar.update(len(m))
     return c
 
 
@@ -207,7 +232,7 @@ def identify(
             raise DeltarodError("the xi-space of eq. (44) needs the two-step identification (a measurement without the rod)")
         names = all_names if rod else delta_names
         kept = _Kept(_every(measured.samples), [], [], [])
-        c = _system(measured, base, fix, names, kept, torque_rows)
+        c = _system(measured, base, fix, names, kept, torque_rows, "regressor")
         fit = fit_of(c, slice(0, len(names)), len(names), names)
         put(fit)
         label = "all parameters at once (with the rod)" if rod else "step 1: the Delta without its rod (eqs. 41-43)"
@@ -218,7 +243,7 @@ def identify(
         if not rod:
             raise DeltarodError("rod=False means the measurement has no rod: there is no second step")
         kept1 = _Kept(_every(without_rod.samples), [], [], [])
-        c1 = _system(without_rod, base, fix, delta_names, kept1, torque_rows)
+        c1 = _system(without_rod, base, fix, delta_names, kept1, torque_rows, "regressor, step 1")
         fit1 = fit_of(c1, slice(0, len(delta_names)), len(delta_names), delta_names)
         put(fit1)
         steps.append(
@@ -232,7 +257,7 @@ def identify(
             return np.column_stack([A, b, Yd_proj])  # the rod's columns, the residual, step 1's columns
 
         kept2 = _Kept(_every(measured.samples), [], [], [])
-        c2 = _system(measured, base, fix, all_names, kept2, step2)
+        c2 = _system(measured, base, fix, all_names, kept2, step2, "regressor, step 2")
         # step 1's uncertainty propagated on the compressed system (R of [A, b, Yd_proj])
         assert c2.matrix is not None
         fit2, cov = propagated(
@@ -254,15 +279,17 @@ def verify(ident: Identification, measurement: Source) -> Verification:
     sq, mx, pk, n = np.zeros(3), np.zeros(3), np.zeros(3), 0
     t, meas, pred = [], [], []
     first = 0
-    for m in measurement.chunks():
-        p = ident.predict(m.trajectory(ident.base))
-        e = p - m.tau
-        sq, n = sq + (e * e).sum(axis=0), n + len(m)
-        mx, pk = np.maximum(mx, np.abs(e).max(axis=0)), np.maximum(pk, np.abs(m.tau).max(axis=0))
-        pick = (first + np.arange(len(m))) % every == 0
-        t.append(m.t[pick])
-        meas.append(m.tau[pick])
-        pred.append(p[pick])
-        first += len(m)
+    with _bar(measurement, "verification") as bar:
+        for m in measurement.chunks():
+            p = ident.predict(m.trajectory(ident.base))
+            e = p - m.tau
+            sq, n = sq + (e * e).sum(axis=0), n + len(m)
+            mx, pk = np.maximum(mx, np.abs(e).max(axis=0)), np.maximum(pk, np.abs(m.tau).max(axis=0))
+            pick = (first + np.arange(len(m))) % every == 0
+            t.append(m.t[pick])
+            meas.append(m.tau[pick])
+            pred.append(p[pick])
+            first += len(m)
+            bar.update(len(m))
     stats = (np.sqrt(sq / n), mx, pk)
     return Verification(measurement.name, np.concatenate(t), np.concatenate(meas), np.concatenate(pred), stats)
