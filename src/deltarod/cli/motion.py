@@ -123,7 +123,13 @@ def joints(traj: str, params_spec: str, out: str, quiet: bool, centre_z: float |
     help="Output torque file (t,tau1,tau2,tau3; t,tau_<joint>...)" + FILE_HELP + ".",
 )
 @click.option(
-    "--terms", "terms_out", default=None, type=click.Path(dir_okay=False), help="Also write the torque terms" + FILE_HELP + "."
+    "--terms",
+    "terms_out",
+    default=None,
+    type=click.Path(dir_okay=False),
+    help="Also write the torque terms"
+    + FILE_HELP
+    + "; --out then holds their sum (the torques without --terms to round-off, about 1e-14 N·m).",
 )
 @click.option(
     "--forces", "forces_out", default=None, type=click.Path(dir_okay=False), help="with --robot: also the closure forces CSV."
