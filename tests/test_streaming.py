@@ -234,6 +234,36 @@ def test_a_sample_out_of_reach_in_a_later_chunk_names_the_file_line_and_leaves_n
     assert sorted(p.name for p in tmp_path.iterdir()) == [".deltarod-output.json", "bad.csv", "tau.csv"]  # no temporaries
 
 
+def test_a_parquet_file_names_a_bad_sample_by_its_row_as_its_reader_does(tmp_path, traj_file, joint_logs):
+    """A Parquet file has no header line: a sample out of reach in a later chunk is named by its 1-based row, the
+    row its reader names for a value that is not a number (stream.place), for a trajectory streamed to torques
+    and for a joint log validated in chunks."""
+    pytest.importorskip("pyarrow")
+    c = files.read_csv(traj_file, files.TRAJECTORY_COLUMNS)
+    data = np.column_stack([c[n] for n in files.TRAJECTORY_COLUMNS])
+    bad, nan = data.copy(), data.copy()
+    bad[4321, 1], nan[4321, 1] = 0.9, np.nan  # x far out of every leg's reach; x not a number
+    for name, d in (("bad.parquet", bad), ("nan.parquet", nan)):
+        with stream.writer(tmp_path / name, files.TRAJECTORY_COLUMNS) as w:
+            w.write(d)
+    with pytest.raises(InputFileError, match=r"nan\.parquet row 4322, column x: nan is not a finite number"):
+        list(streaming.trajectory_file(tmp_path / "nan.parquet", rows=ROWS).pieces())
+    src = streaming.trajectory_file(tmp_path / "bad.parquet", preset("paper"), rows=ROWS)
+    with pytest.raises(UnreachableError) as info:
+        streaming.write_torques("reference", preset("paper"), src, tmp_path / "tau.csv")
+    assert str(info.value).startswith(f"{tmp_path / 'bad.parquet'} row 4322: ") and info.value.index == 4321
+    log = files.read_csv(joint_logs[0], ["t", "theta1", "theta2", "theta3", "tau1", "tau2", "tau3"])
+    log["theta1"][1000] = 3.0  # the legs do not meet
+    with stream.writer(tmp_path / "log.parquet", list(log)) as w:
+        w.write(np.column_stack(list(log.values())))
+    with pytest.raises(UnreachableError) as info:
+        measured_report.write_streamed(
+            lambda sink: MS.run(preset("paper"), "paper", tmp_path / "log.parquet", sink, rows=60), tmp_path / "out"
+        )
+    assert str(info.value).startswith(f"{tmp_path / 'log.parquet'} row 1001, columns theta1..theta3: ")
+    assert "at sample 1000 (t = " in str(info.value) and info.value.index == 1000
+
+
 def test_a_model_error_in_a_later_chunk_names_the_whole_file_sample(tmp_path, traj_file, monkeypatch):
     """A refusal inside a chunk's computation (here: a speed beyond any motor) names the sample in the whole file."""
     c = files.read_csv(traj_file, files.TRAJECTORY_COLUMNS)

@@ -49,8 +49,8 @@ from pathlib import Path
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from ..core import limits
-from ..core.errors import DeltarodError, UnreachableError, cut, shown
+from ..core import limits, stream
+from ..core.errors import DeltarodError, InputFileError, UnreachableError, cut, shown
 from ..core.files import read_csv_lines, read_text, write_csv
 from ..core.params import Params
 from ..core.trajectories import Trajectory, at_times
@@ -91,7 +91,8 @@ class JointLog:
     dtheta: np.ndarray | None
     tau: np.ndarray | None
     source: str = "log"
-    #: The file line (1-based, the header is line 1) of each sample, when read from a file.
+    #: The file line (1-based, the header is line 1; a Parquet file's row + 1, :attr:`deltarod.core.stream.Chunk.lines`)
+    #: of each sample, when read from a file.
     lines: np.ndarray | None = field(default=None, compare=False, repr=False)
 
     def line(self, i: int) -> int | None:
@@ -201,6 +202,23 @@ def check_gaps(path: Path, t: np.ndarray, line_of: np.ndarray, gap_factor: float
         )
 
 
+def check_stamps(path: str | Path, t: np.ndarray, lines: np.ndarray, before: float | None = None) -> None:
+    """Time stamps deltarod computes with (:func:`deltarod.core.limits.time_problem`) along ``t`` (N,) s, the rows
+    at file ``lines`` (N,) of ``path`` (a part of it: ``before`` the previous part's last time, or None), or one
+    line naming the file line (a Parquet file's row) where they are not."""
+    bad = limits.time_problem(t if before is None else np.concatenate([[before], t]))
+    if bad is None:
+        return
+    k, why = bad
+    line = int(lines[k if before is None else k - 1])
+    raise InputFileError(
+        f"{stream.place(path, line)}, column t: {why}: not a time stamp deltarod computes with",
+        str(path),
+        None if stream.is_parquet(path) else line,
+        "t",
+    )
+
+
 def read_log(
     path: str | Path, deg: bool = False, torque_constants: tuple[float, float, float] | None = None, gap_factor: float = 5.0
 ) -> JointLog:
@@ -215,10 +233,7 @@ def read_log(
     cols, line_of = _read_renamed(path, tmp, names)
     cols = {k: v * scales[names.index(k)] for k, v in cols.items()}
     t = cols["t"]
-    bad_t = limits.time_problem(t)
-    if bad_t is not None:
-        k, why = bad_t
-        raise DeltarodError(f"{path} line {line_of[k]}, column t: {why}: not a time stamp deltarod computes with")
+    check_stamps(path, t, line_of)
     check_gaps(path, t, line_of, gap_factor)
     theta = np.column_stack([cols[f"theta{i}"] for i in (1, 2, 3)])
     dtheta = np.column_stack([cols[f"dtheta{i}"] for i in (1, 2, 3)]) if "dtheta1" in cols else None
@@ -269,14 +284,15 @@ def platform_motion(
 
 
 def check_reach(params: Params, log: JointLog) -> None:
-    """Raise, naming the file, line and columns, at the first sample whose angles the robot cannot take: the three
-    legs do not meet, a leg is stretched or folded (singular), or the rod cannot reach the platform."""
+    """Raise, naming the file, line (``row`` of a Parquet file, :func:`deltarod.core.stream.place`), columns, sample
+    and time, at the first sample whose angles the robot cannot take: the three legs do not meet, a leg is
+    stretched or folded (singular), or the rod cannot reach the platform."""
 
     def fail(i: int, why: str) -> None:
-        where = f"{log.source} line {log.line(i)}" if log.lines is not None else f"{log.source} sample {i}"
+        where = stream.place(log.source, int(log.lines[i])) if log.lines is not None else log.source
         raise UnreachableError(
             f"{where}, columns theta1..theta3: joint angles ({', '.join(f'{x:.6g}' for x in log.theta[i])}) rad "
-            f"at t = {log.t[i]:.6g} s are outside the reachable set: {why}",
+            f"at sample {i} (t = {log.t[i]:.6g} s) are outside the reachable set: {why}",
             i,
             float(log.t[i]),
         ) from None

@@ -27,8 +27,8 @@ from pathlib import Path
 import numpy as np
 from scipy.signal import welch
 
-from ..core import files, limits, stream
-from ..core.errors import DeltarodError, InputFileError, shifted
+from ..core import files, stream
+from ..core.errors import DeltarodError, shifted
 from ..core.params import Params
 from ..core.terms import TERM_NAMES, TorqueTerms
 from ..core.trajectories import Trajectory
@@ -240,14 +240,7 @@ def scan(log: LogFile, gap_factor: float = 5.0) -> Scan:
     prev: float | None = None
     torque_error: DeltarodError | None = None
     for r, cols in log.chunks():
-        tt = r.t if prev is None else np.concatenate([[prev], r.t])
-        bad = limits.time_problem(tt)
-        if bad is not None:
-            k, why = bad
-            line = int(r.lines[k - (0 if prev is None else 1)])
-            raise InputFileError(
-                f"{log.path} line {line}, column t: {why}: not a time stamp deltarod computes with", str(log.path), line, "t"
-            )
+        logs.check_stamps(log.path, r.t, r.lines, prev)
         if torque_error is None:
             try:
                 logs.log_torques(log.path, log.header, cols, r.lines)

@@ -24,7 +24,7 @@ import numpy as np
 from tqdm import tqdm
 
 from ..core import files, stream
-from ..core.errors import DeltarodError, UnreachableError, shifted
+from ..core.errors import DeltarodError, UnreachableError, placed, shifted
 from ..core.params import Params
 from ..core.trajectories import Trajectory
 from ..models import paper_model, registry
@@ -86,10 +86,7 @@ def trajectory_file(path: str | Path, params: Params | None = None, rows: int = 
                 try:
                     kinematics.check_reach(params, traj.p, traj.t)
                 except UnreachableError as exc:  # the file's line (as workspace.resolve names it)
-                    e = shifted(exc, first)
-                    raise UnreachableError(
-                        f"{path} {reader.where} {int(lines[exc.index])}: {e}", e.index, e.time, e.leg, e.distance, e.part, e.why
-                    ) from None
+                    raise placed(shifted(exc, first), stream.place(path, lines[exc.index])) from None
             yield Piece(traj, slice(before, None), first)
 
     return Source(path.stem, pieces, lambda: reader.rows, True)

@@ -222,9 +222,29 @@ def shifted(exc: _E, offset: int) -> _E:
     message = _SAMPLE.sub(lambda m: f"sample {int(m.group(1)) + offset}", str(exc))
     if not offset or (message == str(exc) and not isinstance(index, int)):
         return exc
+    return _remade(exc, message, index + offset if isinstance(index, int) else None)
+
+
+def placed(exc: _E, where: str) -> _E:
+    """The error ``exc`` with its message led by ``where`` (the file and line it was met at, e.g. ``"log.csv line
+    12"``): the same type and attributes."""
+    return _remade(exc, f"{where}: {exc}", None)
+
+
+def sample_of(exc: DeltarodError) -> int | None:
+    """The sample an error was met at: its ``index``, else the first ``sample N`` its message names (None if none)."""
+    index = getattr(exc, "index", None)
+    if isinstance(index, int):
+        return index
+    m = _SAMPLE.search(str(exc))
+    return int(m.group(1)) if m else None
+
+
+def _remade(exc: _E, message: str, index: int | None) -> _E:
+    """A copy of ``exc`` (its type and attributes) with ``message``, and ``index`` when given."""
     new = type(exc).__new__(type(exc))
     new.__dict__.update(exc.__dict__)
-    if isinstance(index, int):
-        new.index = index + offset  # type: ignore[attr-defined]
+    if index is not None:
+        new.index = index  # type: ignore[attr-defined]
     new.args = (message,)
     return new

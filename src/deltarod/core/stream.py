@@ -4,7 +4,7 @@
 A table is opened with its header checked (:func:`open_table`: the required columns, found by name; one-line
 errors naming the file and line), then read chunk by chunk (:meth:`Reader.chunks`): every value a finite number,
 each row as long as the header, the time column strictly increasing across chunks too; a bad row is one line
-naming the file, its line (1-based, the header is line 1; ``row`` for Parquet) and column, met when its chunk is
+naming the file, its line (1-based, the header is line 1; ``row`` for Parquet: :func:`place`) and column, met when its chunk is
 read. :func:`deltarod.core.files.read_csv` reads a whole CSV with the same checks and messages (its rows are
 parsed by :func:`parse_rows`). A table is written by :func:`writer`, into a temporary committed at the end (a
 file is written whole or not at all, :mod:`deltarod.core.output`).
@@ -37,6 +37,13 @@ READ_BYTES = 1 << 24
 def is_parquet(path: str | Path) -> bool:
     """Whether ``path`` names a Parquet file (by its suffix)."""
     return Path(path).suffix.lower() == ".parquet"
+
+
+def place(path: str | Path, line: int) -> str:
+    """Where a row of a table is, as its messages name it: ``"{path} line {line}"`` of a CSV file (``line`` its file
+    line, :attr:`Chunk.lines`), ``"{path} row {line - 1}"`` of a Parquet file (its 1-based row: it has no header
+    line)."""
+    return f"{path} row {int(line) - 1}" if is_parquet(path) else f"{path} line {int(line)}"
 
 
 # ------------------------------------------------------------------------------------------ header and rows
@@ -207,11 +214,6 @@ class Reader:
         self.path, self.required, self.header, self.time_column, self.what = path, required, header, time_column, what
         self.rows: int | None = None
 
-    @property
-    def where(self) -> str:
-        """How a row's place is named: ``line`` (CSV) or ``row`` (Parquet)."""
-        return "line"
-
     def chunks(self, rows: int = CHUNK_ROWS) -> Iterator[Chunk]:  # pragma: no cover - the formats define it
         raise NotImplementedError
 
@@ -279,10 +281,6 @@ class ParquetReader(Reader):
         self._pf = pf
         self.rows = int(pf.metadata.num_rows)
 
-    @property
-    def where(self) -> str:
-        return "row"
-
     def chunks(self, rows: int = CHUNK_ROWS) -> Iterator[Chunk]:
         path, start, last_t = self.path, 0, None
         pa = optional.require("pyarrow", f"reading the Parquet file {path}")
@@ -296,13 +294,13 @@ class ParquetReader(Reader):
                     raise InputFileError(f"{path}, column {cut(name)}: values of type {col.type}, expected numbers", str(path))
                 if col.null_count:
                     r = int(np.flatnonzero(np.asarray(col.is_null()))[0])
-                    raise InputFileError(f"{path} row {start + r + 1}, column {cut(name)}: no value", str(path), None, name)
+                    raise InputFileError(f"{place(path, lines[r])}, column {cut(name)}: no value", str(path), None, name)
                 x = np.asarray(col.to_numpy(zero_copy_only=False), dtype=float)
                 bad = ~np.isfinite(x)
                 if bad.any():
                     r = int(np.argmax(bad))
                     raise InputFileError(
-                        f"{path} row {start + r + 1}, column {cut(name)}: {shown(float(x[r]))} is not a finite number",
+                        f"{place(path, lines[r])}, column {cut(name)}: {shown(float(x[r]))} is not a finite number",
                         str(path),
                         None,
                         name,
@@ -315,7 +313,7 @@ class ParquetReader(Reader):
                 if bad_t.size:
                     j = int(bad_t[0]) + (1 if last_t is None else 0)
                     raise InputFileError(
-                        f"{path} row {start + j + 1}, column {self.time_column}: time {float(t[j])!r} s is not after the "
+                        f"{place(path, lines[j])}, column {self.time_column}: time {float(t[j])!r} s is not after the "
                         f"previous {float(tt[bad_t[0]])!r} s (time must strictly increase)",
                         str(path),
                         None,

@@ -5,7 +5,10 @@ stacked system (:class:`~deltarod.analysis.identification.fitting.Compressed`), 
 (:func:`~deltarod.analysis.identification.fitting.least_squares` with ``rows``): the same steps, base parameters,
 estimates and standard deviations as :func:`~deltarod.analysis.identification.steps.identify` on the whole
 measurement, to round-off amplified by the fit's conditioning (tests/test_streaming.py). Memory is bounded by the
-chunk; the report's figures get every k-th sample (:data:`FIGURE_SAMPLES` at most).
+chunk; the report's figures get every k-th sample (:data:`FIGURE_SAMPLES` at most). An error met in a chunk (its
+angles out of reach, its time stamps, a motion or a result the models refuse) names the file, the line (a Parquet
+file's row) and the sample in the whole file, as the file read whole does
+(:meth:`~deltarod.analysis.identification.measurements.Measurement.naming_errors`; tests/test_identify_errors.py).
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ from ...models import paper_model
 from .. import filters, logs
 from .. import measured_stream as MS
 from .fitting import Compressed, joint_covariance, least_squares
-from .measurements import MEASUREMENT_COLUMNS, Measurement
+from .measurements import MEASUREMENT_COLUMNS, Measurement, check_reach
 from .regressors import Regressor, regressor
 from .steps import Identification, Step, Verification, propagated, record, rod_system, start
 
@@ -49,8 +52,11 @@ def whole(m: Measurement) -> Source:
     return Source(m.name, lambda: iter([m]), len(m), m.info)
 
 
-def measurement_file(path: str | Path, rows: int = stream.CHUNK_ROWS) -> Source:
-    """A measurement file (:data:`MEASUREMENT_COLUMNS`, CSV or Parquet) read in chunks; its columns checked now."""
+def measurement_file(path: str | Path, params: Params | None = None, rows: int = stream.CHUNK_ROWS) -> Source:
+    """A measurement file (:data:`MEASUREMENT_COLUMNS`, CSV or Parquet) read in chunks; its columns checked now.
+    Each chunk is checked as :func:`~deltarod.analysis.identification.measurements.read_measurement` checks the whole
+    file: its time stamps (across the chunks too) and, with ``params``, the robot's reach; every error names the file,
+    the line and the sample in the whole file."""
     path = Path(path)
     reader = stream.open_table(path, MEASUREMENT_COLUMNS)
     total = reader.rows if reader.rows is not None else max(1, path.stat().st_size // 200)
@@ -58,14 +64,20 @@ def measurement_file(path: str | Path, rows: int = stream.CHUNK_ROWS) -> Source:
 
     def chunks() -> Iterator[Measurement]:
         parts = stream.open_table(path, MEASUREMENT_COLUMNS).chunks(rows)
+        before: float | None = None  # the previous chunk's last time
         for c in _at_least_two(parts):
+            logs.check_stamps(path, c.columns["t"], c.lines, before)
+            before = float(c.columns["t"][-1])
             th, dth, ddth, tau = (
                 np.column_stack([c.columns[f"{k}{i}"] for i in (1, 2, 3)]) for k in ("theta", "dtheta", "ddtheta", "tau")
             )
             try:
-                yield Measurement(c.columns["t"], th, dth, ddth, tau, name=path.stem)
+                m = Measurement(c.columns["t"], th, dth, ddth, tau, path.stem, source=str(path), lines=c.lines, first=c.start)
             except DeltarodError as exc:
                 raise DeltarodError(f"{path}: {shifted(exc, c.start)}") from None
+            if params is not None:
+                check_reach(params, m)
+            yield m
 
     return Source(path.stem, chunks, total, {})
 
@@ -128,7 +140,10 @@ def joint_log(
             lo, hi = max(own.start, k - r.start), min(own.stop, N - k - r.start)
             if hi - lo >= 2:
                 s = slice(lo, hi)
-                yield Measurement(r.t[s], r.theta[s], rate[s], accel[s], r.tau[s], name=name)  # type: ignore[index]
+                yield Measurement(
+                    r.t[s], r.theta[s], rate[s], accel[s], r.tau[s], name,  # type: ignore[index]
+                    source=str(log.path), lines=r.lines[s], first=r.start + lo,
+                )  # fmt: skip
 
     info = {"from_log": True, "window_s": window, "order": order, "trimmed_samples_per_end": k, "resampled": False}
     return Source(name, chunks, N - 2 * k, info)
@@ -140,7 +155,7 @@ def source(
     """A measurement file or a joint log (told apart as :func:`read_measurement` does: a file with ``ddtheta``
     columns is a measurement), in chunks."""
     if MS.LogFile(path).header.has & {"ddtheta1", "ddtheta2", "ddtheta3"}:
-        return measurement_file(path, rows)
+        return measurement_file(path, params, rows)
     return joint_log(path, params, window, order, deg, torque_constants, rows)
 
 
@@ -173,9 +188,10 @@ def _system(src: Source, base: Params, fix, names, kept: _Kept, build: Callable)
     c = Compressed()
     first = 0
     for m in src.chunks():
-        traj = m.trajectory(base)
-        Y = regressor(base, traj, fix, names)
-        c.add(build(m, traj, Y))
+        with m.naming_errors():
+            traj = m.trajectory(base)
+            Y = regressor(base, traj, fix, names)
+            c.add(build(m, traj, Y))
         kept.add(Y, m.tau, first)
         first += len(m)
     return c
@@ -255,7 +271,8 @@ def verify(ident: Identification, measurement: Source) -> Verification:
     t, meas, pred = [], [], []
     first = 0
     for m in measurement.chunks():
-        p = ident.predict(m.trajectory(ident.base))
+        with m.naming_errors():
+            p = ident.predict(m.trajectory(ident.base))
         e = p - m.tau
         sq, n = sq + (e * e).sum(axis=0), n + len(m)
         mx, pk = np.maximum(mx, np.abs(e).max(axis=0)), np.maximum(pk, np.abs(m.tau).max(axis=0))

@@ -3,15 +3,16 @@ quantisation), the measurement CSV, and a robot's joint log read as a measuremen
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ...core import files, limits
-from ...core.errors import DeltarodError, shown
+from ...core import files, limits, stream
+from ...core.errors import DeltarodError, placed, sample_of, shifted, shown
 from ...core.params import Params, preset
 from ...core.trajectories import Trajectory
 from ...models import reference
@@ -27,7 +28,10 @@ class Measurement:
     """What the robot records along a motion: ``t`` (N,) s, motor angles ``theta`` (N, 3) rad, rates
     ``dtheta`` rad/s, accelerations ``ddtheta`` rad/s² and torques ``tau`` (N, 3) N·m (specification signs).
 
-    ``info`` says how a virtual measurement was made (not stored in the CSV)."""
+    ``info`` says how a virtual measurement was made (not stored in the CSV). A measurement read from a file (or a
+    part of one) knows its ``source`` (the path), each sample's file ``lines`` (N,) (:attr:`~deltarod.core.stream.
+    Chunk.lines`) and the index in the whole file of its first sample, ``first``: an error met computing on it
+    names the file, the line and the sample in the whole file (:meth:`naming_errors`)."""
 
     t: np.ndarray
     theta: np.ndarray
@@ -36,6 +40,9 @@ class Measurement:
     tau: np.ndarray
     name: str = "measurement"
     info: dict = field(default_factory=dict, compare=False)
+    source: str | None = field(default=None, compare=False)
+    lines: np.ndarray | None = field(default=None, compare=False, repr=False)
+    first: int = field(default=0, compare=False)
 
     def __post_init__(self) -> None:
         t = np.asarray(self.t, dtype=float)
@@ -55,9 +62,32 @@ class Measurement:
             n = int(np.argmax(np.diff(t) <= 0)) + 1
             raise DeltarodError(f"measurement {self.name!r}: time is not strictly increasing at sample {n}")
         object.__setattr__(self, "t", t)
+        if self.lines is not None and np.shape(self.lines) != (t.size,):
+            raise DeltarodError(f"measurement {self.name!r}: lines must have shape ({t.size},), got {np.shape(self.lines)}")
 
     def __len__(self) -> int:
         return self.t.size
+
+    def located(self, exc: DeltarodError) -> DeltarodError:
+        """``exc``, met computing on this measurement, as its file names it: the samples it names counted in the whole
+        file, led by the file and the line (a Parquet file's row) of its sample, unless it names the file already.
+        A measurement not read from a file: ``exc`` as it is."""
+        if self.source is None:
+            return exc
+        i = sample_of(exc)
+        e = shifted(exc, self.first)
+        if self.source in str(exc):
+            return e
+        known = self.lines is not None and i is not None and 0 <= i < len(self.lines)
+        return placed(e, stream.place(self.source, int(self.lines[i])) if known else self.source)  # type: ignore[index]
+
+    @contextlib.contextmanager
+    def naming_errors(self) -> Iterator[None]:
+        """The block's errors, met computing on this measurement, named as its file names them (:meth:`located`)."""
+        try:
+            yield
+        except DeltarodError as exc:
+            raise self.located(exc) from None
 
     def trajectory(self, params: Params) -> Trajectory:
         """The platform's motion that these joint angles, rates and accelerations mean (see :func:`platform_motion`)."""
@@ -170,12 +200,26 @@ def read_measurement(
     (``window`` s, ``order``), and the first and last half-window, where the filter is one-sided, are dropped."""
     if not any(_has_columns(path, (f"ddtheta{i}",)) for i in (1, 2, 3)) and _has_columns(path, ("t",)):
         return _from_log(path, params, window, order, deg, torque_constants)
-    c = files.read_csv(path, MEASUREMENT_COLUMNS)
+    c, lines = files.read_csv_lines(path, MEASUREMENT_COLUMNS)
+    logs.check_stamps(path, c["t"], lines)
     stack = lambda k: np.column_stack([c[f"{k}{i}"] for i in (1, 2, 3)])  # noqa: E731
     try:
-        return Measurement(c["t"], stack("theta"), stack("dtheta"), stack("ddtheta"), stack("tau"), name=Path(path).stem)
+        th, dth, ddth, tau = (stack(k) for k in ("theta", "dtheta", "ddtheta", "tau"))
+        m = Measurement(c["t"], th, dth, ddth, tau, Path(path).stem, source=str(path), lines=lines)
     except DeltarodError as exc:
         raise DeltarodError(f"{path}: {exc}") from None
+    if params is not None:
+        check_reach(params, m)
+    return m
+
+
+def check_reach(params: Params, m: Measurement) -> None:
+    """Raise, naming the file, line, sample and time (:func:`deltarod.analysis.logs.check_reach`), at the first sample of
+    ``m`` whose angles the robot ``params`` cannot take (counted in the whole file: ``m`` may be a part of it)."""
+    try:
+        logs.check_reach(params, logs.JointLog(m.t, m.theta, None, None, m.source or m.name, m.lines))
+    except DeltarodError as exc:
+        raise shifted(exc, m.first) from None
 
 
 def _has_columns(path: str | Path, names: Sequence[str]) -> bool:
@@ -207,6 +251,9 @@ def _from_log(path, params, window, order, deg, torque_constants) -> Measurement
         rec.tau[cut],
         name=Path(path).stem,
         info={"from_log": True, "window_s": window, "order": order, "trimmed_samples_per_end": k, "resampled": rec.resampled},
+        source=str(path),
+        lines=None if rec.resampled or log.lines is None else log.lines[cut],  # a resampled log's grid has no file lines
+        first=k,
     )
 
 

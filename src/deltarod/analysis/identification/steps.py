@@ -97,8 +97,9 @@ def identify(
         if rod_space != "torque":
             raise DeltarodError("the xi-space of eq. (44) needs the two-step identification (a measurement without the rod)")
         names = all_names if rod else delta_names
-        traj = measured.trajectory(base)
-        Y = regressor(base, traj, fix, names)
+        with measured.naming_errors():
+            traj = measured.trajectory(base)
+            Y = regressor(base, traj, fix, names)
         fit = least_squares(Y.matrix, measured.tau.reshape(-1), names, prior)
         put(fit)
         label = "all parameters at once (with the rod)" if rod else "step 1: the Delta without its rod (eqs. 41-43)"
@@ -108,17 +109,19 @@ def identify(
     else:
         if not rod:
             raise DeltarodError("rod=False means the measurement has no rod: there is no second step")
-        tr1 = without_rod.trajectory(base)
-        Y1 = regressor(base, tr1, fix, delta_names)
+        with without_rod.naming_errors():
+            tr1 = without_rod.trajectory(base)
+            Y1 = regressor(base, tr1, fix, delta_names)
         fit1 = least_squares(Y1.matrix, without_rod.tau.reshape(-1), delta_names, prior)
         put(fit1)
         steps.append(
             Step("step 1: the Delta without its rod (eqs. 41-43)", without_rod.name, delta_names, fit1, samples=len(without_rod))
         )
         data.append((Y1, without_rod.tau))
-        tr2 = measured.trajectory(base)
-        Yall = regressor(base, tr2, fix, all_names)
-        A, b, Yd_proj = rod_system(base, tr2, fix, measured.tau, Yall, fit1, rod_names, rod_space)
+        with measured.naming_errors():
+            tr2 = measured.trajectory(base)
+            Yall = regressor(base, tr2, fix, all_names)
+            A, b, Yd_proj = rod_system(base, tr2, fix, measured.tau, Yall, fit1, rod_names, rod_space)
         fit2, cov = propagated(all_names, fit1, least_squares(A, b, rod_names, prior), A, Yd_proj)
         put(fit2)
         steps.append(
@@ -298,8 +301,9 @@ class Verification:
 
 def verify(ident: Identification, measurement: Measurement) -> Verification:
     """Predict the torques of ``measurement``'s motion with the identified model and compare."""
-    traj = measurement.trajectory(ident.base)
-    return Verification(measurement.name, measurement.t, measurement.tau, ident.predict(traj))
+    with measurement.naming_errors():
+        predicted = ident.predict(measurement.trajectory(ident.base))
+    return Verification(measurement.name, measurement.t, measurement.tau, predicted)
 
 
 # --------------------------------------------------------------------------------------------- tables
