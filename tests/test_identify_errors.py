@@ -1,9 +1,12 @@
-"""`deltarod identify` on inputs it cannot use:
+"""`deltarod identify` on inputs it cannot use, and on a result it cannot write as parameters:
 
 * an error met inside a chunk of a streamed measurement (angles the robot cannot take, a motion beyond any motor,
   a result that is not finite, time stamps too close across a chunk boundary) names the file, its line (a Parquet
   file's row), the sample in the whole file and its time, whichever of the files it is in, as the file read whole
-  does (the same message).
+  does (the same message);
+* a failed identification never replaces an output folder that holds a parameter file (the folder is left byte for
+  byte as it was, and the one error line says so and why); into a new folder, or over an earlier failure's report,
+  it writes the failure's report.
 
 The chunks are short (:data:`ROWS` samples, by the readers' ``rows``) so that a 3 s measurement is six of them, and
 ``validate --measured``'s size threshold is lowered so that the command streams a small CSV as it streams a long one.
@@ -12,6 +15,7 @@ The chunks are short (:data:`ROWS` samples, by the readers' ``rows``) so that a 
 from __future__ import annotations
 
 import functools
+import json
 import re
 from pathlib import Path
 
@@ -19,6 +23,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+import safety
 from deltarod import preset
 from deltarod.analysis import identification as I
 from deltarod.analysis import logs
@@ -27,6 +32,7 @@ from deltarod.analysis.identification import chunked as IC
 from deltarod.cli import main
 from deltarod.core import files, stream, trajectories
 from deltarod.core.errors import DeltarodError, UnreachableError
+from deltarod.reporting import identification as identification_report
 
 ROWS = 500  # samples per chunk: the 3 s measurements below (3001 samples at 1 kHz) are six (the last sample joins the sixth)
 BAD = 2345  # the bad sample: index 345 of the fifth chunk; file line 2347, t = 2.345 s
@@ -181,3 +187,78 @@ def test_a_joint_log_in_chunks_names_the_whole_files_sample(tmp_path):
     line, sample, t = int(m.group(1)), int(m.group(2)), float(m.group(3))
     assert line == sample + 2 and abs(sample - BAD) <= 5 and t == pytest.approx(sample / 1000, abs=1e-9)
     assert str(whole.value) == msg
+
+
+# ------------------------------------------------------------------------------------------- the output folder
+@pytest.fixture(scope="module")
+def noisy_log(tmp_path_factory) -> Path:
+    """A 0.6 s joint log without the rod, 1e-4 rad of angle noise: identified with the default 25-sample window,
+    but not with a 7-sample one (its accelerations too noisy: a negative I_m)."""
+    path = tmp_path_factory.mktemp("noisy") / "log.csv"
+    logs.write_log(
+        path, logs.synthetic(I.virtual_robot(preset("paper"), rod=False), trajectories.standard("gate"), angle_noise=1e-4)
+    )
+    return path
+
+
+def test_a_failed_identification_leaves_an_earlier_good_result_byte_for_byte(tmp_path, noisy_log):
+    """A good run, then a failing one into the same folder: every file (the parameter file, the report, the
+    manifest) is as it was, and the one error line names the reason and the folder kept."""
+    out = tmp_path / "z"
+    r = CliRunner().invoke(main, ["identify", "--measured", str(noisy_log), "--no-rod", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert (out / "identified.yaml").is_file()
+    before = safety.snapshot(tmp_path)
+    err = _identify("--measured", noisy_log, "--no-rod", "--window", "1e-6", "--out", out)
+    safety.assert_unchanged(before, tmp_path)
+    assert err.startswith("no parameter file written: the identified ") and "not a valid parameter set" in err
+    assert f"{out} is left as it was, with the parameter file of an earlier identification ({out}/identified.yaml)" in err
+    assert safety.temporaries(tmp_path) == []
+    ident = I.identify(I.read_measurement(noisy_log, preset("paper"), 1e-6), preset("paper"), rod=False)
+    with pytest.raises(identification_report.KeptEarlier) as kept:  # the library's writer: the same rule
+        identification_report.write_report(ident, out)
+    assert kept.value.reason in err and kept.value.folder == str(out)
+    safety.assert_unchanged(before, tmp_path)
+
+
+def test_the_error_offers_clamp_only_where_it_would_write_the_parameters(tmp_path, noisy_log):
+    """A bar mass that is not positive is never clamped: with it (and a negative I_m, the error's first), no --clamp
+    hint. A significantly negative I_m alone (a 60 Hz log of the line, the filter widened to 7 samples): the hint,
+    and --clamp then writes the file."""
+    err = _identify("--measured", noisy_log, "--no-rod", "--window", "1e-6", "--out", tmp_path / "a")
+    rows = json.loads((tmp_path / "a" / "identification.json").read_text())["estimates"]
+    assert next(r["estimate"] for r in rows if r["name"] == "m_b") < 0
+    assert "so I_m = -" in err and "--clamp" not in err
+    log = tmp_path / "line60.csv"
+    logs.write_log(log, logs.synthetic(I.virtual_robot(preset("paper"), rod=False), trajectories.standard("line"), 60.0))
+    err = _identify("--measured", log, "--no-rod", "--out", tmp_path / "b")
+    assert "so I_m = -" in err and err.endswith("; --clamp writes it with 0 instead")
+    r = CliRunner().invoke(main, ["identify", "--measured", str(log), "--no-rod", "--clamp", "--out", str(tmp_path / "b")])
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "b" / "identified.yaml").is_file()
+
+
+def test_a_failed_identification_writes_its_report_into_a_new_folder_or_over_a_failure(tmp_path, noisy_log):
+    """Into a new folder: the failure's report (no parameter file; its numbers say why). Over that report: the new
+    failure's report replaces it (the earlier failure had no parameter file to keep)."""
+    out = tmp_path / "f"
+    err = _identify("--measured", noisy_log, "--no-rod", "--window", "1e-6", "--out", out)
+    assert err.startswith("no parameter file written (the report is): the identified ")
+    assert not (out / "identified.yaml").exists() and (out / "report.md").is_file()
+    data = json.loads((out / "identification.json").read_text())
+    assert data["params_file"]["written"] is False and data["params_file"]["error"] in err
+    _identify("--measured", noisy_log, "--no-rod", "--window", "0.011", "--out", out)  # 11 samples: fails too
+    again = json.loads((out / "identification.json").read_text())
+    assert again["params_file"]["written"] is False and not (out / "identified.yaml").exists()
+    assert again["estimates"] != data["estimates"]  # the new failure's report, not the earlier one
+
+
+def test_a_good_run_still_replaces_an_earlier_good_result(tmp_path, noisy_log):
+    """The rule keeps a good result from a failure only: a good run over a good one replaces it."""
+    out = tmp_path / "g"
+    for order in ("5", "4"):
+        r = CliRunner().invoke(main, ["identify", "--measured", str(noisy_log), "--no-rod", "--order", order, "--out", str(out)])
+        assert r.exit_code == 0, r.output
+        if order == "5":
+            first = (out / "identification.json").read_bytes()
+    assert (out / "identification.json").read_bytes() != first and (out / "identified.yaml").is_file()

@@ -342,20 +342,33 @@ def identify(
         ident = I.identify(read(measured), base, fixset, without_rod=m0, rod=not no_rod, rod_space=rod_space)
         vm = read(verify_spec) if verify_file else virtual
         ver = I.verify(ident, vm) if vm is not None else None
-    prm, error = identification_report.write_report(
-        ident,
-        out,
-        truth=truth,
-        truth_name=truth_spec or "",
-        base_name=params_spec,
-        verification=ver,
-        command=_command_line(),
-        clamp=clamp,
-    )
     click.echo(summary(ident, truth, ver))
+    try:
+        prm, error = identification_report.write_report(
+            ident,
+            out,
+            truth=truth,
+            truth_name=truth_spec or "",
+            base_name=params_spec,
+            verification=ver,
+            command=_command_line(),
+            clamp=clamp,
+        )
+    except identification_report.KeptEarlier as exc:  # a folder holding an earlier good result is left as it was
+        raise DeltarodError(f"{exc} (--out){_clamp_hint(ident, ', or ')}") from None
     click.echo(f"report: {out}/report.md" + (f", parameters: {out}/identified.yaml" if prm is not None else ""))
     if error is not None:
-        raise DeltarodError(f"no parameter file written (the report is): {error}; --clamp writes it with 0 instead")
+        raise DeltarodError(f"no parameter file written (the report is): {error}{_clamp_hint(ident, '; ')}")
+
+
+def _clamp_hint(ident: I.Identification, lead: str) -> str:
+    """``lead`` and what --clamp does, when it would write a parameter set (its values are valid but for significantly
+    negative ones), else nothing (a mass that is not positive is never clamped)."""
+    try:
+        I.to_params(ident, clamp=True)
+    except DeltarodError:
+        return ""
+    return f"{lead}--clamp writes it with 0 instead"
 
 
 def _chunks(path: str, base, window: float, order: int, deg: bool, kt, read) -> C.Source:

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..analysis.identification import Identification, Verification, base_table, estimate_table, to_params
 from ..analysis.identification import covariance as cov_mod
-from ..core import figures, files
+from ..core import figures, files, output
 from ..core import params as P
 from ..core.errors import DeltarodError
 from ..core.figures import LEG_COLORS, fig_legend, legend, lines, plt
@@ -161,6 +161,23 @@ def report_data(
     return out
 
 
+#: The identified parameter file of a report folder.
+PARAMETER_FILE = "identified.yaml"
+
+
+class KeptEarlier(DeltarodError):
+    """An identification that gives no parameter set, not written over a folder that holds an earlier one's
+    parameter file (the folder is left as it was): ``reason`` why there is no parameter set, ``folder`` the folder."""
+
+    def __init__(self, reason: str, folder: str):
+        super().__init__(
+            f"no parameter file written: {reason}; {folder} is left as it was, with the parameter file of an earlier "
+            f"identification ({Path(folder) / PARAMETER_FILE}): give another folder for this run's report"
+        )
+        self.reason = reason
+        self.folder = folder
+
+
 def write_report(
     ident: Identification,
     out_dir: str | Path,
@@ -175,29 +192,35 @@ def write_report(
     """Write ``out_dir``: ``identified.yaml`` (when the result is a valid parameter set), ``report.md`` with
     ``figures/*.png``, ``identification.json`` and ``verification.csv``. Returns the identified parameters
     (or None) and the error that prevented them (or None). Written as a whole or not at all; a run into
-    the folder of an earlier one replaces it completely (:func:`deltarod.core.output.atomic_dir`)."""
-    with files.atomic_dir(out_dir) as out:
-        return _write_report_into(out, ident, truth, truth_name, base_name, verification, command, clamp)
-
-
-def _write_report_into(
-    out: Path,
-    ident: Identification,
-    truth: Params | None,
-    truth_name: str,
-    base_name: str,
-    verification: Verification | None,
-    command: str,
-    clamp: bool,
-) -> tuple[Params | None, str | None]:
-    (out / "figures").mkdir()
+    the folder of an earlier one replaces it completely (:func:`deltarod.core.output.atomic_dir`), except that a
+    result with no parameter set never replaces one with a parameter file: it raises :class:`KeptEarlier`, the
+    folder left as it was (into a new folder, or over an earlier failure's report, its report is written)."""
     try:
         prm, notes = to_params(ident, clamp=clamp)
         error = None
     except DeltarodError as exc:
         prm, notes, error = None, [], str(exc)
+    if error is not None and PARAMETER_FILE in output.own_files(out_dir):
+        raise KeptEarlier(error, str(out_dir))
+    with files.atomic_dir(out_dir) as out:
+        _write_report_into(out, ident, (prm, notes, error), truth, truth_name, base_name, verification, command)
+    return prm, error
+
+
+def _write_report_into(
+    out: Path,
+    ident: Identification,
+    params_result: tuple[Params | None, list[str], str | None],
+    truth: Params | None,
+    truth_name: str,
+    base_name: str,
+    verification: Verification | None,
+    command: str,
+) -> None:
+    (out / "figures").mkdir()
+    prm, notes, error = params_result
     if prm is not None:
-        P.save(prm, out / "identified.yaml")
+        P.save(prm, out / PARAMETER_FILE)
     title = f"model {ident.model}" + (f", virtual robot {truth_name}" if truth is not None else "")
     rows = estimate_table(ident, truth)
     figs = []
@@ -364,4 +387,3 @@ def _write_report_into(
     files.write_text_atomic(out / "report.html", markdown_page(f"deltarod identification — model {ident.model}", text, out))
     data = report_data(ident, truth, verification, (prm, notes, error), command)
     files.write_text_atomic(out / "identification.json", json.dumps(tables.jsonable(data), indent=1, allow_nan=False))
-    return prm, error

@@ -31,7 +31,17 @@ Its public names are imported from here.
 
 from .checks import Policy, check_dir, check_file, policy
 from .commit import atomic_dir, atomic_path, claim_dir, output_set, write_cached
-from .manifest import FORMAT, MANIFEST, OWN, TMP_MARK, OutputConflict, is_temporary, read_manifest, remove_stale_temporaries
+from .manifest import (
+    FORMAT,
+    MANIFEST,
+    OWN,
+    TMP_MARK,
+    OutputConflict,
+    is_temporary,
+    own_files,
+    read_manifest,
+    remove_stale_temporaries,
+)
 
 __all__ = [
     "FORMAT",
@@ -47,6 +57,7 @@ __all__ = [
     "claim_dir",
     "is_temporary",
     "output_set",
+    "own_files",
     "policy",
     "read_manifest",
     "remove_stale_temporaries",

@@ -174,6 +174,17 @@ def read_manifest(directory: str | Path) -> dict | None:
     return doc
 
 
+def own_files(directory: str | Path) -> list[str]:
+    """The files of ``directory``'s own output set (``"."``, an output directory's) that are still as deltarod wrote
+    them, sorted (paths relative to it); [] for a folder that is not there or holds no output of deltarod's."""
+    d = Path(directory)
+    if not d.is_dir():
+        return []
+    doc = read_manifest(d)
+    files = doc["sets"].get(OWN, {"files": {}})["files"] if doc else {}
+    return sorted(rel for rel, e in files.items() if _same(d / rel, [e]))
+
+
 def _save_manifest(directory: Path, doc: dict) -> None:
     doc = {k: v for k, v in doc.items() if not (k in ("pending", "caches") and not v)}
     tmp = _temp_file(directory, MANIFEST)
