@@ -6,7 +6,8 @@
   does (the same message);
 * a failed identification never replaces an output folder that holds a parameter file (the folder is left byte for
   byte as it was, and the one error line says so and why); into a new folder, or over an earlier failure's report,
-  it writes the failure's report.
+  it writes the failure's report;
+* a smoothing window shorter than the filter takes is said in one warning line.
 
 The chunks are short (:data:`ROWS` samples, by the readers' ``rows``) so that a 3 s measurement is six of them, and
 ``validate --measured``'s size threshold is lowered so that the command streams a small CSV as it streams a long one.
@@ -25,8 +26,8 @@ from click.testing import CliRunner
 
 import safety
 from deltarod import preset
+from deltarod.analysis import filters, logs
 from deltarod.analysis import identification as I
-from deltarod.analysis import logs
 from deltarod.analysis import measured_stream as MS
 from deltarod.analysis.identification import chunked as IC
 from deltarod.cli import main
@@ -214,7 +215,9 @@ def test_a_failed_identification_leaves_an_earlier_good_result_byte_for_byte(tmp
     assert err.startswith("no parameter file written: the identified ") and "not a valid parameter set" in err
     assert f"{out} is left as it was, with the parameter file of an earlier identification ({out}/identified.yaml)" in err
     assert safety.temporaries(tmp_path) == []
-    ident = I.identify(I.read_measurement(noisy_log, preset("paper"), 1e-6), preset("paper"), rod=False)
+    with pytest.warns(UserWarning, match=r"a 1e-06 s smoothing window is 0\.001 samples .* it smooths over 7 samples"):
+        m = I.read_measurement(noisy_log, preset("paper"), 1e-6)
+    ident = I.identify(m, preset("paper"), rod=False)
     with pytest.raises(identification_report.KeptEarlier) as kept:  # the library's writer: the same rule
         identification_report.write_report(ident, out)
     assert kept.value.reason in err and kept.value.folder == str(out)
@@ -262,3 +265,26 @@ def test_a_good_run_still_replaces_an_earlier_good_result(tmp_path, noisy_log):
         if order == "5":
             first = (out / "identification.json").read_bytes()
     assert (out / "identification.json").read_bytes() != first and (out / "identified.yaml").is_file()
+
+
+# ------------------------------------------------------------------------------------------- the window
+def test_a_window_shorter_than_the_filter_takes_is_said_in_one_warning(tmp_path):
+    """At 60 Hz the default 0.025 s window is 1.5 samples: the filter of order 5 takes 7 (0.117 s), and the
+    command says so in one warning line; at 1 kHz (25 samples) nothing is said."""
+    assert filters.widened(1e-3, 0.025, 5) is None
+    assert "it smooths over 7 samples (0.007 s)" in (filters.widened(1e-3, 1e-6, 5) or "")
+    prm = I.virtual_robot(preset("paper"), rod=False)
+    for rate, warned in ((60.0, True), (1000.0, False)):
+        log = tmp_path / f"log{rate:g}.csv"
+        logs.write_log(log, logs.synthetic(prm, trajectories.standard("gate"), rate_hz=rate))
+        argv = ["identify", "--measured", str(log), "--no-rod", "--model", "reference", "--out", str(tmp_path / f"o{rate:g}")]
+        r = CliRunner().invoke(main, argv)
+        assert r.exit_code == 0, r.output
+        warnings = [ln for ln in r.stderr.splitlines() if ln.startswith("deltarod: warning: ")]
+        if warned:
+            assert warnings == [
+                f"deltarod: warning: {log}: a 0.025 s smoothing window is 1.5 samples at 60 Hz, fewer than the 7 a "
+                "filter of order 5 takes: it smooths over 7 samples (0.117 s)"
+            ]
+        else:
+            assert warnings == []

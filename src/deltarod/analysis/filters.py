@@ -46,6 +46,18 @@ def window_samples(dt: float, window: float = 0.025, order: int = 5) -> int:
     return max(n, order + 2 + (order % 2 == 0))
 
 
+def widened(dt: float, window: float = 0.025, order: int = 5) -> str | None:
+    """Why :func:`savgol` smooths over more than ``window`` s at step ``dt`` s, in words (None when it does not):
+    the window holds fewer samples than a polynomial of ``order`` needs, and the filter takes that many."""
+    n = window_samples(dt, window, order)
+    if n <= (int(round(window / dt)) | 1):
+        return None
+    return (
+        f"a {window:g} s smoothing window is {window / dt:.3g} samples at {1 / dt:.6g} Hz, fewer than the {n} a "
+        f"filter of order {order} takes: it smooths over {n} samples ({n * dt:.3g} s)"
+    )
+
+
 def noise_gains(dt: float, window: float = 0.025, order: int = 5) -> tuple[float, float, float]:
     """How much white noise of standard deviation 1 on the angles becomes on the filter's value, rate and
     acceleration away from the log's ends: the 2-norms of the filter's three impulse responses (1, 1/s, 1/s²)."""
@@ -76,6 +88,10 @@ class SavitzkyGolay:
     def samples(self, dt: float) -> int:
         """The window's odd number of samples at step ``dt`` s."""
         return window_samples(dt, self.window_s, self.order)
+
+    def widened(self, dt: float) -> str | None:
+        """:func:`widened`: why this filter smooths over more than its window at step ``dt`` s (None if it does not)."""
+        return widened(dt, self.window_s, self.order)
 
     def noise_gains(self, dt: float) -> tuple[float, float, float]:
         """:func:`noise_gains` of this filter at step ``dt`` s."""

@@ -27,7 +27,7 @@ from ...models import paper_model
 from .. import filters, logs
 from .. import measured_stream as MS
 from .fitting import Compressed, joint_covariance, least_squares
-from .measurements import MEASUREMENT_COLUMNS, Measurement, check_reach
+from .measurements import MEASUREMENT_COLUMNS, Measurement, check_reach, warn_widened
 from .regressors import Regressor, regressor
 from .steps import Identification, Step, Verification, propagated, record, rod_system, start
 
@@ -127,6 +127,7 @@ def joint_log(
         raise DeltarodError(f"the log is too short ({N} samples) for a {window:g} s smoothing window")
     kf = (n - 1) // 2  # the filter's half-window (its context)
     k = sg.samples(float(np.median(steps))) // 2  # the samples dropped at each end
+    warn_widened(path, sg, dt)
     name = Path(path).stem
 
     def chunks() -> Iterator[Measurement]:

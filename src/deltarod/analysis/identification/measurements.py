@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import warnings
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -241,7 +242,9 @@ def _from_log(path, params, window, order, deg, torque_constants) -> Measurement
     sg = filters.SavitzkyGolay(window, order)
     rec = logs.recover(params if params is not None else preset("paper"), log, sg)
     assert rec.tau is not None  # recover carries the log's torques, checked above
-    k = sg.samples(float(np.median(np.diff(rec.traj.t)))) // 2
+    dt = float(np.median(np.diff(rec.traj.t)))
+    k = sg.samples(dt) // 2
+    warn_widened(path, sg, dt)
     cut = slice(k, len(rec.traj.t) - k)
     return Measurement(
         rec.traj.t[cut],
@@ -255,6 +258,13 @@ def _from_log(path, params, window, order, deg, torque_constants) -> Measurement
         lines=None if rec.resampled or log.lines is None else log.lines[cut],  # a resampled log's grid has no file lines
         first=k,
     )
+
+
+def warn_widened(path: str | Path, sg: filters.SavitzkyGolay, dt: float) -> None:
+    """Warn (one line) when the log's filter smooths over more than the window asked for (:func:`filters.widened`)."""
+    note = sg.widened(dt)
+    if note is not None:
+        warnings.warn(f"{path}: {note}", stacklevel=3)
 
 
 def is_measurement_file(path: str | Path) -> bool:
