@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core import files, stream
-from ..core.errors import DeltarodError, UnreachableError, shifted
+from ..core.errors import DeltarodError, UnreachableError, placed, sample_of, shifted
 from ..core.params import Params
 from ..core.trajectories import Trajectory
 from ..models import paper_model, registry
@@ -38,18 +38,17 @@ class Piece:
     traj: Trajectory
     keep: slice
     first: int
-    where: str = ""
+    path: str = ""
     lines: np.ndarray | None = None
 
     def error(self, exc: DeltarodError) -> DeltarodError:
-        """``exc``, met on this piece, with its sample counted in the whole motion and (read from a file) prefixed with
-        the file's line (``where``: e.g. ``PATH line``) when it names a sample."""
+        """``exc``, met on this piece, with its sample counted in the whole motion and (read from a file: ``path``, each
+        sample's file ``lines``) led by the file's line (or Parquet row) when it names a sample."""
         e = shifted(exc, self.first)
-        index = getattr(exc, "index", None)
-        if self.lines is None or not isinstance(index, int) or not 0 <= index < len(self.lines):
+        k = sample_of(exc)
+        if self.lines is None or k is None or not 0 <= k < len(self.lines):
             return e
-        e.args = (f"{self.where} {int(self.lines[index])}: {e}",)
-        return e
+        return placed(e, stream.place(self.path, self.lines[k]))
 
 
 @dataclass(frozen=True)
@@ -94,11 +93,8 @@ def trajectory_file(path: str | Path, params: Params | None = None, rows: int = 
                 try:
                     kinematics.check_reach(params, traj.p, traj.t)
                 except UnreachableError as exc:  # the file's line (as workspace.resolve names it)
-                    e = shifted(exc, first)
-                    raise UnreachableError(
-                        f"{path} {reader.where} {int(lines[exc.index])}: {e}", e.index, e.time, e.leg, e.distance, e.part, e.why
-                    ) from None
-            yield Piece(traj, slice(before, None), first, f"{path} {reader.where}", lines)
+                    raise placed(shifted(exc, first), stream.place(path, lines[exc.index])) from None
+            yield Piece(traj, slice(before, None), first, str(path), lines)
 
     return Source(path.stem, pieces, lambda: reader.rows, True)
 

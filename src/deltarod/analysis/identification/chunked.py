@@ -7,7 +7,10 @@ estimates and standard deviations as :func:`~deltarod.analysis.identification.st
 measurement, to round-off amplified by the fit's conditioning (tests/test_streaming.py). Memory is bounded by the
 chunk; the report's figures get every k-th sample (:data:`FIGURE_SAMPLES` at most). Each pass over a long file shows
 a progress bar on a terminal (:mod:`deltarod.analysis.progress`): a joint log's time stamps, then each step's
-regressor and the verification.
+regressor and the verification. An error met in a chunk (its angles out of reach, its time stamps, a motion or a
+result the models refuse) names the file, the line (a Parquet file's row) and the sample in the whole file, as the
+file read whole does (:meth:`~deltarod.analysis.identification.measurements.Measurement.naming_errors`;
+tests/test_identify_errors.py).
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ from .. import filters, logs
 from .. import measured_stream as MS
 from .. import progress as bars
 from .fitting import Compressed, joint_covariance, least_squares
-from .measurements import MEASUREMENT_COLUMNS, Measurement
+from .measurements import MEASUREMENT_COLUMNS, Measurement, check_reach, warn_widened
 from .regressors import Regressor, regressor
 from .steps import Identification, Step, Verification, propagated, record, rod_system, start
 
@@ -56,9 +59,13 @@ def whole(m: Measurement) -> Source:
     return Source(m.name, lambda: iter([m]), len(m), m.info)
 
 
-def measurement_file(path: str | Path, rows: int = stream.CHUNK_ROWS, progress: bool = True) -> Source:
+def measurement_file(
+    path: str | Path, params: Params | None = None, rows: int = stream.CHUNK_ROWS, progress: bool = True
+) -> Source:
     """A measurement file (:data:`MEASUREMENT_COLUMNS`, CSV or Parquet) read in chunks; its columns checked now.
-    ``progress``: a bar over each pass of a long one."""
+    Each chunk is checked as :func:`~deltarod.analysis.identification.measurements.read_measurement` checks the whole
+    file: its time stamps (across the chunks too) and, with ``params``, the robot's reach; every error names the file,
+    the line and the sample in the whole file. ``progress``: a bar over each pass of a long one."""
     path = Path(path)
     reader = stream.open_table(path, MEASUREMENT_COLUMNS)
     total = reader.rows if reader.rows is not None else max(1, path.stat().st_size // 200)
@@ -67,14 +74,20 @@ def measurement_file(path: str | Path, rows: int = stream.CHUNK_ROWS, progress: 
 
     def chunks() -> Iterator[Measurement]:
         read[0] = stream.open_table(path, MEASUREMENT_COLUMNS)
+        before: float | None = None  # the previous chunk's last time
         for c in _at_least_two(read[0].chunks(rows)):
+            logs.check_stamps(path, c.columns["t"], c.lines, before)
+            before = float(c.columns["t"][-1])
             th, dth, ddth, tau = (
                 np.column_stack([c.columns[f"{k}{i}"] for i in (1, 2, 3)]) for k in ("theta", "dtheta", "ddtheta", "tau")
             )
             try:
-                yield Measurement(c.columns["t"], th, dth, ddth, tau, name=path.stem)
+                m = Measurement(c.columns["t"], th, dth, ddth, tau, path.stem, source=str(path), lines=c.lines, first=c.start)
             except DeltarodError as exc:
                 raise DeltarodError(f"{path}: {shifted(exc, c.start)}") from None
+            if params is not None:
+                check_reach(params, m)
+            yield m
 
     return Source(path.stem, chunks, total, {}, lambda: read[0].rows, progress)
 
@@ -125,6 +138,7 @@ def joint_log(
         raise DeltarodError(f"the log is too short ({N} samples) for a {window:g} s smoothing window")
     kf = (n - 1) // 2  # the filter's half-window (its context)
     k = sg.samples(dt) // 2  # the samples dropped at each end (as the whole log's reader)
+    warn_widened(path, sg, dt)
     name = Path(path).stem
 
     def chunks() -> Iterator[Measurement]:
@@ -138,7 +152,10 @@ def joint_log(
             lo, hi = max(own.start, k - r.start), min(own.stop, N - k - r.start)
             if hi - lo >= 2:
                 s = slice(lo, hi)
-                yield Measurement(r.t[s], r.theta[s], rate[s], accel[s], r.tau[s], name=name)  # type: ignore[index]
+                yield Measurement(
+                    r.t[s], r.theta[s], rate[s], accel[s], r.tau[s], name,  # type: ignore[index]
+                    source=str(log.path), lines=r.lines[s], first=r.start + lo,
+                )  # fmt: skip
 
     info = {"from_log": True, "window_s": window, "order": order, "trimmed_samples_per_end": k, "resampled": False}
     return Source(name, chunks, N - 2 * k, info, lambda: N - 2 * k, progress)
@@ -157,7 +174,7 @@ def source(
     """A measurement file or a joint log (told apart as :func:`read_measurement` does: a file with ``ddtheta``
     columns is a measurement), in chunks; ``progress``: a bar over each pass of a long one."""
     if MS.LogFile(path).header.has & {"ddtheta1", "ddtheta2", "ddtheta3"}:
-        return measurement_file(path, rows, progress)
+        return measurement_file(path, params, rows, progress)
     return joint_log(path, params, window, order, deg, torque_constants, rows, progress)
 
 
@@ -196,9 +213,10 @@ def _system(src: Source, base: Params, fix, names, kept: _Kept, build: Callable,
     first = 0
     with _bar(src, what) as bar:
         for m in src.chunks():
-            traj = m.trajectory(base)
-            Y = regressor(base, traj, fix, names)
-            c.add(build(m, traj, Y))
+            with m.naming_errors():
+                traj = m.trajectory(base)
+                Y = regressor(base, traj, fix, names)
+                c.add(build(m, traj, Y))
             kept.add(Y, m.tau, first)
             first += len(m)
             bar.update(len(m))
@@ -280,7 +298,8 @@ def verify(ident: Identification, measurement: Source) -> Verification:
     first = 0
     with _bar(measurement, "verification") as bar:
         for m in measurement.chunks():
-            p = ident.predict(m.trajectory(ident.base))
+            with m.naming_errors():
+                p = ident.predict(m.trajectory(ident.base))
             e = p - m.tau
             sq, n = sq + (e * e).sum(axis=0), n + len(m)
             mx, pk = np.maximum(mx, np.abs(e).max(axis=0)), np.maximum(pk, np.abs(m.tau).max(axis=0))
