@@ -34,19 +34,10 @@ from deltarod.cli import main
 from deltarod.core import files, stream, trajectories
 from deltarod.core.errors import DeltarodError, UnreachableError
 from deltarod.reporting import identification as identification_report
+from motions import long_gate
 
 ROWS = 500  # samples per chunk: the 3 s measurements below (3001 samples at 1 kHz) are six (the last sample joins the sixth)
 BAD = 2345  # the bad sample: index 345 of the fifth chunk; file line 2347, t = 2.345 s
-
-
-def long_gate(seconds: float) -> trajectories.Trajectory:
-    """The gate back and forth for ``seconds`` (a multiple of 0.6 s), 1 kHz."""
-    base = trajectories.STANDARD_WAYPOINTS["gate"]
-    pts, durs = [base[0]], []
-    for r in range(round(seconds / 0.6)):
-        pts += list(base[1:] if r % 2 == 0 else tuple(reversed(base))[1:])
-        durs += [0.1, 0.4, 0.1]
-    return trajectories.from_segments("long gate", pts, durs)
 
 
 @pytest.fixture(scope="module")

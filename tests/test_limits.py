@@ -23,7 +23,7 @@ from deltarod.core.errors import DeltarodError, NonFiniteError, SizeError, Unrea
 from deltarod.core.trajectories import Trajectory
 from deltarod.models import paper_model, reference
 from deltarod.robots.delta_rod import kinematics
-from poses import SINGULAR_A, SINGULAR_POSE, SINGULAR_V
+from motions import SINGULAR_A, SINGULAR_POSE, SINGULAR_V
 
 PAPER = params.preset("paper")
 HAS_MUJOCO = importlib.util.find_spec("mujoco") is not None

@@ -27,8 +27,8 @@ from deltarod.analysis import measured_stream as MS
 from deltarod.analysis import progress as bars
 from deltarod.analysis.identification import chunked as IC
 from deltarod.cli import main
-from deltarod.core import files, stream, trajectories
-from deltarod.core.trajectories import Trajectory
+from deltarod.core import files, stream
+from motions import long_gate
 
 CHUNK = 250  # rows per chunk in the bar's rule here: an input of 4 * 250 = 1000 samples or more is long
 RATE = "sample/s"  # in every line tqdm draws (its rate), in nothing else the commands write
@@ -45,16 +45,6 @@ class Terminal(io.StringIO):
 def _small_chunks(monkeypatch):
     monkeypatch.setattr(stream, "CHUNK_ROWS", CHUNK)
     monkeypatch.setattr(MS, "STREAM_BYTES", 0)
-
-
-def long_gate(seconds: float) -> Trajectory:
-    """The gate back and forth for ``seconds`` (a multiple of 0.6 s), 1 kHz: 1000 * seconds + 1 samples."""
-    base = trajectories.STANDARD_WAYPOINTS["gate"]
-    pts, durs = [base[0]], []
-    for r in range(round(seconds / 0.6)):
-        pts += list(base[1:] if r % 2 == 0 else tuple(reversed(base))[1:])
-        durs += [0.1, 0.4, 0.1]
-    return trajectories.from_segments("long gate", pts, durs)
 
 
 @pytest.fixture(scope="module")

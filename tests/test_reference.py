@@ -16,6 +16,7 @@ from deltarod.core.trajectories import Trajectory
 from deltarod.models import checks, reference, reference_terms
 from deltarod.models import closed_loop as CL
 from deltarod.robots.delta_rod import kinematics
+from motions import long_gate as _long
 
 SETS = ("paper", "paper-identified")
 NAMES = trajectories.STANDARD_NAMES
@@ -238,14 +239,6 @@ def test_single_sample_terms(refs):
 
 
 # ------------------------------------------------------------------------------------------ the fast paths
-def _long(seconds: float) -> Trajectory:
-    """The gate back and forth for ``seconds`` (a multiple of 1.2 s), 1 kHz: several blocks of samples."""
-    base = trajectories.STANDARD_WAYPOINTS["gate"]
-    pts, durs = [base[0]], []
-    for r in range(round(seconds / 0.6)):
-        pts += list(base[1:] if r % 2 == 0 else tuple(reversed(base))[1:])
-        durs += [0.1, 0.4, 0.1]
-    return trajectories.from_segments("long gate", pts, durs)
 
 
 @pytest.mark.parametrize("pset", SETS)

@@ -28,24 +28,13 @@ from deltarod.analysis.identification import chunked as IC
 from deltarod.cli import main
 from deltarod.core import files, stream, trajectories
 from deltarod.core.errors import DeltarodError, InputFileError, UnreachableError
-from deltarod.core.trajectories import Trajectory
 from deltarod.models import reference
 from deltarod.reporting import measured_report
-from poses import SINGULAR_A, SINGULAR_POSE, SINGULAR_V
+from motions import SINGULAR_A, SINGULAR_POSE, SINGULAR_V, long_gate
 
 ROOT = Path(__file__).resolve().parents[1]
 ROWS = 1000  # rows per chunk in these tests: a 6 s trajectory at 1 kHz is seven chunks
 LOG_COLUMNS = ("t", "theta1", "theta2", "theta3", "tau1", "tau2", "tau3")
-
-
-def long_gate(seconds: float) -> Trajectory:
-    """The gate back and forth for ``seconds`` (a multiple of 0.6 s), 1 kHz."""
-    base = trajectories.STANDARD_WAYPOINTS["gate"]
-    pts, durs = [base[0]], []
-    for r in range(round(seconds / 0.6)):
-        pts += list(base[1:] if r % 2 == 0 else tuple(reversed(base))[1:])
-        durs += [0.1, 0.4, 0.1]
-    return trajectories.from_segments("long gate", pts, durs)
 
 
 @pytest.fixture(scope="module")
