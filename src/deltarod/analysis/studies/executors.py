@@ -8,7 +8,10 @@ import contextlib
 import itertools
 import multiprocessing as mp
 import os
+import select
+import signal
 import sys
+import threading
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from concurrent.futures.process import BrokenProcessPool
 from multiprocessing import forkserver
@@ -17,7 +20,7 @@ from typing import Any, TypeVar
 
 from tqdm import tqdm
 
-from ...core import optional
+from ...core import optional, signals
 from ...core.errors import DeltarodError, shown
 
 
@@ -34,7 +37,10 @@ def open_executor(kind: str = "process", workers: int | None = None, scheduler: 
         ex = process_pool(workers)
         try:
             yield ex
-        finally:
+        except BaseException:
+            stop_pool(ex)
+            raise
+        else:
             ex.shutdown(wait=True, cancel_futures=True)
         return
     if kind != "dask":
@@ -69,7 +75,9 @@ def _cores() -> int:
 
 def process_pool(workers: int | None = None) -> cf.ProcessPoolExecutor:
     """A local process pool of ``workers`` processes (default: every core). Workers start from a fork server
-    that has imported deltarod once (not from a fork of a process that may hold OpenMP threads)."""
+    that has imported deltarod once (not from a fork of a process that may hold OpenMP threads). A worker ignores
+    SIGINT (Ctrl-C reaches the whole process group; this process stops the pool: :func:`stop_pool`) and ends
+    itself when this process has ended (:func:`_worker_start`)."""
     _check_workers(workers)
     with _environ(_ONE_THREAD):  # inherited by the fork server, hence by every worker
         ctx: mp.context.BaseContext
@@ -79,7 +87,66 @@ def process_pool(workers: int | None = None) -> cf.ProcessPoolExecutor:
             forkserver.ensure_running()
         except ValueError:  # pragma: no cover - no fork server on this platform
             ctx = mp.get_context("spawn")
-        return cf.ProcessPoolExecutor(max_workers=workers or _cores(), mp_context=ctx)
+        return cf.ProcessPoolExecutor(
+            max_workers=workers or _cores(), mp_context=ctx, initializer=_worker_start, initargs=(os.getpid(),)
+        )
+
+
+def _worker_start(owner: int) -> None:
+    """Pool initializer: ignore SIGINT, and on Linux end this worker as soon as process ``owner`` (the one that
+    made the pool) has ended, even by SIGKILL. The worker's parent is the fork server, which lives as long as a
+    worker does, so PR_SET_PDEATHSIG would never fire: a daemon thread waits on a pidfd of ``owner`` instead."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        fd = os.pidfd_open(owner)
+    except (AttributeError, OSError):  # not Linux >= 5.3, or ``owner`` is gone already
+        if not _alive(owner):
+            os._exit(1)
+        return
+    threading.Thread(target=_end_with, args=(fd,), name="deltarod-owner-watch", daemon=True).start()
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:
+        return True
+    return True
+
+
+def _end_with(fd: int) -> None:
+    """Block until the process of pidfd ``fd`` ends, then end this one (nothing of a worker's is worth keeping)."""
+    select.select([fd], [], [])
+    os._exit(1)
+
+
+#: How long :func:`stop_pool` waits for a terminated worker before killing it (s): SIGTERM ends a worker at once.
+STOP_PATIENCE = 5.0
+
+
+def stop_pool(ex: cf.Executor) -> None:
+    """Stop ``ex`` now, on an interrupt or an error: the tasks not started are cancelled, a process pool's workers
+    are terminated (their tasks' results would not be stored; waiting for them kept a stopped run alive until
+    they finished) and the pool shut down. Stop signals are held back meanwhile, then acted on (a second Ctrl-C
+    cannot cut the shutdown in two and leave a pool's thread for the interpreter's exit to wait on forever)."""
+    with signals.deferred():
+        procs = list((getattr(ex, "_processes", None) or {}).values())
+        if not procs:
+            ex.shutdown(wait=True, cancel_futures=True)
+            return
+        ex.shutdown(wait=False, cancel_futures=True)
+        for p in procs:
+            with contextlib.suppress(Exception):
+                p.terminate()
+        for p in procs:
+            with contextlib.suppress(Exception):
+                p.join(STOP_PATIENCE)
+                if p.is_alive():
+                    p.kill()
+                    p.join(STOP_PATIENCE)
+        ex.shutdown(wait=True, cancel_futures=True)
 
 
 #: One BLAS / OpenMP thread per worker process: the study runs one case per core already, and a second
@@ -147,12 +214,14 @@ def run_tasks(
     result completes. A tqdm bar on stderr (``desc``, ``total``, starting at ``initial``; hidden unless
     ``progress``) counts them. A worker process that dies is a one-line :class:`DeltarodError` saying that the
     ``finished`` results (e.g. ``cases``) are stored in ``stored_in``, and to run again to resume. On any exit
-    the tasks not finished are cancelled."""
+    the tasks not finished are cancelled; on an interrupt or an error the loop's own pool is stopped at once
+    (:func:`stop_pool`)."""
     if window is not None and (isinstance(window, bool) or not isinstance(window, int) or window < 1):
         raise DeltarodError(f"the tasks in flight must be a whole number >= 1, got {shown(window)}")
     own = executor is None
     ex = process_pool(workers) if executor is None else executor
     running: set[cf.Future[R]] = set()
+    finished_ok = False
     try:
         with tqdm(
             total=total,
@@ -179,8 +248,12 @@ def run_tasks(
                     for a in itertools.islice(queue, 1):  # the next task first: the workers are not kept waiting
                         running.add(ex.submit(task, *a))
                     bar.update(store(res))
+        finished_ok = True
     finally:
         for f in running:
             f.cancel()
         if own:
-            ex.shutdown(wait=True, cancel_futures=True)
+            if finished_ok:
+                ex.shutdown(wait=True, cancel_futures=True)
+            else:
+                stop_pool(ex)
