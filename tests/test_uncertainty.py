@@ -116,3 +116,48 @@ def test_bad_spreads_are_refused(spread, message):
         U.uncertainty("paper", ["m_p=normal:1%", "m_p=uniform:1%"], cases=3)
     with pytest.raises(DeltarodError, match="more than"):
         U.uncertainty("paper", ["m_p=normal:1%"], cases=11, max_samples=10)
+
+
+def _dataset_rows(out: Path) -> list[int]:
+    """The draws of the table read the documented way (a Parquet dataset of OUT/parts)."""
+    ds = pytest.importorskip("pyarrow.dataset")
+    return sorted(ds.dataset(str(out / "parts"), format="parquet", exclude_invalid_files=True).to_table()["draw"].to_pylist())
+
+
+@pytest.mark.parametrize(
+    "change, named",
+    [
+        ({"batch": 4}, "--batch: 4 here, 3 stored"),
+        ({"spreads": ["m_p=normal:20%"]}, "the spreads: m_p=normal:20% here, m_p=normal:20%, m_b=uniform:10%"),
+        ({"seed": 1}, "--seed: 1 here, 0 stored"),
+        ({"cases": 6}, "with 9 draws, more than the 6 asked"),
+    ],
+)
+def test_another_study_into_the_same_folder_is_refused_before_any_work(tmp_path, change, named):
+    """A study whose parts differ from the stored ones (another batching, spread or seed; or fewer draws, which
+    would leave the others' parts in the dataset) is refused in one line naming the folder and what differs, and
+    the earlier study's folder is left exactly as it was."""
+    base = {"params": "paper", "spreads": list(SPREADS[:2]), "cases": 9, "batch": 3, "trajectory": "line"}
+    _run(U.uncertainty(**base), tmp_path)
+    before = safety.snapshot(tmp_path)
+    other = U.uncertainty(**(base | change))
+    with pytest.raises(DeltarodError, match="refusing to mix") as exc:
+        _run(other, tmp_path)
+    assert str(tmp_path / "parts") in str(exc.value) and named in str(exc.value) and "\n" not in str(exc.value)
+    safety.assert_unchanged(before, tmp_path)
+    assert _dataset_rows(tmp_path) == list(range(9))
+
+
+def test_the_same_study_with_more_draws_reuses_the_stored_parts(tmp_path):
+    """10 draws in parts of 4, then 14: the two full parts are reused, the last (2 draws of 4) is computed again,
+    and the table is the one of 14 draws computed at once; the dataset holds each draw once."""
+    base = {"params": "paper", "spreads": list(SPREADS[:2]), "batch": 4, "trajectory": "line"}
+    _run(U.uncertainty(**base, cases=10), tmp_path / "a")
+    more = U.uncertainty(**base, cases=14)
+    assert U.pending(more, tmp_path / "a") == [2, 3]
+    with cf.ThreadPoolExecutor(2) as ex:
+        done = U.compute(more, tmp_path / "a", ex, progress=False)
+    assert (done.computed, done.reused) == (2, 2)
+    _run(more, tmp_path / "b")
+    assert U.table(more, tmp_path / "a").equals(U.table(more, tmp_path / "b"))
+    assert _dataset_rows(tmp_path / "a") == list(range(14))

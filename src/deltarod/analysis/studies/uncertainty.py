@@ -50,6 +50,7 @@ from .cases import code_hash, module_file
 from .draws import Correlated, Spread, from_identification, parse_spread, sample
 from .executors import run_tasks
 from .kinds import _params, _standard_motion
+from .parts import claim_parts
 from .table import Table, read_table
 
 SCHEMA = "deltarod-uncertainty/1"
@@ -123,10 +124,15 @@ class Uncertainty:
             "batch": self.batch,
         } | ({"covariance": self.correlated.to_dict()} if self.correlated is not None else {})
 
+    def identity(self) -> dict[str, Any]:
+        """What the stored parts depend on: :meth:`to_dict` but the number of cases (draw ``i`` does not depend on
+        it, so a larger study extends a smaller one's parts)."""
+        return {k: v for k, v in self.to_dict().items() if k != "cases"}
+
     @property
     def key(self) -> str:
-        """First 16 hex digits of the SHA-256 of the study's canonical JSON: what its stored parts belong to."""
-        return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":")).encode()).hexdigest()[:16]
+        """First 16 hex digits of the SHA-256 of the canonical JSON of :meth:`identity`: what its parts belong to."""
+        return hashlib.sha256(json.dumps(self.identity(), sort_keys=True, separators=(",", ":")).encode()).hexdigest()[:16]
 
     def make_trajectory(self) -> Trajectory:
         return trajectories.from_segments(self.trajectory, self.waypoints, [n / 1000 for n in self.durations_ms])
@@ -279,7 +285,7 @@ def run_batch(study_dict: dict, b: int) -> dict[str, Any]:
     """Worker task: the draws of batch ``b`` (their rows of the table, and their share of the band)."""
     study = from_dict(study_dict)
     traj = study.make_trajectory()
-    lo, hi = b * study.batch, min(study.cases, (b + 1) * study.batch)
+    lo, hi = _draws(study, b)
     rows: dict[str, list] = {c: [] for c in columns(study)}
     ref_ok, err_ok = [], []
     nan3 = [math.nan] * 3
@@ -340,11 +346,18 @@ def _part(out: Path, b: int, suffix: str) -> Path:
     return out / "parts" / f"part-{b:06d}{suffix}"
 
 
+def _draws(study: Uncertainty, b: int) -> tuple[int, int]:
+    """The draws of batch ``b``: from, to (exclusive)."""
+    return b * study.batch, min(study.cases, (b + 1) * study.batch)
+
+
 def _band_file(study: Uncertainty, out: Path, b: int) -> dict[str, dict[str, np.ndarray]] | None:
     """Batch ``b``'s stored share of the band, or None when it is not stored whole by this study and code."""
     try:
         with np.load(_part(out, b, ".npz"), allow_pickle=False) as z:
             if str(z["study"]) != study.key or str(z["code"]) != study_code():
+                return None
+            if [int(x) for x in z["draws"]] != list(_draws(study, b)):  # the last part of a smaller study
                 return None
             if not (_part(out, b, ".parquet").exists() or _part(out, b, ".csv").exists()):
                 return None
@@ -363,7 +376,7 @@ def _store(study: Uncertainty, out: Path, res: dict[str, Any]) -> None:
     files.write_cached(_part(out, b, suffix), data)
     buf = io.BytesIO()
     arrays = {f"{q}_{k}": np.asarray(v) for q in ("reference", "error") for k, v in res[q].items()}
-    arrays.update(study=np.array(study.key), code=np.array(res["code"]))
+    arrays.update(study=np.array(study.key), code=np.array(res["code"]), draws=np.array(_draws(study, b)))
     np.savez(buf, **arrays)  # type: ignore[arg-type]
     files.write_cached(_part(out, b, ".npz"), buf.getvalue())
 
@@ -397,6 +410,7 @@ def compute(
     out = Path(out)
     files.claim_dir(out, "parts")
     files.remove_stale_temporaries(out / "parts")
+    claim_parts(out, study.identity(), study.key, study.cases)
     todo = pending(study, out)
     reused = study.batches - len(todo)
     if not todo:
