@@ -161,3 +161,22 @@ def test_the_same_study_with_more_draws_reuses_the_stored_parts(tmp_path):
     _run(more, tmp_path / "b")
     assert U.table(more, tmp_path / "a").equals(U.table(more, tmp_path / "b"))
     assert _dataset_rows(tmp_path / "a") == list(range(14))
+
+
+def test_a_damaged_part_is_computed_again(tmp_path):
+    """A stored part cut short (its table, or its band) is deltarod's cache: the next run computes that batch again
+    and the table is the undamaged one; read before that, it is one line naming the file, not an internal error."""
+    st = U.uncertainty("paper", list(SPREADS[:2]), cases=9, batch=3, trajectory="line")
+    _run(st, tmp_path)
+    whole = U.table(st, tmp_path)
+    for name in ("part-000001.parquet", "part-000002.npz"):
+        path = tmp_path / "parts" / name
+        with open(path, "r+b") as fh:
+            fh.truncate(100)
+    with pytest.raises(DeltarodError, match=r"part-000001\.parquet: not a readable part of the table"):
+        U.table(st, tmp_path)
+    assert U.pending(st, tmp_path) == [1, 2]
+    with cf.ThreadPoolExecutor(2) as ex:
+        done = U.compute(st, tmp_path, ex, progress=False)
+    assert (done.computed, done.reused) == (2, 1)
+    assert U.table(st, tmp_path).equals(whole)

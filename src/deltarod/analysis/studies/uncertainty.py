@@ -32,6 +32,7 @@ import hashlib
 import io
 import json
 import math
+import zipfile
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -362,8 +363,31 @@ def _band_file(study: Uncertainty, out: Path, b: int) -> dict[str, dict[str, np.
             if not (_part(out, b, ".parquet").exists() or _part(out, b, ".csv").exists()):
                 return None
             return {q: {k: z[f"{q}_{k}"] for k in ("n", "mean", "m2", "min", "max")} for q in ("reference", "error")}
-    except (OSError, ValueError, KeyError):
+    except _UNREADABLE:
         return None
+
+
+#: What reading a damaged part raises (truncated, overwritten): a damaged part of the cache is computed again.
+_UNREADABLE = (OSError, ValueError, KeyError, TypeError, IndexError, EOFError, zipfile.BadZipFile, UnicodeDecodeError)
+
+
+def _table_part(study: Uncertainty, out: Path, b: int) -> Table | str:
+    """Batch ``b``'s rows of the table (its draws, this study's columns), or why its file cannot be read."""
+    path = _part(out, b, ".parquet") if _part(out, b, ".parquet").exists() else _part(out, b, ".csv")
+    try:
+        t = read_table(path)
+        cols = dict(t.columns)
+        cols["draw"] = np.asarray(cols["draw"]).astype(np.int64)
+        cols["status"] = np.asarray(cols["status"], dtype=object)
+        cols["message"] = np.array(["" if m is None else str(m) for m in cols["message"]], dtype=object)
+        part = Table({c: np.asarray(cols[c]) for c in columns(study)})
+    except DeltarodError as exc:
+        return str(exc)
+    except _UNREADABLE as exc:
+        return f"{path}: not a readable part of the table ({type(exc).__name__}: {exc})"
+    if list(part["draw"]) != list(range(*_draws(study, b))):
+        return f"{path}: not the draws {_draws(study, b)[0]} to {_draws(study, b)[1] - 1} of this study"
+    return part
 
 
 def _store(study: Uncertainty, out: Path, res: dict[str, Any]) -> None:
@@ -384,7 +408,9 @@ def _store(study: Uncertainty, out: Path, res: dict[str, Any]) -> None:
 def pending(study: Uncertainty, out: str | Path) -> list[int]:
     """The batches of ``study`` not stored whole in ``OUT/parts`` by this code."""
     out = Path(out)
-    return [b for b in range(study.batches) if _band_file(study, out, b) is None]
+    return [
+        b for b in range(study.batches) if _band_file(study, out, b) is None or not isinstance(_table_part(study, out, b), Table)
+    ]
 
 
 @dataclass(frozen=True)
@@ -447,15 +473,12 @@ def parts(study: Uncertainty, out: str | Path) -> Iterator[Table]:
     """The table's parts, in batch order (each read when asked: the whole table is never held)."""
     out = Path(out)
     for b in range(study.batches):
-        path = _part(out, b, ".parquet") if _part(out, b, ".parquet").exists() else _part(out, b, ".csv")
-        if not path.exists() or _band_file(study, out, b) is None:
+        if _band_file(study, out, b) is None:
             raise DeltarodError(f"batch {b} of the uncertainty study is not stored in {out / 'parts'} (run the study first)")
-        t = read_table(path)
-        cols = dict(t.columns)
-        cols["draw"] = np.asarray(cols["draw"]).astype(np.int64)
-        cols["status"] = np.asarray(cols["status"], dtype=object)
-        cols["message"] = np.array(["" if m is None else str(m) for m in cols["message"]], dtype=object)
-        yield Table({c: cols[c] for c in columns(study)})
+        part = _table_part(study, out, b)
+        if not isinstance(part, Table):
+            raise DeltarodError(f"{part} (run the study again to compute it anew)")
+        yield part
 
 
 def table(study: Uncertainty, out: str | Path) -> Table:
