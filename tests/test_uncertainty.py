@@ -18,6 +18,7 @@ from deltarod.analysis.studies import uncertainty as U
 from deltarod.cli import main
 from deltarod.core.errors import DeltarodError
 from deltarod.models import paper_model, reference
+from deltarod.reporting import uncertainty_report
 
 ROOT = Path(__file__).resolve().parents[1]
 SPREADS = ("m_p=normal:20%", "m_b=uniform:10%", "m_l2=normal:0.05")
@@ -180,3 +181,19 @@ def test_a_damaged_part_is_computed_again(tmp_path):
         done = U.compute(st, tmp_path, ex, progress=False)
     assert (done.computed, done.reused) == (2, 1)
     assert U.table(st, tmp_path).equals(whole)
+
+
+@pytest.mark.parametrize("spread", ["m_p=normal:0", "h=normal:200%"])
+def test_a_spread_that_changes_no_torque_says_so_not_a_round_off_ratio(tmp_path, spread):
+    """No spread (a zero width; a key no torque depends on): the reference's band is round-off (~1e-14 N·m), and
+    the headline says the reference does not vary, not "1e+14 times"."""
+    st = U.uncertainty("paper", [spread], cases=6, batch=3, trajectory="line")
+    s = _run(st, tmp_path)
+    assert s.reference.std.max() < uncertainty_report.ROUND_OFF * np.abs(s.nominal_torque).max()
+    line = uncertainty_report.headline(s)
+    assert line.startswith("the reference's torque does not vary under this spread") and "times" not in line
+
+
+def test_a_spread_in_percent_of_a_nominal_zero_is_a_warning():
+    with pytest.warns(UserWarning, match=r"f_v=normal:10%: the nominal f_v is 0, and 10 % of 0 is 0"):
+        U.uncertainty("paper", ["f_v=normal:10%"], cases=3)

@@ -20,6 +20,10 @@ from . import tables
 
 #: The band's width in standard deviations (two: about 95 % of a normal spread).
 SIGMAS = 2.0
+#: A band of the reference's torque no wider than this share of the largest nominal torque is round-off, not a
+#: spread: draws of the same torque computed anew differ by ~1e-15 of it (float64), merged over batches by ~1e-14;
+#: 1e-9 is far above that and far below any spread a parameter's uncertainty makes (or anyone could measure).
+ROUND_OFF = 1e-9
 
 
 @dataclass(frozen=True)
@@ -104,6 +108,13 @@ def headline(s: U.Summary) -> str:
     ref_w, _ = _widths(s)
     k = int(np.argmax(structural))
     j = int(np.argmax(ref_w))
+    size = float(np.abs(s.nominal_torque).max())
+    if not ref_w[j] > ROUND_OFF * size:
+        return (
+            f"the reference's torque does not vary under this spread (its {SIGMAS:g}-sigma band is at most "
+            f"{tables.fmt(ref_w[j])} N·m, round-off of torques up to {tables.fmt(size)} N·m): there is no uncertainty to "
+            f"set the paper model's structural error (peak {tables.fmt(structural[k])} N·m, leg {k + 1}) against"
+        )
     ratio = float(structural[k] / ref_w[j]) if ref_w[j] > 0 else float("inf")
     verdict = "larger than" if ratio > 1 else "within"
     return (

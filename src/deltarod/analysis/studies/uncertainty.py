@@ -32,6 +32,7 @@ import hashlib
 import io
 import json
 import math
+import warnings
 import zipfile
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
@@ -220,6 +221,12 @@ def uncertainty(
     for s in sp:
         if getattr(nominal, s.key) is None:
             raise DeltarodError(f"parameter spread {s.key}: the nominal parameters do not give {s.key} (nothing to vary)")
+        if s.relative and s.width > 0 and getattr(nominal, s.key) == 0:
+            warnings.warn(
+                f"parameter spread {s.text}: the nominal {s.key} is 0, and {s.width:g} % of 0 is 0 (no spread); give "
+                f"it in {s.key}'s unit (e.g. {s.key}={s.kind}:0.01)",
+                stacklevel=2,
+            )
     for what, v, lo in (("cases", cases, 1), ("batch", batch, 1), ("seed", seed, 0)):
         if isinstance(v, bool) or not isinstance(v, int) or v < lo:
             raise DeltarodError(f"uncertainty study: {what} must be a whole number >= {lo}, got {shown(v)}")
