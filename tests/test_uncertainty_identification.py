@@ -28,6 +28,7 @@ from deltarod.core import params as P
 from deltarod.core.errors import DeltarodError
 from deltarod.models import paper_model, reference
 from deltarod.reporting import identification as identification_report
+from deltarod.reporting import uncertainty_report as R
 
 ROOT = Path(__file__).resolve().parents[1]
 NOISE = 0.05  # N·m
@@ -317,3 +318,29 @@ def test_identify_then_the_study_from_its_file(robot, measured, tmp_path):
     study = json.loads((tmp_path / "unc" / "study.json").read_text())
     assert P.from_mapping(study["nominal"]) == identified and study["covariance"]["source"] == str(f)
     assert np.all(np.abs(np.array(study["covariance"]["estimate"]) - [getattr(identified, k) for k in C.KEYS]) == 0)
+
+
+@pytest.mark.parametrize("sigma, share", [(0.002, 0.0), (0.02, 0.5)])
+def test_refused_draws_are_named_and_a_large_share_is_warned_of(robot, tmp_path, sigma, share):
+    """An estimate of c_d at 0 (a bound) with a spread: about half the draws are refused. The summary names the
+    parameter that refused them with its count, and more than REFUSED_SHARE refused is a warning (in the summary and
+    raised); a negative estimate far below 0 refuses every draw, and the headline says why."""
+    keys = ("m_p", "c_d")
+    est = [robot.m_p, 0.0 if share else 0.05]
+    f = _write(tmp_path / "id.json", keys, est, np.diag([1e-8, sigma**2]), robot)
+    st = U.uncertainty(identification=f, cases=40, batch=20, trajectory="line")
+    s = _run(st, tmp_path / "out")
+    refused = s.counts["error"]
+    assert s.refused == ({"c_d must not be negative": refused} if refused else {})
+    text = R.summary_text(s, R.headline(s))
+    if share:
+        assert 10 < refused < 30  # 40 draws, about half below 0: 10..30 holds but for a 1e-3 chance
+        assert f"c_d must not be negative: {refused} draws" in text and "**Warning:**" in text
+        with pytest.warns(UserWarning, match=rf"{refused} of the 40 draws \(\d+ %\) were refused"):
+            R.run(st, tmp_path / "out", figures=False, progress=False)
+    else:
+        assert refused == 0 and "**Warning:**" not in text and R.caveat(s) is None
+    f2 = _write(tmp_path / "id2.json", keys, [robot.m_p, -0.059], np.diag([1e-8, 0.02**2]), robot)
+    s2 = _run(U.uncertainty(identification=f2, cases=10, batch=10, trajectory="line"), tmp_path / "out2")
+    assert s2.counts["error"] == 10  # each draw >= 0 with probability 0.16 % (2.95 sigma); seeded, so fixed
+    assert R.headline(s2) == "no draw could be computed (c_d must not be negative: 10 draws)"

@@ -7,6 +7,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import json
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,6 +25,9 @@ SIGMAS = 2.0
 #: spread: draws of the same torque computed anew differ by ~1e-15 of it (float64), merged over batches by ~1e-14;
 #: 1e-9 is far above that and far below any spread a parameter's uncertainty makes (or anyone could measure).
 ROUND_OFF = 1e-9
+#: More than this share of the draws refused (a negative mass, damping...) is warned of: the distribution studied is
+#: then visibly not the one given (a tenth of it cut away).
+REFUSED_SHARE = 0.1
 
 
 @dataclass(frozen=True)
@@ -58,6 +62,8 @@ def run(
     done = U.compute(study, out, executor, workers=workers, progress=progress)
     s = U.summarize(study, out)
     line = headline(s)
+    if caveat(s):
+        warnings.warn(str(caveat(s)), stacklevel=2)
     with files.atomic_dir(out, keep=("parts",)) as tmp:
         files.write_text_atomic(tmp / "study.json", json.dumps(study.to_dict(), indent=1) + "\n")
         header, data = band_table(s)
@@ -103,7 +109,7 @@ def _widths(s: U.Summary) -> tuple[np.ndarray, np.ndarray]:
 def headline(s: U.Summary) -> str:
     """The study's answer in one sentence: the paper model's structural error against the reference's spread."""
     if s.reference.n == 0:
-        return "no draw could be computed (see the table's messages)"
+        return f"no draw could be computed ({_reasons(s) or 'see the table messages'})"
     structural = s.ladder["paper"]
     ref_w, _ = _widths(s)
     k = int(np.argmax(structural))
@@ -124,6 +130,24 @@ def headline(s: U.Summary) -> str:
     )
 
 
+def _reasons(s: U.Summary) -> str:
+    """Why draws were refused, by reason: ``c_d must not be negative: 484 draws``."""
+    return "; ".join(f"{r}: {n} draw{'s' if n != 1 else ''}" for r, n in s.refused.items())
+
+
+def caveat(s: U.Summary) -> str | None:
+    """A warning when more than :data:`REFUSED_SHARE` of the draws was refused: the band and the answer are then
+    over a distribution cut at the parameters' bounds, not over the one given."""
+    n, refused = sum(s.counts.values()), s.counts["error"]
+    if not n or refused <= REFUSED_SHARE * n:
+        return None
+    return (
+        f"{refused} of the {n} draws ({100 * refused / n:.0f} %) were refused by the parameters ({_reasons(s)}): the band "
+        f"and the answer are over the {s.counts['ok']} ok draws, the given distribution cut at the parameters' bounds, "
+        "not over the distribution itself"
+    )
+
+
 def summary_text(s: U.Summary, line: str, with_figure: bool = True) -> str:
     st = s.study
     ref_w, err_w = _widths(s)
@@ -140,9 +164,14 @@ def summary_text(s: U.Summary, line: str, with_figure: bool = True) -> str:
         f"Distribution of the draws: {st.distribution}; seed {st.seed}. Every other parameter at the nominal value "
         f"({st.params_name}).",
         "",
-        f"Cases: {s.counts['ok']} ok, {s.counts['unreachable']} unreachable, {s.counts['error']} refused by the parameters "
-        f"(e.g. a negative mass); the band is over the {s.reference.n} ok ones.",
+        f"Cases: {s.counts['ok']} ok, {s.counts['unreachable']} unreachable, {s.counts['error']} refused by the parameters"
+        + (f" ({_reasons(s)})" if s.refused else "")
+        + f"; the band is over the {s.reference.n} ok ones.",
         "",
+    ]
+    if caveat(s):  # next to the answer it qualifies
+        text[4:4] = [f"**Warning:** {caveat(s)}.", ""]
+    text += [
         "## The model's structural error (nominal parameters), peak |model - reference| per leg, N·m",
         "",
         tables.md_table(["rung"] + [f"leg {leg}" for leg in U.LEGS], rows),

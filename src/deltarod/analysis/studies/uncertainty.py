@@ -32,6 +32,7 @@ import hashlib
 import io
 import json
 import math
+import re
 import warnings
 import zipfile
 from collections.abc import Iterator, Sequence
@@ -511,7 +512,8 @@ class Summary:
     """What the study found: the ``reference`` torque's band and the paper model's ``error`` band along the
     trajectory ``t`` (s); the status counts; per leg the quantiles (5 %, 50 %, 95 %) over the ok cases of each
     per-case number of :data:`VALUE_COLUMNS`; the ``ladder`` at the nominal parameters (rung -> peak error per
-    leg, N·m), the nominal reference's torque and the paper model's error there (N, 3) N·m."""
+    leg, N·m), the nominal reference's torque and the paper model's error there (N, 3) N·m; the ``refused`` draws
+    by reason (:func:`refusal`), most first."""
 
     study: Uncertainty
     t: np.ndarray
@@ -522,6 +524,7 @@ class Summary:
     ladder: dict[str, np.ndarray]
     nominal_torque: np.ndarray
     nominal_error: np.ndarray
+    refused: dict[str, int] = dataclasses.field(default_factory=dict)
 
 
 def _band(s: dict[str, np.ndarray]) -> Band:
@@ -541,10 +544,14 @@ def summarize(study: Uncertainty, out: str | Path) -> Summary:
             prev = shares[q]
             shares[q] = band[q] if prev is None else merge(prev, band[q])
     counts = {"ok": 0, "unreachable": 0, "error": 0}
+    refusals: dict[str, int] = {}
     values: dict[str, list[np.ndarray]] = {c: [] for c in VALUE_COLUMNS}
     for p in parts(study, out):
         for s in counts:
             counts[s] += int(np.sum(p["status"] == s))
+        for m in p["message"][p["status"] == "error"]:
+            r = refusal(str(m))
+            refusals[r] = refusals.get(r, 0) + 1
         ok = p["status"] == "ok"
         for c in VALUE_COLUMNS:
             values[c].append(p[c][ok])
@@ -558,4 +565,15 @@ def summarize(study: Uncertainty, out: str | Path) -> Summary:
     errors = {label: paper_model.torques(study.nominal, traj, fix) - tau for label, fix in ladder_rungs()}
     ladder = {label: np.abs(e).max(axis=0) for label, e in errors.items()}
     first = next(iter(errors.values()))  # the paper's model itself, no switch
-    return Summary(study, traj.t, _band(shares["reference"]), _band(shares["error"]), counts, quant, ladder, tau, first)  # type: ignore[arg-type]
+    refused = dict(sorted(refusals.items(), key=lambda kv: (-kv[1], kv[0])))
+    bands = (_band(shares["reference"]), _band(shares["error"]))  # type: ignore[arg-type]
+    return Summary(study, traj.t, *bands, counts, quant, ladder, tau, first, refused)  # type: ignore[arg-type]
+
+
+_DRAW = re.compile(r"^draw \d+: ")
+
+
+def refusal(message: str) -> str:
+    """The reason of a refused draw, without the draw's number and value: ``c_d must not be negative``."""
+    text = _DRAW.sub("", message)
+    return text.split(" (", 1)[0].split(": value", 1)[0].strip() or "refused"
