@@ -197,3 +197,13 @@ def test_a_spread_that_changes_no_torque_says_so_not_a_round_off_ratio(tmp_path,
 def test_a_spread_in_percent_of_a_nominal_zero_is_a_warning():
     with pytest.warns(UserWarning, match=r"f_v=normal:10%: the nominal f_v is 0, and 10 % of 0 is 0"):
         U.uncertainty("paper", ["f_v=normal:10%"], cases=3)
+
+
+def test_the_help_says_what_the_uncertainty_study_writes():
+    """--out names parts/ and band.csv (not the grid studies' cases/ and results.parquet); --batch its default."""
+    r = CliRunner().invoke(main, ["study", "uncertainty", "--help"], terminal_width=400)
+    assert r.exit_code == 0, r.output
+    assert "parts/" in r.output and "band.csv" in r.output and f"(default: {U.DEFAULT_BATCH})" in r.output
+    assert "cases/" not in r.output and "results.parquet" not in r.output and "at most 8" not in r.output
+    grid = CliRunner().invoke(main, ["study", "sweep", "--help"], terminal_width=400)
+    assert "cases/ (one file per finished case)" in grid.output and "at most 8" in grid.output

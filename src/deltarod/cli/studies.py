@@ -21,17 +21,30 @@ from .options import PARAMS_HELP, Finite, ModelChoice, ModelOption, max_samples_
 RANGE_HELP = "START:STOP:COUNT (m, inclusive) or one value"
 
 
-def _common(func):
-    """The options every study takes."""
+#: --out, --batch and --max-samples of the grid studies (workspace, speed, sweep): one file per case.
+GRID_HELP = {
+    "out": "Study directory: cases/ (one file per finished case), results.parquet (or .csv), figures/, summary.md. "
+    "Re-running into the same directory computes only the cases not stored yet.",
+    "batch": "Cases per task (default: automatic, at most 8).",
+    "max_samples": "cases (points of the study's grid)",
+}
+#: The same of the uncertainty study: batches of draws, each a part of the table.
+UNCERTAINTY_HELP = {
+    "out": "Study directory: parts/ (the table, one Parquet part of --batch draws each with its share of the band), "
+    "band.csv (the band over time), figures/band.png, summary.md, study.json. Re-running the same study into it "
+    "computes only the batches not stored yet (with more --cases, only the new draws); another study is refused.",
+    "batch": f"Draws per batch: a part of the table and a task of the executor (default: {U.DEFAULT_BATCH}).",
+    "max_samples": "draws (--cases)",
+}
 
-    @click.option(
-        "--out",
-        "out",
-        required=True,
-        type=click.Path(file_okay=False),
-        help="Study directory: cases/ (one file per finished case), results.parquet (or .csv), figures/, summary.md. "
-        "Re-running into the same directory computes only the cases not stored yet.",
-    )
+
+def _options(helps: dict[str, str]):
+    """The options every study takes, with the help of ``helps`` (:data:`GRID_HELP`, :data:`UNCERTAINTY_HELP`)."""
+    return functools.partial(_with_options, helps=helps)
+
+
+def _with_options(func, helps: dict[str, str]):
+    @click.option("--out", "out", required=True, type=click.Path(file_okay=False), help=helps["out"])
     @click.option("--params", "params_spec", default="paper", show_default=True, help=PARAMS_HELP)
     @click.option(
         "--executor",
@@ -53,14 +66,17 @@ def _common(func):
         default=None,
         help="Worker processes (default: every core); ignored with --scheduler.",
     )
-    @click.option("--batch", type=click.IntRange(min=1), default=None, help="Cases per task (default: automatic, at most 8).")
+    @click.option("--batch", type=click.IntRange(min=1), default=None, help=helps["batch"])
     @click.option("--quiet", is_flag=True, help="No progress bar.")
-    @max_samples_option(MAX_CASES, "cases (points of the study's grid)")
+    @max_samples_option(MAX_CASES, helps["max_samples"])
     @functools.wraps(func)
     def wrapper(*args, **kwargs):
         return func(*args, **kwargs)
 
     return wrapper
+
+
+_common = _options(GRID_HELP)
 
 
 def _execute(st, out, executor, scheduler, workers, batch, quiet) -> None:
@@ -206,7 +222,7 @@ def sweep(changes, traj, out, params_spec, executor, scheduler, workers, batch, 
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seed of the draws.")
 @click.option("--trajectory", "traj", default="gate", show_default=True, help="A standard trajectory: gate, line, line-axis.")
 @placement_options
-@_common
+@_options(UNCERTAINTY_HELP)
 def uncertainty(
     spreads,
     identification,
