@@ -207,3 +207,9 @@ def test_the_help_says_what_the_uncertainty_study_writes():
     assert "cases/" not in r.output and "results.parquet" not in r.output and "at most 8" not in r.output
     grid = CliRunner().invoke(main, ["study", "sweep", "--help"], terminal_width=400)
     assert "cases/ (one file per finished case)" in grid.output and "at most 8" in grid.output
+
+
+def test_one_draw_above_the_limit_says_the_exact_number():
+    """100001 draws against 100000: the message says 100001 (rounded to 3 digits it read "1e+05 ... more than 100000")."""
+    with pytest.raises(DeltarodError, match=r"would need 100001 cases .*more than the limit of 100000 cases"):
+        U.uncertainty("paper", ["m_p=normal:1%"], cases=100001, max_samples=100000)

@@ -164,6 +164,8 @@ def check_size(
         if per_unit_bytes is not None and math.isfinite(needed):
             mem = f" (about {_bytes(needed * per_unit_bytes)})"
         amount = f"{needed:.3g}" if math.isfinite(needed) else "infinitely many"
+        if math.isfinite(needed) and float(amount) <= limit:  # rounded to the limit or below it (1e+05 of 100000)
+            amount = f"{int(needed)}" if float(needed).is_integer() else f"{needed:.{len(str(limit)) + 3}g}"
         raise SizeError(
             f"{what} would need {amount} {unit}{mem}, more than the limit of {limit} {unit}", needed, int(limit), parameter
         )
