@@ -10,6 +10,7 @@ import dataclasses
 import json
 import os
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -344,3 +345,9 @@ def test_refused_draws_are_named_and_a_large_share_is_warned_of(robot, tmp_path,
     s2 = _run(U.uncertainty(identification=f2, cases=10, batch=10, trajectory="line"), tmp_path / "out2")
     assert s2.counts["error"] == 10  # each draw >= 0 with probability 0.16 % (2.95 sigma); seeded, so fixed
     assert R.headline(s2) == "no draw could be computed (c_d must not be negative: 10 draws)"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no "All-NaN slice encountered" leaking out
+        R.summary_text(s2, R.headline(s2))
+        header, data = R.band_table(s2)
+    band = data[:, [i for i, h in enumerate(header) if h.startswith(("reference_", "error_"))]]
+    assert np.isnan(band).all()  # not a mean of 0 and a min of inf over no draw

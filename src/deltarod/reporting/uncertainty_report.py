@@ -103,7 +103,10 @@ def band_table(s: U.Summary) -> tuple[list[str], np.ndarray]:
 def _widths(s: U.Summary) -> tuple[np.ndarray, np.ndarray]:
     """Per leg: the largest SIGMAS-standard-deviation half-width of the reference's torque over the trajectory, and
     of the paper model's error, N·m."""
-    return SIGMAS * np.nanmax(s.reference.std, axis=0), SIGMAS * np.nanmax(s.error.std, axis=0)
+    widths = []
+    for band in (s.reference, s.error):
+        widths.append(SIGMAS * np.nanmax(band.std, axis=0) if band.n else np.full(band.std.shape[1], np.nan))
+    return widths[0], widths[1]
 
 
 def headline(s: U.Summary) -> str:

@@ -528,8 +528,12 @@ class Summary:
 
 
 def _band(s: dict[str, np.ndarray]) -> Band:
+    """The band of merged shares; without an ok case every number is NaN (not a mean of 0 and a min of inf)."""
     n = int(s["n"])
-    return Band(n, s["mean"], np.sqrt(s["m2"] / n) if n else np.full_like(s["mean"], np.nan), s["min"], s["max"])
+    if not n:
+        nan = np.full_like(s["mean"], np.nan, dtype=float)
+        return Band(0, nan, nan, nan, nan)
+    return Band(n, s["mean"], np.sqrt(s["m2"] / n), s["min"], s["max"])
 
 
 def summarize(study: Uncertainty, out: str | Path) -> Summary:
