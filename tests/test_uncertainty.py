@@ -213,3 +213,16 @@ def test_one_draw_above_the_limit_says_the_exact_number():
     """100001 draws against 100000: the message says 100001 (rounded to 3 digits it read "1e+05 ... more than 100000")."""
     with pytest.raises(DeltarodError, match=r"would need 100001 cases .*more than the limit of 100000 cases"):
         U.uncertainty("paper", ["m_p=normal:1%"], cases=100001, max_samples=100000)
+
+
+def test_a_users_file_in_the_way_is_refused_before_any_work(tmp_path):
+    """--into-existing keeps a user's files: one named like an output (summary.md) is refused before any draw is
+    computed (it was found only after the whole computation), and left as it was."""
+    out = tmp_path / "d"
+    out.mkdir()
+    (out / "summary.md").write_text("mine\n")
+    args = ["study", "uncertainty", "--spread", "m_p=normal:1%", "--cases", "4", "--batch", "2", "--trajectory", "line"]
+    r = CliRunner().invoke(main, [*args, "--workers", "1", "--quiet", "--into-existing", "--out", str(out)])
+    assert r.exit_code != 0 and f"refusing to overwrite {out / 'summary.md'}" in r.output, r.output
+    assert (out / "summary.md").read_text() == "mine\n"
+    assert not list(out.glob("parts/part-*")), "the draws were computed before the clash was found"

@@ -17,6 +17,7 @@ from ..analysis.studies import uncertainty as U
 from ..core import files
 from ..core.figures import LEG_COLORS, fig_legend, plt, save
 from ..core.figures import figure as figure_function
+from ..core.output import check_dir
 from . import tables
 
 #: The band's width in standard deviations (two: about 95 % of a normal spread).
@@ -59,6 +60,8 @@ def run(
     then write its summary, band and figure (one output set, replacing the earlier one; ``parts/`` is kept)."""
     t0 = time.perf_counter()
     out = Path(out)
+    names = ["study.json", "band.csv", "summary.md"] + (["figures/band.png"] if figures else [])
+    check_dir(out, names)  # a file of the user's in the way (kept by --into-existing) is refused before the work
     done = U.compute(study, out, executor, workers=workers, progress=progress)
     s = U.summarize(study, out)
     line = headline(s)

@@ -7,7 +7,7 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import os
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -173,10 +173,41 @@ def _scan_dir(d: Path) -> _DirScan:
     return scan
 
 
-def check_dir(path: str | Path) -> None:
-    """Refuse now (before any work) an output directory deltarod could not write: see :func:`atomic_dir`."""
+def check_dir(path: str | Path, names: Sequence[str] = ()) -> None:
+    """Refuse now (before any work) an output directory deltarod could not write: see :func:`atomic_dir`; and,
+    given the output's file ``names`` (relative POSIX paths), one of them that is a file deltarod may not replace
+    there (a user's, kept by ``--into-existing``), as the commit would after the work."""
     d = _path(path, "folder")
-    _check_dir(d)
+    scan = _check_dir(d)
+    _refuse_names(d, scan, names)
+
+
+def _refuse_names(final: Path, scan: _DirScan | None, names: Iterable[str]) -> None:
+    """Refuse an output file of ``names`` in the folder ``final`` (scanned: ``scan``) that would replace a file
+    deltarod did not write, or another output's, or whose folder is a file in the way."""
+    if scan is None:
+        return
+    own, kept_other = scan.own, set(scan.kept)
+    for rel in names:
+        parts = rel.split("/")
+        for k in range(1, len(parts)):
+            p = final.joinpath(*parts[:k])
+            if (p.exists() or p.is_symlink()) and not (p.is_dir() and not p.is_symlink()):
+                raise OutputConflict(f"refusing to write {final / rel}: {p} is in the way and deltarod did not write it", p)
+        target = final / rel
+        if (target.exists() or target.is_symlink()) and rel not in own:
+            if rel in kept_other and _in_own_manifest(scan.manifest, rel):
+                continue  # a file deltarod wrote as an output of its own, in this folder: now part of this set
+            why = (
+                "it is part of another deltarod output (listed in its own folder)"
+                if rel in kept_other
+                else "deltarod did not write it (or it was changed since)"
+            )
+            raise OutputConflict(f"refusing to overwrite {target}: {why}; move it away or choose another folder", target)
+
+
+def _in_own_manifest(doc: dict | None, rel: str) -> bool:
+    return doc is not None and any(k != OWN and rel in s["files"] for k, s in doc["sets"].items())
 
 
 def _check_dir(d: Path) -> _DirScan | None:

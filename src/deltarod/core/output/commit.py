@@ -16,7 +16,7 @@ from pathlib import Path
 
 from ..errors import DeltarodError
 from ..signals import deferred
-from .checks import _check_dir, _check_file, _mkdirs, _path, _policy, _unmake
+from .checks import _check_dir, _check_file, _mkdirs, _path, _policy, _refuse_names, _unmake
 from .manifest import (
     MANIFEST,
     OWN,
@@ -161,27 +161,7 @@ class _DirTarget(_Target):
                 (self.tmp / rel).rmdir()
         self.scan = _check_dir(self.final)
         self.new = {rel: _entry(self.tmp / rel) for rel in _files_under(self.tmp) if rel != MANIFEST}
-        if self.scan is None:
-            return
-        own, kept_other = self.scan.own, set(self.scan.kept)
-        for rel in self.new:
-            parts = rel.split("/")
-            for k in range(1, len(parts)):
-                p = self.final.joinpath(*parts[:k])
-                if (p.exists() or p.is_symlink()) and not (p.is_dir() and not p.is_symlink()):
-                    raise OutputConflict(
-                        f"refusing to write {self.final / rel}: {p} is in the way and deltarod did not write it", p
-                    )
-            target = self.final / rel
-            if (target.exists() or target.is_symlink()) and rel not in own:
-                if rel in kept_other and _in_own_manifest(self.scan.manifest, rel):
-                    continue  # a file deltarod wrote as an output of its own, in this folder: now part of this set
-                why = (
-                    "it is part of another deltarod output (listed in its own folder)"
-                    if rel in kept_other
-                    else "deltarod did not write it (or it was changed since)"
-                )
-                raise OutputConflict(f"refusing to overwrite {target}: {why}; move it away or choose another folder", target)
+        _refuse_names(self.final, self.scan, self.new)
 
     def commit(self) -> None:
         d, cmd = self.final, _policy.get().command
@@ -248,10 +228,6 @@ class _DirTarget(_Target):
     def abort(self) -> None:
         shutil.rmtree(self.tmp, ignore_errors=True)
         _unmake(self.created)
-
-
-def _in_own_manifest(doc: dict | None, rel: str) -> bool:
-    return doc is not None and any(k != OWN and rel in s["files"] for k, s in doc["sets"].items())
 
 
 def _contains_cwd(d: Path) -> bool:
