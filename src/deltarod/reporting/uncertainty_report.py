@@ -7,6 +7,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import json
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,10 +17,18 @@ from ..analysis.studies import uncertainty as U
 from ..core import files
 from ..core.figures import LEG_COLORS, fig_legend, plt, save
 from ..core.figures import figure as figure_function
+from ..core.output import check_dir
 from . import tables
 
 #: The band's width in standard deviations (two: about 95 % of a normal spread).
 SIGMAS = 2.0
+#: A band of the reference's torque no wider than this share of the largest nominal torque is round-off, not a
+#: spread: draws of the same torque computed anew differ by ~1e-15 of it (float64), merged over batches by ~1e-14;
+#: 1e-9 is far above that and far below any spread a parameter's uncertainty makes (or anyone could measure).
+ROUND_OFF = 1e-9
+#: More than this share of the draws refused (a negative mass, damping...) is warned of: the distribution studied is
+#: then visibly not the one given (a tenth of it cut away).
+REFUSED_SHARE = 0.1
 
 
 @dataclass(frozen=True)
@@ -51,9 +60,13 @@ def run(
     then write its summary, band and figure (one output set, replacing the earlier one; ``parts/`` is kept)."""
     t0 = time.perf_counter()
     out = Path(out)
+    names = ["study.json", "band.csv", "summary.md"] + (["figures/band.png"] if figures else [])
+    check_dir(out, names)  # a file of the user's in the way (kept by --into-existing) is refused before the work
     done = U.compute(study, out, executor, workers=workers, progress=progress)
     s = U.summarize(study, out)
     line = headline(s)
+    if caveat(s):
+        warnings.warn(str(caveat(s)), stacklevel=2)
     with files.atomic_dir(out, keep=("parts",)) as tmp:
         files.write_text_atomic(tmp / "study.json", json.dumps(study.to_dict(), indent=1) + "\n")
         header, data = band_table(s)
@@ -93,23 +106,51 @@ def band_table(s: U.Summary) -> tuple[list[str], np.ndarray]:
 def _widths(s: U.Summary) -> tuple[np.ndarray, np.ndarray]:
     """Per leg: the largest SIGMAS-standard-deviation half-width of the reference's torque over the trajectory, and
     of the paper model's error, N·m."""
-    return SIGMAS * np.nanmax(s.reference.std, axis=0), SIGMAS * np.nanmax(s.error.std, axis=0)
+    widths = []
+    for band in (s.reference, s.error):
+        widths.append(SIGMAS * np.nanmax(band.std, axis=0) if band.n else np.full(band.std.shape[1], np.nan))
+    return widths[0], widths[1]
 
 
 def headline(s: U.Summary) -> str:
     """The study's answer in one sentence: the paper model's structural error against the reference's spread."""
     if s.reference.n == 0:
-        return "no draw could be computed (see the table's messages)"
+        return f"no draw could be computed ({_reasons(s) or 'see the table messages'})"
     structural = s.ladder["paper"]
     ref_w, _ = _widths(s)
     k = int(np.argmax(structural))
     j = int(np.argmax(ref_w))
+    size = float(np.abs(s.nominal_torque).max())
+    if not ref_w[j] > ROUND_OFF * size:
+        return (
+            f"the reference's torque does not vary under this spread (its {SIGMAS:g}-sigma band is at most "
+            f"{tables.fmt(ref_w[j])} N·m, round-off of torques up to {tables.fmt(size)} N·m): there is no uncertainty to "
+            f"set the paper model's structural error (peak {tables.fmt(structural[k])} N·m, leg {k + 1}) against"
+        )
     ratio = float(structural[k] / ref_w[j]) if ref_w[j] > 0 else float("inf")
     verdict = "larger than" if ratio > 1 else "within"
     return (
         f"the paper model's structural error (peak {tables.fmt(structural[k])} N·m, leg {k + 1}) is {tables.fmt(ratio)} times "
         f"the reference's own spread under these parameter uncertainties ({SIGMAS:g} sigma of its torque, up to "
         f"{tables.fmt(ref_w[j])} N·m, leg {j + 1}): the simplification is {verdict} what is not known about the robot"
+    )
+
+
+def _reasons(s: U.Summary) -> str:
+    """Why draws were refused, by reason: ``c_d must not be negative: 484 draws``."""
+    return "; ".join(f"{r}: {n} draw{'s' if n != 1 else ''}" for r, n in s.refused.items())
+
+
+def caveat(s: U.Summary) -> str | None:
+    """A warning when more than :data:`REFUSED_SHARE` of the draws was refused: the band and the answer are then
+    over a distribution cut at the parameters' bounds, not over the one given."""
+    n, refused = sum(s.counts.values()), s.counts["error"]
+    if not n or refused <= REFUSED_SHARE * n:
+        return None
+    return (
+        f"{refused} of the {n} draws ({100 * refused / n:.0f} %) were refused by the parameters ({_reasons(s)}): the band "
+        f"and the answer are over the {s.counts['ok']} ok draws, the given distribution cut at the parameters' bounds, "
+        "not over the distribution itself"
     )
 
 
@@ -129,9 +170,14 @@ def summary_text(s: U.Summary, line: str, with_figure: bool = True) -> str:
         f"Distribution of the draws: {st.distribution}; seed {st.seed}. Every other parameter at the nominal value "
         f"({st.params_name}).",
         "",
-        f"Cases: {s.counts['ok']} ok, {s.counts['unreachable']} unreachable, {s.counts['error']} refused by the parameters "
-        f"(e.g. a negative mass); the band is over the {s.reference.n} ok ones.",
+        f"Cases: {s.counts['ok']} ok, {s.counts['unreachable']} unreachable, {s.counts['error']} refused by the parameters"
+        + (f" ({_reasons(s)})" if s.refused else "")
+        + f"; the band is over the {s.reference.n} ok ones.",
         "",
+    ]
+    if caveat(s):  # next to the answer it qualifies
+        text[4:4] = [f"**Warning:** {caveat(s)}.", ""]
+    text += [
         "## The model's structural error (nominal parameters), peak |model - reference| per leg, N·m",
         "",
         tables.md_table(["rung"] + [f"leg {leg}" for leg in U.LEGS], rows),

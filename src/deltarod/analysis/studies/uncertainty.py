@@ -32,6 +32,9 @@ import hashlib
 import io
 import json
 import math
+import re
+import warnings
+import zipfile
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -50,6 +53,7 @@ from .cases import code_hash, module_file
 from .draws import Correlated, Spread, from_identification, parse_spread, sample
 from .executors import run_tasks
 from .kinds import _params, _standard_motion
+from .parts import claim_parts
 from .table import Table, read_table
 
 SCHEMA = "deltarod-uncertainty/1"
@@ -123,10 +127,15 @@ class Uncertainty:
             "batch": self.batch,
         } | ({"covariance": self.correlated.to_dict()} if self.correlated is not None else {})
 
+    def identity(self) -> dict[str, Any]:
+        """What the stored parts depend on: :meth:`to_dict` but the number of cases (draw ``i`` does not depend on
+        it, so a larger study extends a smaller one's parts)."""
+        return {k: v for k, v in self.to_dict().items() if k != "cases"}
+
     @property
     def key(self) -> str:
-        """First 16 hex digits of the SHA-256 of the study's canonical JSON: what its stored parts belong to."""
-        return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":")).encode()).hexdigest()[:16]
+        """First 16 hex digits of the SHA-256 of the canonical JSON of :meth:`identity`: what its parts belong to."""
+        return hashlib.sha256(json.dumps(self.identity(), sort_keys=True, separators=(",", ":")).encode()).hexdigest()[:16]
 
     def make_trajectory(self) -> Trajectory:
         return trajectories.from_segments(self.trajectory, self.waypoints, [n / 1000 for n in self.durations_ms])
@@ -213,6 +222,12 @@ def uncertainty(
     for s in sp:
         if getattr(nominal, s.key) is None:
             raise DeltarodError(f"parameter spread {s.key}: the nominal parameters do not give {s.key} (nothing to vary)")
+        if s.relative and s.width > 0 and getattr(nominal, s.key) == 0:
+            warnings.warn(
+                f"parameter spread {s.text}: the nominal {s.key} is 0, and {s.width:g} % of 0 is 0 (no spread); give "
+                f"it in {s.key}'s unit (e.g. {s.key}={s.kind}:0.01)",
+                stacklevel=2,
+            )
     for what, v, lo in (("cases", cases, 1), ("batch", batch, 1), ("seed", seed, 0)):
         if isinstance(v, bool) or not isinstance(v, int) or v < lo:
             raise DeltarodError(f"uncertainty study: {what} must be a whole number >= {lo}, got {shown(v)}")
@@ -279,7 +294,7 @@ def run_batch(study_dict: dict, b: int) -> dict[str, Any]:
     """Worker task: the draws of batch ``b`` (their rows of the table, and their share of the band)."""
     study = from_dict(study_dict)
     traj = study.make_trajectory()
-    lo, hi = b * study.batch, min(study.cases, (b + 1) * study.batch)
+    lo, hi = _draws(study, b)
     rows: dict[str, list] = {c: [] for c in columns(study)}
     ref_ok, err_ok = [], []
     nan3 = [math.nan] * 3
@@ -340,17 +355,47 @@ def _part(out: Path, b: int, suffix: str) -> Path:
     return out / "parts" / f"part-{b:06d}{suffix}"
 
 
+def _draws(study: Uncertainty, b: int) -> tuple[int, int]:
+    """The draws of batch ``b``: from, to (exclusive)."""
+    return b * study.batch, min(study.cases, (b + 1) * study.batch)
+
+
 def _band_file(study: Uncertainty, out: Path, b: int) -> dict[str, dict[str, np.ndarray]] | None:
     """Batch ``b``'s stored share of the band, or None when it is not stored whole by this study and code."""
     try:
         with np.load(_part(out, b, ".npz"), allow_pickle=False) as z:
             if str(z["study"]) != study.key or str(z["code"]) != study_code():
                 return None
+            if [int(x) for x in z["draws"]] != list(_draws(study, b)):  # the last part of a smaller study
+                return None
             if not (_part(out, b, ".parquet").exists() or _part(out, b, ".csv").exists()):
                 return None
             return {q: {k: z[f"{q}_{k}"] for k in ("n", "mean", "m2", "min", "max")} for q in ("reference", "error")}
-    except (OSError, ValueError, KeyError):
+    except _UNREADABLE:
         return None
+
+
+#: What reading a damaged part raises (truncated, overwritten): a damaged part of the cache is computed again.
+_UNREADABLE = (OSError, ValueError, KeyError, TypeError, IndexError, EOFError, zipfile.BadZipFile, UnicodeDecodeError)
+
+
+def _table_part(study: Uncertainty, out: Path, b: int) -> Table | str:
+    """Batch ``b``'s rows of the table (its draws, this study's columns), or why its file cannot be read."""
+    path = _part(out, b, ".parquet") if _part(out, b, ".parquet").exists() else _part(out, b, ".csv")
+    try:
+        t = read_table(path)
+        cols = dict(t.columns)
+        cols["draw"] = np.asarray(cols["draw"]).astype(np.int64)
+        cols["status"] = np.asarray(cols["status"], dtype=object)
+        cols["message"] = np.array(["" if m is None else str(m) for m in cols["message"]], dtype=object)
+        part = Table({c: np.asarray(cols[c]) for c in columns(study)})
+    except DeltarodError as exc:
+        return str(exc)
+    except _UNREADABLE as exc:
+        return f"{path}: not a readable part of the table ({type(exc).__name__}: {exc})"
+    if list(part["draw"]) != list(range(*_draws(study, b))):
+        return f"{path}: not the draws {_draws(study, b)[0]} to {_draws(study, b)[1] - 1} of this study"
+    return part
 
 
 def _store(study: Uncertainty, out: Path, res: dict[str, Any]) -> None:
@@ -363,7 +408,7 @@ def _store(study: Uncertainty, out: Path, res: dict[str, Any]) -> None:
     files.write_cached(_part(out, b, suffix), data)
     buf = io.BytesIO()
     arrays = {f"{q}_{k}": np.asarray(v) for q in ("reference", "error") for k, v in res[q].items()}
-    arrays.update(study=np.array(study.key), code=np.array(res["code"]))
+    arrays.update(study=np.array(study.key), code=np.array(res["code"]), draws=np.array(_draws(study, b)))
     np.savez(buf, **arrays)  # type: ignore[arg-type]
     files.write_cached(_part(out, b, ".npz"), buf.getvalue())
 
@@ -371,7 +416,9 @@ def _store(study: Uncertainty, out: Path, res: dict[str, Any]) -> None:
 def pending(study: Uncertainty, out: str | Path) -> list[int]:
     """The batches of ``study`` not stored whole in ``OUT/parts`` by this code."""
     out = Path(out)
-    return [b for b in range(study.batches) if _band_file(study, out, b) is None]
+    return [
+        b for b in range(study.batches) if _band_file(study, out, b) is None or not isinstance(_table_part(study, out, b), Table)
+    ]
 
 
 @dataclass(frozen=True)
@@ -397,6 +444,7 @@ def compute(
     out = Path(out)
     files.claim_dir(out, "parts")
     files.remove_stale_temporaries(out / "parts")
+    claim_parts(out, study.identity(), study.key, study.cases)
     todo = pending(study, out)
     reused = study.batches - len(todo)
     if not todo:
@@ -433,15 +481,12 @@ def parts(study: Uncertainty, out: str | Path) -> Iterator[Table]:
     """The table's parts, in batch order (each read when asked: the whole table is never held)."""
     out = Path(out)
     for b in range(study.batches):
-        path = _part(out, b, ".parquet") if _part(out, b, ".parquet").exists() else _part(out, b, ".csv")
-        if not path.exists() or _band_file(study, out, b) is None:
+        if _band_file(study, out, b) is None:
             raise DeltarodError(f"batch {b} of the uncertainty study is not stored in {out / 'parts'} (run the study first)")
-        t = read_table(path)
-        cols = dict(t.columns)
-        cols["draw"] = np.asarray(cols["draw"]).astype(np.int64)
-        cols["status"] = np.asarray(cols["status"], dtype=object)
-        cols["message"] = np.array(["" if m is None else str(m) for m in cols["message"]], dtype=object)
-        yield Table({c: cols[c] for c in columns(study)})
+        part = _table_part(study, out, b)
+        if not isinstance(part, Table):
+            raise DeltarodError(f"{part} (run the study again to compute it anew)")
+        yield part
 
 
 def table(study: Uncertainty, out: str | Path) -> Table:
@@ -467,7 +512,8 @@ class Summary:
     """What the study found: the ``reference`` torque's band and the paper model's ``error`` band along the
     trajectory ``t`` (s); the status counts; per leg the quantiles (5 %, 50 %, 95 %) over the ok cases of each
     per-case number of :data:`VALUE_COLUMNS`; the ``ladder`` at the nominal parameters (rung -> peak error per
-    leg, N·m), the nominal reference's torque and the paper model's error there (N, 3) N·m."""
+    leg, N·m), the nominal reference's torque and the paper model's error there (N, 3) N·m; the ``refused`` draws
+    by reason (:func:`refusal`), most first."""
 
     study: Uncertainty
     t: np.ndarray
@@ -478,11 +524,16 @@ class Summary:
     ladder: dict[str, np.ndarray]
     nominal_torque: np.ndarray
     nominal_error: np.ndarray
+    refused: dict[str, int] = dataclasses.field(default_factory=dict)
 
 
 def _band(s: dict[str, np.ndarray]) -> Band:
+    """The band of merged shares; without an ok case every number is NaN (not a mean of 0 and a min of inf)."""
     n = int(s["n"])
-    return Band(n, s["mean"], np.sqrt(s["m2"] / n) if n else np.full_like(s["mean"], np.nan), s["min"], s["max"])
+    if not n:
+        nan = np.full_like(s["mean"], np.nan, dtype=float)
+        return Band(0, nan, nan, nan, nan)
+    return Band(n, s["mean"], np.sqrt(s["m2"] / n), s["min"], s["max"])
 
 
 def summarize(study: Uncertainty, out: str | Path) -> Summary:
@@ -497,10 +548,14 @@ def summarize(study: Uncertainty, out: str | Path) -> Summary:
             prev = shares[q]
             shares[q] = band[q] if prev is None else merge(prev, band[q])
     counts = {"ok": 0, "unreachable": 0, "error": 0}
+    refusals: dict[str, int] = {}
     values: dict[str, list[np.ndarray]] = {c: [] for c in VALUE_COLUMNS}
     for p in parts(study, out):
         for s in counts:
             counts[s] += int(np.sum(p["status"] == s))
+        for m in p["message"][p["status"] == "error"]:
+            r = refusal(str(m))
+            refusals[r] = refusals.get(r, 0) + 1
         ok = p["status"] == "ok"
         for c in VALUE_COLUMNS:
             values[c].append(p[c][ok])
@@ -514,4 +569,15 @@ def summarize(study: Uncertainty, out: str | Path) -> Summary:
     errors = {label: paper_model.torques(study.nominal, traj, fix) - tau for label, fix in ladder_rungs()}
     ladder = {label: np.abs(e).max(axis=0) for label, e in errors.items()}
     first = next(iter(errors.values()))  # the paper's model itself, no switch
-    return Summary(study, traj.t, _band(shares["reference"]), _band(shares["error"]), counts, quant, ladder, tau, first)  # type: ignore[arg-type]
+    refused = dict(sorted(refusals.items(), key=lambda kv: (-kv[1], kv[0])))
+    bands = (_band(shares["reference"]), _band(shares["error"]))  # type: ignore[arg-type]
+    return Summary(study, traj.t, *bands, counts, quant, ladder, tau, first, refused)  # type: ignore[arg-type]
+
+
+_DRAW = re.compile(r"^draw \d+: ")
+
+
+def refusal(message: str) -> str:
+    """The reason of a refused draw, without the draw's number and value: ``c_d must not be negative``."""
+    text = _DRAW.sub("", message)
+    return text.split(" (", 1)[0].split(": value", 1)[0].strip() or "refused"
