@@ -22,13 +22,13 @@ def _parts_file(out: Path) -> Path:
 
 
 def claim_parts(out: str | Path, identity: dict[str, Any], key: str, cases: int) -> None:
-    """Make ``OUT/parts`` the parts of the study of ``identity`` (:meth:`~.uncertainty.Uncertainty.identity`, hashed
-    as ``key``) and ``cases`` draws, before any is computed: ``parts/_study.json`` records the study they belong to
-    (its identity and the most draws asked). Parts of another study (other
-    spreads, nominal, seed, trajectory, covariance or ``batch``), or of more draws than ``cases``, are refused
-    in one line saying what differs: the two studies' parts would mix (a part computed anew over an old one, the
-    others left), and the earlier study's report would describe parts that are no longer its own. The same study
-    with more draws reuses the stored parts (a draw does not depend on the number of draws)."""
+    """Make ``OUT/parts`` the parts of the study of ``identity``
+    (:meth:`~deltarod.analysis.studies.uncertainty.Uncertainty.identity`, hashed as ``key``) and ``cases`` draws,
+    before any is computed: ``parts/_study.json`` records the study they belong to (its identity and the most draws
+    asked). Parts of another study (other spreads, nominal, seed, trajectory, covariance or ``batch``), or of more
+    draws than ``cases``, are refused in one line saying what differs: the two studies' parts would mix (a part
+    computed anew over an old one, the others left), and the earlier study's report would describe parts that are no
+    longer its own. The same study with more draws reuses the stored parts (a draw does not depend on their number)."""
     out = Path(out)
     path = _parts_file(out)
     held = sorted(p.name for p in (out / "parts").glob("part-*"))
