@@ -8,7 +8,10 @@ whole ``deltarod torques`` process <= 0.5 of the numpy model's process. Every fi
 Run: python benchmarks/bench_reference.py [--repeat 7]
 
 Measured (AMD EPYC, 2 cores, no other job, load average 1.0-1.2; best of 7): states 1.17, rnea 1.91, projection
-0.10, torques 2.72, all terms 3.12 µs per sample (the terms by rnea group by group: 17.4). Earlier, on an Intel Xeon
+0.10, torques 2.72, all terms 3.12 µs per sample (the terms by rnea group by group: 17.4). Again on 2026-12-24 (with
+the elbows' check), six best-of-7 runs: torques 2.74-3.26 (five of them <= 3.0; the same spread as the code before
+the check, 2.73-2.99, measured in turn), states 1.13-1.25, rnea 1.88-2.25, terms 2.94-3.38; the whole process 0.85 s
+against 0.67 s (1.27), the floor 0.56 s (0.83) and 0.41 s (0.62). Earlier, on an Intel Xeon
 of the same kind: states 1.70, rnea 1.52, torques 2.79, terms 3.94. On AMD, Pinocchio's batched rnea writes into a
 Fortran-ordered array of ours (its returned array is a C-ordered copy: 2.1 -> 1.9 µs) and the states' blocks of 8192
 run on two threads (numpy lets go of the GIL: 1.4 -> 1.0-1.2 µs).

@@ -6,9 +6,10 @@ command's own (``resource.getrusage(RUSAGE_CHILDREN)`` in a wrapper process that
 
 Run: python benchmarks/bench_streaming.py [--hours 1] [--parquet]
 
-Measured (AMD EPYC, 2 cores, no other job, load average 1.1-1.2): torques 23.7 s, peak 436 MB; torques and terms
-94.0 s, peak 512 MB (a 374 MB log; outputs 274 MB and 1.9 GB). At this session's start on the same machine: torques
-33.3 s, peak 307 MB: the time went on numpy's CSV parser (2.5 µs a row), now pyarrow's for long chunks (0.4 µs a row;
+Measured (AMD EPYC, 2 cores, no other job, load average 1.0-1.5; 2026-12-24, with the elbows' check and the
+progress bars): torques 22.1-25.5 s, peak 404-464 MB; torques and terms 78.3-87.3 s, peak 497-503 MB (a 374 MB log;
+outputs 274 MB and 1.9 GB). The session before: 23.7 s / 436 MB and 94.0 s / 512 MB; at its start: torques 33.3 s,
+peak 307 MB: the time went on numpy's CSV parser (2.5 µs a row), now pyarrow's for long chunks (0.4 µs a row;
 its import and buffers are the 130 MB more), and on the states, now on two threads. Profiled on 10 minutes: 17-digit
 CSV formatting 2.2 µs a sample, batched rnea 2.1, closed-form states 1.4 (one thread), pyarrow's parser 0.5, the reach
 checks 0.3. Earlier, on an Intel Xeon of the same kind with numpy's parser: torques 24.6-28.2 s, peak 301-312 MB.

@@ -5,9 +5,10 @@ process and of all its workers (their resident sizes summed, sampled every 0.2 s
 
 Run: python benchmarks/bench_uncertainty.py [--cases 100000] [--workers 2] [--executor process|dask|both]
 
-Measured (AMD EPYC, 2 cores, no other job, load average 1.1 at the start): 100 000 cases in 400 batches of 250,
-process pool 304.3 s (3.04 ms per case, 6.09 ms of worker time), peak 735 MB; local Dask, two workers, 363.6 s
-(3.64 ms), peak 957 MB; the table's parts 66 MB on disk. Earlier, on an Intel Xeon of the same kind: 228.7 s and
+Measured (AMD EPYC, 2 cores, no other job, load average 1.0 at the start; 2026-12-24, with the study's parts record
+and the workers' stop on Ctrl-C): 100 000 cases in 400 batches of 250, process pool 298.7 s (2.99 ms per case, 5.97
+ms of worker time), peak 652 MB; local Dask, two workers, 335.4 s (3.35 ms), peak 877 MB; the table's parts 66 MB on
+disk (the session before: 304.3 s / 735 MB and 363.6 s / 957 MB). Earlier, on an Intel Xeon of the same kind: 228.7 s and
 261.4 s (peaks 654 and 869 MB); with other jobs on the machine, load average 3-4: 422.6 to 501.9 s.
 """
 
