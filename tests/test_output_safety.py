@@ -541,6 +541,17 @@ def test_stale_temporaries_of_dead_processes_are_removed_live_ones_kept(tmp_path
         (d / "r.md").write_text("r")
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted([MANIFEST, "out.csv", "rep", live.name, *mine])
     assert all(f.read_text() == "mine" for f in lookalikes)
+    # a folder of the user's written into beside their files: its own and its list's temporaries go, theirs stay
+    theirs = tmp_path / "theirs"
+    theirs.mkdir()
+    user = theirs / f".notes.deltarod-tmp-{pid}-abcdefgh"
+    user.write_text("mine")
+    own = [theirs / f".theirs.deltarod-tmp-{pid}-abc12345", theirs / f".{MANIFEST}.deltarod-tmp-{pid}-def45678"]
+    for f in own:
+        f.write_text("half")
+    with output.policy(into_existing=True), files.atomic_dir(theirs) as d:
+        (d / "r.md").write_text("r")
+    assert sorted(p.name for p in theirs.iterdir()) == sorted([MANIFEST, "r.md", user.name]) and user.read_text() == "mine"
 
 
 def test_signals_are_held_back_during_a_commit():

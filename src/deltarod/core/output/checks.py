@@ -19,9 +19,10 @@ from .manifest import (
     _entry,
     _recorded,
     _same,
-    is_temporary,
+    own_files,
     read_manifest,
     remove_stale_temporaries,
+    temporary_of,
 )
 
 
@@ -116,6 +117,13 @@ class _DirScan:
     changed: set[str] = field(default_factory=set)  # foreign files that are listed but were changed
 
 
+def _temp_names(d: Path) -> tuple[str, str]:
+    """The names an output folder's temporaries are made with (:mod:`~deltarod.core.output.commit`): the folder being
+    built, and its earlier output while it is swapped out."""
+    name = Path(os.path.abspath(d)).name or "out"
+    return name, name + "-old"
+
+
 def _scan_dir(d: Path) -> _DirScan:
     """Classify every entry under the existing directory ``d`` (removing stale temporaries on the way)."""
     doc = read_manifest(d)
@@ -128,14 +136,16 @@ def _scan_dir(d: Path) -> _DirScan:
     def walk(rel_dir: str) -> bool:
         """Classify the entries of ``d/rel_dir``; return whether it holds anything of deltarod's."""
         here = d / rel_dir if rel_dir else d
-        remove_stale_temporaries(here)
+        # deltarod's temporaries there: the folder's own (built inside it, :func:`_temp_names`) and its lists'
+        ours = (MANIFEST,) if rel_dir else (*_temp_names(d), MANIFEST)
+        remove_stale_temporaries(here, ours)
         if rel_dir and rel_dir not in sub_manifests:
             sub_manifests[rel_dir] = read_manifest(here)
         sub = sub_manifests[rel_dir] if rel_dir else None
         anything = False
         for e in sorted(os.scandir(here), key=lambda e: e.name):
             rel = f"{rel_dir}/{e.name}" if rel_dir else e.name
-            if is_temporary(e.name):
+            if temporary_of(e.name, ours):  # (a file named like another's temporary is classified as any other)
                 anything = True
                 continue
             if e.name == MANIFEST:
@@ -217,11 +227,11 @@ def _check_dir(d: Path) -> _DirScan | None:
         raise OutputConflict(f"refusing to write the folder {d}: a file of that name exists", d)
     if not d.exists():
         _creatable(d)
-        remove_stale_temporaries(Path(os.path.abspath(d)).parent, d.name)
+        remove_stale_temporaries(Path(os.path.abspath(d)).parent, _temp_names(d))
         return None
     if not os.access(d, os.W_OK | os.X_OK):
         raise DeltarodError(f"cannot write into {d}: the folder is not writable")
-    remove_stale_temporaries(Path(os.path.abspath(d)).parent, d.name)
+    remove_stale_temporaries(Path(os.path.abspath(d)).parent, _temp_names(d))
     scan = _scan_dir(d)
     if scan.foreign and not _policy.get().into_existing:
         raise OutputConflict(
@@ -242,10 +252,7 @@ def check_inputs(output_path: str | Path, folder: bool, inputs: Sequence[tuple[s
                 f"refusing to write {output_path}: it is the input {option} {given}; choose another file name", output_path
             )
         if folder and out.is_dir() and f.is_relative_to(out):
-            doc = read_manifest(out)
-            rel = f.relative_to(out).as_posix()
-            own = doc["sets"].get(OWN, {"files": {}})["files"] if doc else {}
-            if rel in own and _same(f, [own[rel]]):
+            if f.relative_to(out).as_posix() in own_files(out):
                 raise OutputConflict(
                     f"refusing to write into {output_path}: its earlier output, which this run replaces, holds the input "
                     f"{option} {given}; choose another folder or move the input out",
@@ -270,7 +277,7 @@ def _check_file(f: Path) -> dict | None:
         raise DeltarodError(f"cannot write {f}: {parent} is a file, not a folder")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise DeltarodError(f"cannot write {f}: the folder {parent} is not writable")
-    remove_stale_temporaries(parent, f.name)  # (only this file's: the folder is the user's)
+    remove_stale_temporaries(parent, (f.name,))  # (only this file's: the folder is the user's)
     doc = read_manifest(parent)
     if f.exists() or f.is_symlink():
         records = _recorded(doc, f.name)

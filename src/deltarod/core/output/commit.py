@@ -16,7 +16,7 @@ from pathlib import Path
 
 from ..errors import DeltarodError
 from ..signals import deferred
-from .checks import _check_dir, _check_file, _mkdirs, _path, _policy, _refuse_names, _unmake
+from .checks import _check_dir, _check_file, _mkdirs, _path, _policy, _refuse_names, _temp_names, _unmake
 from .manifest import (
     MANIFEST,
     OWN,
@@ -138,7 +138,7 @@ class _DirTarget(_Target):
         self.created = []
         _check_dir(final)  # refused before the block runs
         parent = Path(os.path.abspath(final)).parent
-        name = Path(os.path.abspath(final)).name or "out"
+        name = _temp_names(final)[0]
         # inside the folder itself where it cannot be swapped (the current folder, a mount point, a link)
         inside = final.exists() and (final.is_symlink() or os.path.ismount(final) or _contains_cwd(final))
         if not final.exists():
@@ -183,7 +183,7 @@ class _DirTarget(_Target):
             if _exchange(self.tmp, d):
                 shutil.rmtree(self.tmp)  # now the earlier output
                 return
-            old = _temp_dir(self.tmp.parent, d.name + "-old")
+            old = _temp_dir(self.tmp.parent, _temp_names(d)[1])
             os.replace(d, old / "x")
             try:
                 os.replace(self.tmp, d)

@@ -11,7 +11,7 @@ import os
 import re
 import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Collection, Iterator
 from pathlib import Path
 
 from ..errors import DeltarodError
@@ -44,6 +44,12 @@ def is_temporary(name: str) -> bool:
     return _TMP_RE.match(name) is not None
 
 
+def temporary_of(name: str, names: Collection[str]) -> bool:
+    """Whether a file name is one of deltarod's temporaries for one of the outputs ``names``."""
+    m = _TMP_RE.match(name)
+    return m is not None and m.group(1) in {n[:80] for n in names}
+
+
 def _pid_alive(pid: int) -> bool:
     if pid == os.getpid():
         return True
@@ -58,10 +64,13 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
-def remove_stale_temporaries(directory: str | Path, name: str | None = None) -> list[Path]:
+def remove_stale_temporaries(directory: str | Path, names: Collection[str] | None = None) -> list[Path]:
     """Remove the temporaries (files or directories) that deltarod processes no longer running left in
-    ``directory`` (a killed run's): all of them, or (in a folder of the user's) only those of the output ``name``;
-    return what was removed."""
+    ``directory`` (a killed run's): all of them (a cache of deltarod's own), or (a folder that may be the user's) only
+    those of the outputs ``names``; return what was removed."""
+    if isinstance(names, str):
+        raise TypeError("names: a collection of output names, not one name")
+    mine = None if names is None else {n[:80] for n in names}
     removed: list[Path] = []
     try:
         entries = list(os.scandir(directory))
@@ -69,7 +78,7 @@ def remove_stale_temporaries(directory: str | Path, name: str | None = None) -> 
         return removed
     for e in entries:
         m = _TMP_RE.match(e.name)
-        if m is None or (name is not None and m.group(1) != name[:80]) or _pid_alive(int(m.group(2))):
+        if m is None or (mine is not None and m.group(1) not in mine) or _pid_alive(int(m.group(2))):
             continue
         p = Path(e.path)
         try:
