@@ -189,15 +189,13 @@ def joint_motion(params: Params, p: np.ndarray, v: np.ndarray, a: np.ndarray, t:
     return JointMotion(theta, dtheta, ddtheta, J, g)
 
 
-def _elbows_too_fast(a: float, dth, ddth, xp) -> bool:
-    """Whether an elbow (the upper arm's tip, ``a`` m from its motor) moves faster than
+def _too_fast(a: float, dth, ddth, sqrt=np.sqrt):
+    """Where an elbow (the upper arm's tip, ``a`` m from its motor) moves faster than
     :data:`~deltarod.core.limits.MAX_ELBOW_SPEED` or accelerates (tangentially ``a ddtheta``, towards the motor
-    ``a dtheta²``) beyond :data:`~deltarod.core.limits.MAX_ELBOW_ACCELERATION` at some sample (NaN does not: it is an
-    error of its own)."""
-    return xp.any((a * abs(dth) > limits.MAX_ELBOW_SPEED) | (a * a * (ddth * ddth + dth * dth * dth * dth) > _MAX_ACC2))
-
-
-_MAX_ACC2 = limits.MAX_ELBOW_ACCELERATION**2
+    ``a dtheta²``) beyond :data:`~deltarod.core.limits.MAX_ELBOW_ACCELERATION`: a bool, or an array of them like
+    ``dth`` (NaN is not: it is an error of its own); ``sqrt`` of the namespace. The one test of the fast path and of
+    :func:`check_elbows`."""
+    return (a * abs(dth) > limits.MAX_ELBOW_SPEED) | (a * sqrt(ddth * ddth + dth**4) > limits.MAX_ELBOW_ACCELERATION)
 
 
 def check_elbows(params: Params, dtheta: np.ndarray, ddtheta: np.ndarray, t: np.ndarray | None = None) -> None:
@@ -205,18 +203,17 @@ def check_elbows(params: Params, dtheta: np.ndarray, ddtheta: np.ndarray, t: np.
     :data:`~deltarod.core.limits.MAX_ELBOW_ACCELERATION`, naming the first sample and leg: near a singular leg (its
     upper arm nearly in line with its bars) a platform moving within its bounds turns the motor without bound
     (``dtheta = s·v / (s·dB/dtheta)``), and the torques (as dtheta²) mean nothing. ``dtheta``, ``ddtheta`` (N, 3)."""
-    a = params.a
-    speed = a * np.abs(dtheta)
-    acc = a * np.sqrt(ddtheta * ddtheta + dtheta**4)
-    bad = (speed > limits.MAX_ELBOW_SPEED) | (acc > limits.MAX_ELBOW_ACCELERATION)
+    bad = _too_fast(params.a, dtheta, ddtheta)
     if not bad.any():
         return
     n, leg = (int(x) for x in np.argwhere(bad)[0])
+    a = params.a
+    speed, acc = a * abs(dtheta[n, leg]), a * math.sqrt(ddtheta[n, leg] ** 2 + dtheta[n, leg] ** 4)
     vmax, amax = number(limits.MAX_ELBOW_SPEED), number(limits.MAX_ELBOW_ACCELERATION)
     what = (
-        f"its elbow moving at {shown(float(speed[n, leg]))} m/s (more than {vmax} m/s)"
-        if speed[n, leg] > limits.MAX_ELBOW_SPEED
-        else f"its elbow accelerating at {shown(float(acc[n, leg]))} m/s² (more than {amax} m/s²)"
+        f"its elbow moving at {shown(float(speed))} m/s (more than {vmax} m/s)"
+        if speed > limits.MAX_ELBOW_SPEED
+        else f"its elbow accelerating at {shown(float(acc))} m/s² (more than {amax} m/s²)"
     )
     why = (
         f"leg {leg + 1} would turn its motor at {shown(float(dtheta[n, leg]))} rad/s, {what}, ten times the platform's "
@@ -373,7 +370,7 @@ def leg_motion(k: LegConstants, xp, i: int | None, x, y, z, vx, vy, vz, ax, ay, 
     w2 = vv - 2.0 * dth * dBv + k.a2 * dth * dth  # |ds/dt|^2
     sddB = -a * (c * pu - sn * z - a)
     ddth = (w2 + pa + kk * ua + a * sn * az - sddB * dth * dth) / st
-    if _elbows_too_fast(a, dth, ddth, xp):
+    if xp.any(_too_fast(a, dth, ddth, xp.sqrt)):
         raise NoSolution
     return LegMotion(th, c, sn, st, dth, ddth, (x + kk * ux, y + kk * uy, z + a * sn), kk, uv, ua)
 
